@@ -1,0 +1,3 @@
+//! Models of the network delay e^{-sT}.
+
+pub mod pade;

@@ -1,0 +1,1 @@
+//! Padé approximants of e^{-sT} (to be written).

@@ -1,0 +1,4 @@
+//! Continuous to discrete time.
+
+pub mod tustin;
+pub mod zoh;

@@ -1,0 +1,1 @@
+//! Tustin (to be written).

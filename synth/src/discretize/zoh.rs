@@ -1,0 +1,1 @@
+//! Zero-order hold (to be written).

@@ -1,0 +1,1 @@
+//! system file (to be written).

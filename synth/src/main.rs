@@ -1,0 +1,5 @@
+//! `teleop-synth`: design, reduce, discretize and analyse H∞ teleoperation controllers.
+
+fn main() {
+    println!("teleop-synth: under construction");
+}

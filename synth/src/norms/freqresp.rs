@@ -1,0 +1,1 @@
+//! Frequency response and H∞ norm (to be written).

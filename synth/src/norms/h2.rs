@@ -1,0 +1,1 @@
+//! H2 norm (to be written).

@@ -1,0 +1,1 @@
+//! Square-root balanced truncation (to be written).

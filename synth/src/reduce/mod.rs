@@ -1,0 +1,3 @@
+//! Model reduction.
+
+pub mod balred;

@@ -1,0 +1,1 @@
+//! Cross-process integration tests and the link emulator (issue 6).
