@@ -31,7 +31,9 @@ pub enum SynthError {
 
     /// A Hamiltonian (or other matrix whose spectrum must be split by the imaginary axis) has
     /// eigenvalues on or near the imaginary axis, so no stabilizing solution exists.
-    #[error("{what}: eigenvalue(s) on or near the imaginary axis (closest |Re λ| = {min_abs_real:e})")]
+    #[error(
+        "{what}: eigenvalue(s) on or near the imaginary axis (closest |Re λ| = {min_abs_real:e})"
+    )]
     ImaginaryAxis {
         /// Which matrix.
         what: String,

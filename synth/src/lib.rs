@@ -8,10 +8,12 @@
 pub mod delay;
 pub mod discretize;
 pub mod error;
+pub mod hinf;
 pub mod io;
 pub mod linalg;
 pub mod lti;
 pub mod norms;
+pub mod plant;
 pub mod reduce;
 pub mod types;
 

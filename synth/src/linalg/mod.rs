@@ -1,2 +1,4 @@
-//! Dense kernels: ordered real Schur form, Sylvester, Lyapunov (Bartels–Stewart and
-//! Hammarling), and the continuous algebraic Riccati equation (Laub).
+//! Dense kernels: real Schur form (capped) and its reordering, Sylvester, Lyapunov
+//! (Bartels–Stewart and Hammarling), and the continuous algebraic Riccati equation (Laub).
+
+pub mod eig;

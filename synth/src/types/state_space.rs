@@ -124,7 +124,13 @@ impl<T: TimeDomain> StateSpace<T> {
     /// A static gain `y = D u` (no states).
     pub fn gain(d: DMatrix<f64>, domain: T) -> Result<Self> {
         let (p, m) = d.shape();
-        Self::with_domain(DMatrix::zeros(0, 0), DMatrix::zeros(0, m), DMatrix::zeros(p, 0), d, domain)
+        Self::with_domain(
+            DMatrix::zeros(0, 0),
+            DMatrix::zeros(0, m),
+            DMatrix::zeros(p, 0),
+            d,
+            domain,
+        )
     }
 
     /// State matrix.
@@ -168,10 +174,14 @@ impl<T: TimeDomain> StateSpace<T> {
     pub fn select(&self, outputs: &[usize], inputs: &[usize]) -> Result<Self> {
         let (p, m) = (self.noutputs(), self.ninputs());
         if let Some(&i) = outputs.iter().find(|&&i| i >= p) {
-            return Err(SynthError::Dimension(format!("output index {i} out of range (p = {p})")));
+            return Err(SynthError::Dimension(format!(
+                "output index {i} out of range (p = {p})"
+            )));
         }
         if let Some(&j) = inputs.iter().find(|&&j| j >= m) {
-            return Err(SynthError::Dimension(format!("input index {j} out of range (m = {m})")));
+            return Err(SynthError::Dimension(format!(
+                "input index {j} out of range (m = {m})"
+            )));
         }
         let b = self.b.select_columns(inputs);
         let c = self.c.select_rows(outputs);
@@ -187,7 +197,13 @@ impl<T: TimeDomain> StateSpace<T> {
             .clone()
             .try_inverse()
             .ok_or_else(|| SynthError::Singular("similarity transform".into()))?;
-        Self::with_domain(&ti * &self.a * t, &ti * &self.b, &self.c * t, self.d.clone(), self.domain)
+        Self::with_domain(
+            &ti * &self.a * t,
+            &ti * &self.b,
+            &self.c * t,
+            self.d.clone(),
+            self.domain,
+        )
     }
 }
 
@@ -228,7 +244,10 @@ impl DiscreteState {
     /// A zero state sized for `sys`.
     pub fn new(sys: &StateSpace<Discrete>) -> Self {
         let n = sys.nstates();
-        Self { x: DVector::zeros(n), x_next: DVector::zeros(n) }
+        Self {
+            x: DVector::zeros(n),
+            x_next: DVector::zeros(n),
+        }
     }
 
     /// The current state.

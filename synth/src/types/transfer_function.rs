@@ -16,7 +16,10 @@ pub struct TransferFunction {
 
 /// Drop leading zeros (keeping at least one coefficient).
 fn trim_leading_zeros(c: &[f64]) -> Vec<f64> {
-    let first = c.iter().position(|&v| v != 0.0).unwrap_or(c.len().saturating_sub(1));
+    let first = c
+        .iter()
+        .position(|&v| v != 0.0)
+        .unwrap_or(c.len().saturating_sub(1));
     c[first..].to_vec()
 }
 
@@ -30,10 +33,14 @@ impl TransferFunction {
             ));
         }
         if num.iter().chain(den).any(|v| !v.is_finite()) {
-            return Err(SynthError::NonFinite("transfer function coefficients".into()));
+            return Err(SynthError::NonFinite(
+                "transfer function coefficients".into(),
+            ));
         }
         if den.iter().all(|&v| v == 0.0) {
-            return Err(SynthError::InvalidArgument("transfer function: denominator is zero".into()));
+            return Err(SynthError::InvalidArgument(
+                "transfer function: denominator is zero".into(),
+            ));
         }
         let num = trim_leading_zeros(num);
         let den = trim_leading_zeros(den);
@@ -70,7 +77,8 @@ impl TransferFunction {
 
 /// Evaluate a polynomial (highest power first) at `s`.
 pub fn horner(c: &[f64], s: Complex64) -> Complex64 {
-    c.iter().fold(Complex64::new(0.0, 0.0), |acc, &v| acc * s + v)
+    c.iter()
+        .fold(Complex64::new(0.0, 0.0), |acc, &v| acc * s + v)
 }
 
 /// A p×m matrix of SISO transfer functions, row-major.
@@ -84,7 +92,9 @@ impl TransferMatrix {
     pub fn new(rows: Vec<Vec<TransferFunction>>) -> Result<Self> {
         let m = rows.first().map_or(0, Vec::len);
         if rows.is_empty() || m == 0 {
-            return Err(SynthError::Dimension("transfer matrix must be at least 1×1".into()));
+            return Err(SynthError::Dimension(
+                "transfer matrix must be at least 1×1".into(),
+            ));
         }
         if let Some((i, r)) = rows.iter().enumerate().find(|(_, r)| r.len() != m) {
             return Err(SynthError::Dimension(format!(

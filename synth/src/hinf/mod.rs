@@ -1,0 +1,1 @@
+//! H∞ output-feedback synthesis and the paper's β iteration (to be written).
