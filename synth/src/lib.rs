@@ -5,6 +5,7 @@
 //! lives in a file of its own under [`linalg`], [`lti`], [`norms`], [`reduce`], [`delay`] and
 //! [`discretize`], opening with the paper or report it follows.
 
+pub mod control;
 pub mod delay;
 pub mod discretize;
 pub mod error;
@@ -15,6 +16,7 @@ pub mod lti;
 pub mod norms;
 pub mod plant;
 pub mod reduce;
+pub mod sim;
 pub mod types;
 
 pub use error::{Result, SynthError};
