@@ -11,14 +11,19 @@
 //!   `z₂ = x_s − W_T P_m (f_h + n_f W_T f_e)/n_p` with `x_s = W_T P_sE f̂_sa` and
 //!   `f_e = −E x_s`, the entry is `P_sE W_T (1 + n_f P_m E W_T² / n_p)`: the printed factor
 //!   carries an extra `P_sE W_T` (the second term of the sum was factored twice). The two agree
-//!   only when `E = 0`, which is why the design example (eq. 20, no z₂) is unaffected.
+//!   only when `E = 0`; the design example (eq. 20) has no position-transparency output, so it
+//!   is unaffected.
 //! * Reduction (v) below eq. 17 says "remove rows 3 and 4" for the actuator outputs; in
 //!   eqs. (13)–(15) those are rows 4 and 5 (rows 3 and 4 is the numbering of eq. 20).
 //! * The weights are renumbered between Sections II and III: in Section II W₂ weighs position
 //!   transparency and W₃ kinematic correspondence (both "low-pass"); in eq. 20 z₂ is kinematic
 //!   correspondence with W₂ and W₃, W₄ weigh the actuators.
+//!
 //! Everything else in (14)–(17) is consistent with Fig. 6 and is compared entry by entry, with
 //! one `W_T` per direction (`W_T²` = one trip each way).
+
+// Helpers outside #[test] functions unwrap too: a failure there is a test failure.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod common;
 
@@ -44,7 +49,11 @@ const FR_TOL: f64 = 1e-8;
 /// `max_ij |g − r| / ‖r‖_F`.
 fn rel_fr(g: &DMatrix<C>, r: &DMatrix<C>) -> f64 {
     assert_eq!(g.shape(), r.shape(), "response shapes differ");
-    let diff = g.iter().zip(r.iter()).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    let diff = g
+        .iter()
+        .zip(r.iter())
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
     diff / r.norm()
 }
 
@@ -57,13 +66,21 @@ fn jw(w: f64) -> C {
 
 #[test]
 fn presets_match_reference_plants() {
-    assert_eq!(plant::preset_names(), ["kappa1", "kappa2", "kappa3", "kappa4", "kappa5"]);
+    assert_eq!(
+        plant::preset_names(),
+        ["kappa1", "kappa2", "kappa3", "kappa4", "kappa5"]
+    );
     for name in plant::preset_names() {
         let fx = load(&reference_dir().join("paper").join(format!("{name}.json")));
         let reference = system(&fx["plant"]);
         let p = plant::build(&PlantConfig::preset(name).unwrap()).unwrap();
         let names = |key: &str| -> Vec<String> {
-            fx["signals"][key].as_array().unwrap().iter().map(|v| v.as_str().unwrap().to_string()).collect()
+            fx["signals"][key]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_str().unwrap().to_string())
+                .collect()
         };
         // The fixtures' w, u, y names are ours; z is named by description there.
         assert_eq!(p.w_names, names("w"), "{name}: w");
@@ -94,8 +111,22 @@ fn preset_parameters_are_the_assumed_table() {
     let p = &table["params"];
     let cfg = PlantConfig::preset("kappa1").unwrap();
     let f = |k: &str| p[k].as_f64().unwrap();
-    assert_eq!(cfg.master, Device { mass_kg: f("mm"), damping_n_s_per_m: f("bm"), stiffness_n_per_m: f("km") });
-    assert_eq!(cfg.slave, Device { mass_kg: f("ms"), damping_n_s_per_m: f("bs"), stiffness_n_per_m: f("ks") });
+    assert_eq!(
+        cfg.master,
+        Device {
+            mass_kg: f("mm"),
+            damping_n_s_per_m: f("bm"),
+            stiffness_n_per_m: f("km")
+        }
+    );
+    assert_eq!(
+        cfg.slave,
+        Device {
+            mass_kg: f("ms"),
+            damping_n_s_per_m: f("bs"),
+            stiffness_n_per_m: f("ks")
+        }
+    );
     assert_eq!((cfg.n_p, cfg.n_f), (f("np"), f("nf")));
     assert!(cfg.description.contains("ASSUMED"));
 }
@@ -114,20 +145,47 @@ fn full_config(ms_delay: Delay, sm_delay: Delay) -> PlantConfig {
     let mut cfg = PlantConfig::preset("kappa1").unwrap();
     cfg.sense_force_master = true;
     cfg.sense_force_slave = true;
-    cfg.master = Device { mass_kg: 0.5, damping_n_s_per_m: 20.0, stiffness_n_per_m: 400.0 };
-    cfg.hand = Impedance { stiffness_n_per_m: 150.0, damping_n_s_per_m: 3.0, mass_kg: 0.2 };
-    cfg.environment = Impedance { stiffness_n_per_m: 300.0, damping_n_s_per_m: 1.5, mass_kg: 0.05 };
+    cfg.master = Device {
+        mass_kg: 0.5,
+        damping_n_s_per_m: 20.0,
+        stiffness_n_per_m: 400.0,
+    };
+    cfg.hand = Impedance {
+        stiffness_n_per_m: 150.0,
+        damping_n_s_per_m: 3.0,
+        mass_kg: 0.2,
+    };
+    cfg.environment = Impedance {
+        stiffness_n_per_m: 300.0,
+        damping_n_s_per_m: 1.5,
+        mass_kg: 0.05,
+    };
     cfg.delay.master_to_slave = ms_delay;
     cfg.delay.slave_to_master = sm_delay;
     cfg.noise.force_master = Some(Weight::new(&[0.02, 0.2], &[1.0, 50.0]));
     cfg.noise.force_slave = Some(Weight::constant(0.005));
     cfg.noise.position_master = Some(Weight::new(&[2.5e-6, 2.5e-4], &[1.0, 300.0]));
     cfg.errors = vec![
-        ErrorOutput::new(ErrorKind::ForceTransparencyMaster, Weight::new(&[0.01, 2.0, 100.0], &[1.0, 50.0, 625.0])),
-        ErrorOutput::new(ErrorKind::PositionTransparencySlave, Weight::new(&[100.0, 800.0], &[1.0, 8.0])),
-        ErrorOutput::new(ErrorKind::KinematicCorrespondence, Weight::new(&[1.0, 80.0, 1600.0], &[1.0, 20.0, 100.0])),
-        ErrorOutput::new(ErrorKind::MasterEffort, Weight::new(&[0.07, 4.2], &[1.0, 150.0])),
-        ErrorOutput::new(ErrorKind::SlaveEffort, Weight::new(&[0.5, 27.5], &[1.0, 125.0])),
+        ErrorOutput::new(
+            ErrorKind::ForceTransparencyMaster,
+            Weight::new(&[0.01, 2.0, 100.0], &[1.0, 50.0, 625.0]),
+        ),
+        ErrorOutput::new(
+            ErrorKind::PositionTransparencySlave,
+            Weight::new(&[100.0, 800.0], &[1.0, 20.0]),
+        ),
+        ErrorOutput::new(
+            ErrorKind::KinematicCorrespondence,
+            Weight::new(&[1.0, 80.0, 1600.0], &[1.0, 20.0, 100.0]),
+        ),
+        ErrorOutput::new(
+            ErrorKind::MasterEffort,
+            Weight::new(&[0.07, 4.2], &[1.0, 150.0]),
+        ),
+        ErrorOutput::new(
+            ErrorKind::SlaveEffort,
+            Weight::new(&[0.5, 27.5], &[1.0, 125.0]),
+        ),
     ];
     cfg
 }
@@ -150,7 +208,12 @@ fn paper_plant(cfg: &PlantConfig, s: C, printed_z2_dcs: bool) -> DMatrix<C> {
     let (n_p, n_f) = (cfg.n_p, cfg.n_f);
     let dev = |d: &Device| quad(d.mass_kg, d.damping_n_s_per_m, d.stiffness_n_per_m, s).inv();
     let imp = |z: &Impedance| quad(z.mass_kg, z.damping_n_s_per_m, z.stiffness_n_per_m, s);
-    let (pm, ps, h, e) = (dev(&cfg.master), dev(&cfg.slave), imp(&cfg.hand), imp(&cfg.environment));
+    let (pm, ps, h, e) = (
+        dev(&cfg.master),
+        dev(&cfg.slave),
+        imp(&cfg.hand),
+        imp(&cfg.environment),
+    );
     let one = C::new(1.0, 0.0);
     let zero = C::new(0.0, 0.0);
     let pmh = pm / (one + pm * h);
@@ -214,39 +277,76 @@ fn paper_plant(cfg: &PlantConfig, s: C, printed_z2_dcs: bool) -> DMatrix<C> {
     })
 }
 
-const NO_DELAY: Delay = Delay { delay_s: 0.0, pade_order: 0 };
+const NO_DELAY: Delay = Delay {
+    delay_s: 0.0,
+    pade_order: 0,
+};
 
 #[test]
 fn general_plant_matches_paper_eqs_14_to_17() {
     let cases = [
         (NO_DELAY, NO_DELAY),
         // The paper's single W_T (same delay both ways) …
-        (Delay { delay_s: 0.02, pade_order: 3 }, Delay { delay_s: 0.02, pade_order: 3 }),
+        (
+            Delay {
+                delay_s: 0.02,
+                pade_order: 3,
+            },
+            Delay {
+                delay_s: 0.02,
+                pade_order: 3,
+            },
+        ),
         // … and different delays per direction.
-        (Delay { delay_s: 0.015, pade_order: 2 }, Delay { delay_s: 0.04, pade_order: 4 }),
+        (
+            Delay {
+                delay_s: 0.015,
+                pade_order: 2,
+            },
+            Delay {
+                delay_s: 0.04,
+                pade_order: 4,
+            },
+        ),
     ];
     for (ms, sm) in cases {
         let cfg = full_config(ms, sm);
         let p = plant::build(&cfg).unwrap();
         assert_eq!(
             p.w_names,
-            ["f_ha", "f_ea", "n_fm_hat", "n_fs_hat", "n_pm_hat", "n_ps_hat", "d_cm_hat", "d_cs_hat"]
+            [
+                "f_ha", "f_ea", "n_fm_hat", "n_fs_hat", "n_pm_hat", "n_ps_hat", "d_cm_hat",
+                "d_cs_hat"
+            ]
         );
         assert_eq!(p.y_names, ["f_h_meas", "f_e_meas", "x_m_meas", "x_s_meas"]);
         assert_eq!(p.z_names.len(), 5);
         assert_eq!((p.nmeas, p.ncon), (4, 2));
+        // Minimal by construction: W_cm, W_cs, W_fm, W_pm (1 each), the two sites and the
+        // master model in z₂ (2 each), W1 (2), W_z2 (1), W2 (2), W3, W4 (1 each) = 17, plus the
+        // Padé blocks of the command and of the expected master motion (master → slave) and of
+        // f_e and x_s (slave → master).
+        let q = |d: &Delay| if d.is_active() { d.pade_order } else { 0 };
+        assert_eq!(p.plant.nstates(), 17 + 2 * q(&ms) + 2 * q(&sm));
+        assert_eq!(p.order_before_minreal, p.plant.nstates());
         for w in [0.3, 3.0, 30.0, 300.0] {
             let g = freqresp(&p.plant, w).unwrap();
             let r = paper_plant(&cfg, jw(w), false);
             let e = rel_fr(&g, &r);
-            assert!(e <= FR_TOL, "delays {ms:?}/{sm:?} at {w} rad/s: relative error {e:e}");
+            assert!(
+                e <= FR_TOL,
+                "delays {ms:?}/{sm:?} at {w} rad/s: relative error {e:e}"
+            );
         }
     }
 }
 
 #[test]
 fn paper_eq14_typo_in_z2_slave_disturbance_entry() {
-    let d = Delay { delay_s: 0.02, pade_order: 3 };
+    let d = Delay {
+        delay_s: 0.02,
+        pade_order: 3,
+    };
     let cfg = full_config(d, d);
     let p = plant::build(&cfg).unwrap();
     let z2 = p.output_index("position_transparency_slave").unwrap();
@@ -259,13 +359,19 @@ fn paper_eq14_typo_in_z2_slave_disturbance_entry() {
             let ok = (g[(z2, j)] - derived[(z2, j)]).norm() / derived[(z2, j)].norm();
             let bad = (g[(z2, j)] - printed[(z2, j)]).norm() / printed[(z2, j)].norm();
             assert!(ok <= FR_TOL, "{input} at {w}: derived entry off by {ok:e}");
-            assert!(bad > 1e-3, "{input} at {w}: the printed entry should differ, got {bad:e}");
+            assert!(
+                bad > 1e-3,
+                "{input} at {w}: the printed entry should differ, got {bad:e}"
+            );
         }
     }
     // With E = 0 the printed and derived entries coincide (eq. 20's free-motion case).
     let mut free = cfg.clone();
     free.environment = Impedance::default();
-    let (a, b) = (paper_plant(&free, jw(3.0), false), paper_plant(&free, jw(3.0), true));
+    let (a, b) = (
+        paper_plant(&free, jw(3.0), false),
+        paper_plant(&free, jw(3.0), true),
+    );
     assert!(rel_fr(&a, &b) < 1e-15);
 }
 
@@ -315,7 +421,10 @@ fn check_ideal_law(cfg: &PlantConfig) {
     let k = ideal_controller(cfg);
     let cl = lft_lower(&p.plant, &k, p.nmeas, p.ncon).unwrap();
     let poles = eigenvalues(cl.a()).unwrap();
-    assert!(poles.iter().all(|l| l.re < 0.0), "ideal closed loop unstable: {poles:?}");
+    assert!(
+        poles.iter().all(|l| l.re < 0.0),
+        "ideal closed loop unstable: {poles:?}"
+    );
     // Transparency outputs z1..z3 from [f_ha, f_ea]; the reference scale is the same block of
     // the open loop (K = 0).
     let rows = [0, 1, 2];
@@ -328,7 +437,10 @@ fn check_ideal_law(cfg: &PlantConfig) {
         let go = freqresp(&open, w).unwrap();
         worst = worst.max(gc.norm() / go.norm());
     }
-    assert!(worst <= 1e-9, "ideal law leaves relative transparency error {worst:e}");
+    assert!(
+        worst <= 1e-9,
+        "ideal law leaves relative transparency error {worst:e}"
+    );
     // And the transparency is not trivially zero: the effort outputs are driven.
     let effort = freqresp(&cl.select(&[3, 4], &cols).unwrap(), 3.0).unwrap();
     assert!(effort.norm() > 1e-3);
@@ -341,10 +453,27 @@ fn ideal_law_eq5_is_transparent_for_proportional_devices() {
     let k = ideal_controller(&cfg);
     let n_m = cfg.master.mass_kg / cfg.slave.mass_kg;
     let (n_p, n_f) = (cfg.n_p, cfg.n_f);
-    let eq5 = DMatrix::from_row_slice(2, 4, &[0.0, n_f, 0.0, 0.0, 1.0 / (n_m * n_p), (n_f - n_m * n_p) / (n_m * n_p), 0.0, 0.0]);
+    let eq5 = DMatrix::from_row_slice(
+        2,
+        4,
+        &[
+            0.0,
+            n_f,
+            0.0,
+            0.0,
+            1.0 / (n_m * n_p),
+            (n_f - n_m * n_p) / (n_m * n_p),
+            0.0,
+            0.0,
+        ],
+    );
     for w in [0.1, 10.0, 1e3] {
         let kw = freqresp(&k, w).unwrap();
-        let e = kw.iter().zip(eq5.iter()).map(|(a, b)| (a - C::new(*b, 0.0)).norm()).fold(0.0, f64::max);
+        let e = kw
+            .iter()
+            .zip(eq5.iter())
+            .map(|(a, b)| (a - C::new(*b, 0.0)).norm())
+            .fold(0.0, f64::max);
         assert!(e <= 1e-12 * n_f, "K differs from eq. (5) by {e:e}");
     }
     check_ideal_law(&cfg);
@@ -353,7 +482,11 @@ fn ideal_law_eq5_is_transparent_for_proportional_devices() {
 #[test]
 fn ideal_law_is_transparent_for_dissimilar_devices() {
     // Devices that are not proportional: K = [0 n_f 0 0; R/n_p n_f R/n_p − 1 0 0] is dynamic.
-    check_ideal_law(&ideal_config(Device { mass_kg: 0.5, damping_n_s_per_m: 20.0, stiffness_n_per_m: 400.0 }));
+    check_ideal_law(&ideal_config(Device {
+        mass_kg: 0.5,
+        damping_n_s_per_m: 20.0,
+        stiffness_n_per_m: 400.0,
+    }));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -361,7 +494,10 @@ fn ideal_law_is_transparent_for_dissimilar_devices() {
 
 #[test]
 fn delay_aware_plant_builds_with_all_pass_delays() {
-    let d = Delay { delay_s: 0.02, pade_order: 2 };
+    let d = Delay {
+        delay_s: 0.02,
+        pade_order: 2,
+    };
     let mut cfg = PlantConfig::preset("kappa1").unwrap();
     cfg.delay.master_to_slave = d;
     cfg.delay.slave_to_master = d;
@@ -370,7 +506,10 @@ fn delay_aware_plant_builds_with_all_pass_delays() {
     // κ₁'s 12 states plus one Padé block (order 2) for each delayed signal: the command
     // f̂_sa + d_cs, and the measurements x_s and f_e sent back.
     assert_eq!(delayed.plant.nstates(), 12 + 3 * d.pade_order);
-    assert_eq!((delayed.w_names.clone(), delayed.y_names.clone()), (base.w_names.clone(), base.y_names.clone()));
+    assert_eq!(
+        (delayed.w_names.clone(), delayed.y_names.clone()),
+        (base.w_names.clone(), base.y_names.clone())
+    );
     assert_eq!(delayed.delay_master_to_slave, d);
     assert_eq!(delayed.delay_slave_to_master, d);
     // The Padé block itself is all-pass.
@@ -390,15 +529,29 @@ fn delay_aware_plant_builds_with_all_pass_delays() {
         let wt = pade(d.delay_s, d.pade_order).unwrap().eval(jw(w));
         let round_trip = gd[(y_xs, u_fsa)] / g0[(y_xs, u_fsa)];
         let one_way = gd[(z1, w_fea)] / g0[(z1, w_fea)];
-        assert!((round_trip.norm() - 1.0).abs() <= 1e-9, "round trip gain {}", round_trip.norm());
-        assert!((round_trip - wt * wt).norm() <= 1e-9, "round trip {round_trip} vs W_T² {}", wt * wt);
-        assert!((one_way - wt).norm() <= 1e-9, "one way {one_way} vs W_T {wt}");
+        assert!(
+            (round_trip.norm() - 1.0).abs() <= 1e-9,
+            "round trip gain {}",
+            round_trip.norm()
+        );
+        assert!(
+            (round_trip - wt * wt).norm() <= 1e-9,
+            "round trip {round_trip} vs W_T² {}",
+            wt * wt
+        );
+        assert!(
+            (one_way - wt).norm() <= 1e-9,
+            "one way {one_way} vs W_T {wt}"
+        );
     }
 }
 
 #[test]
 fn delay_aligned_kinematic_correspondence_delays_the_master_position() {
-    let d = Delay { delay_s: 0.03, pade_order: 3 };
+    let d = Delay {
+        delay_s: 0.03,
+        pade_order: 3,
+    };
     let mut cfg = PlantConfig::preset("kappa1").unwrap();
     cfg.delay.master_to_slave = d;
     cfg.errors[1].delay_aligned = true;
@@ -408,11 +561,15 @@ fn delay_aligned_kinematic_correspondence_delays_the_master_position() {
     let mut plain = PlantConfig::preset("kappa1").unwrap();
     plain.delay.master_to_slave = d;
     let q = plant::build(&plain).unwrap();
-    let (z2, f_ha) = (p.output_index("kinematic_correspondence").unwrap(), p.input_index("f_ha").unwrap());
+    let (z2, f_ha) = (
+        p.output_index("kinematic_correspondence").unwrap(),
+        p.input_index("f_ha").unwrap(),
+    );
     for w in [0.5, 5.0, 50.0] {
         let wt = pade(d.delay_s, d.pade_order).unwrap().eval(jw(w));
         // f_ha moves only the master: z₂ / f_ha = W₂ W_T P_mH aligned, W₂ P_mH otherwise.
-        let ratio = freqresp(&p.plant, w).unwrap()[(z2, f_ha)] / freqresp(&q.plant, w).unwrap()[(z2, f_ha)];
+        let ratio =
+            freqresp(&p.plant, w).unwrap()[(z2, f_ha)] / freqresp(&q.plant, w).unwrap()[(z2, f_ha)];
         assert!((ratio - wt).norm() <= 1e-9, "{ratio} vs {wt}");
     }
 }
@@ -421,7 +578,10 @@ fn delay_aligned_kinematic_correspondence_delays_the_master_position() {
 fn beta_scales_only_phi() {
     let p = plant::build(&PlantConfig::preset("kappa1").unwrap()).unwrap();
     let scaled = p.with_beta(0.25).unwrap();
-    let (g, gs) = (freqresp(&p.plant, 7.0).unwrap(), freqresp(&scaled, 7.0).unwrap());
+    let (g, gs) = (
+        freqresp(&p.plant, 7.0).unwrap(),
+        freqresp(&scaled, 7.0).unwrap(),
+    );
     for i in 0..g.nrows() {
         let f = if p.phi.contains(&i) { 0.25 } else { 1.0 };
         for j in 0..g.ncols() {
@@ -450,19 +610,35 @@ fn malformed_toml_is_a_parse_error_with_its_location() {
     assert!(e.to_string().contains("line"), "{e}");
     // A wrong type names the key.
     let e = err_of(&kappa1_text().replace("n_p = 10.0", "n_p = \"ten\""));
-    assert!(matches!(e, SynthError::Parse(_)) && e.to_string().contains("n_p"), "{e}");
+    assert!(
+        matches!(e, SynthError::Parse(_)) && e.to_string().contains("n_p"),
+        "{e}"
+    );
     // A misspelt key is named.
     let e = err_of(&kappa1_text().replace("mass_kg = 0.8", "mas_kg = 0.8"));
-    assert!(matches!(e, SynthError::Parse(_)) && e.to_string().contains("mas_kg"), "{e}");
+    assert!(
+        matches!(e, SynthError::Parse(_)) && e.to_string().contains("mas_kg"),
+        "{e}"
+    );
 }
 
 #[test]
 fn negative_mass_names_the_field() {
     let e = err_of(&kappa1_text().replace("mass_kg = 0.8", "mass_kg = -0.8"));
     assert!(matches!(e, SynthError::InvalidArgument(_)), "{e:?}");
-    assert!(e.to_string().contains("plant.master.mass_kg must be > 0"), "{e}");
-    let e = err_of(&kappa1_text().replace("[environment]               # E\nstiffness_n_per_m = 0.0", "[environment]\nstiffness_n_per_m = 1.0\nmass_kg = -1.0"));
-    assert!(e.to_string().contains("plant.environment.mass_kg must be >= 0"), "{e}");
+    assert!(
+        e.to_string().contains("plant.master.mass_kg must be > 0"),
+        "{e}"
+    );
+    let e = err_of(&kappa1_text().replace(
+        "[environment]               # E\nstiffness_n_per_m = 0.0",
+        "[environment]\nstiffness_n_per_m = 1.0\nmass_kg = -1.0",
+    ));
+    assert!(
+        e.to_string()
+            .contains("plant.environment.mass_kg must be >= 0"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -472,19 +648,34 @@ fn improper_weight_names_the_field() {
         "weight = { num = [1.0, 0.01, 2.0, 100.0], den = [1.0, 50.0, 625.0] }",
     );
     let e = err_of(&text);
-    assert!(e.to_string().contains("plant.errors[0].weight is improper"), "{e}");
+    assert!(
+        e.to_string().contains("plant.errors[0].weight is improper"),
+        "{e}"
+    );
     // An unstable weight too.
     let e = err_of(&kappa1_text().replace("den = [1.0, 150.0]", "den = [1.0, -150.0]"));
-    assert!(e.to_string().contains("plant.errors[2].weight has a pole"), "{e}");
+    assert!(
+        e.to_string().contains("plant.errors[2].weight has a pole"),
+        "{e}"
+    );
 }
 
 #[test]
 fn unknown_error_output_names_the_field() {
-    let e = err_of(&kappa1_text().replace("kind = \"kinematic_correspondence\"", "kind = \"position_tracking\""));
+    let e = err_of(&kappa1_text().replace(
+        "kind = \"kinematic_correspondence\"",
+        "kind = \"position_tracking\"",
+    ));
     assert!(matches!(e, SynthError::InvalidArgument(_)), "{e:?}");
     let msg = e.to_string();
-    assert!(msg.contains("plant.errors[1].kind") && msg.contains("position_tracking"), "{msg}");
-    assert!(msg.contains("kinematic_correspondence"), "the message lists the catalogue: {msg}");
+    assert!(
+        msg.contains("plant.errors[1].kind") && msg.contains("position_tracking"),
+        "{msg}"
+    );
+    assert!(
+        msg.contains("kinematic_correspondence"),
+        "the message lists the catalogue: {msg}"
+    );
 }
 
 #[test]
@@ -493,19 +684,31 @@ fn other_inconsistencies_are_rejected() {
         "master_to_slave = { delay_s = 0.0, pade_order = 0 }",
         "master_to_slave = { delay_s = 0.02, pade_order = 0 }",
     );
-    assert!(err_of(&delay).to_string().contains("plant.delay.master_to_slave.pade_order"));
+    assert!(err_of(&delay)
+        .to_string()
+        .contains("plant.delay.master_to_slave.pade_order"));
     let noise = kappa1_text().replace("[noise]", "[noise]\nforce_master = { num = [0.01] }");
-    assert!(err_of(&noise).to_string().contains("plant.noise.force_master is set but plant.sense_force_master is false"));
+    assert!(err_of(&noise)
+        .to_string()
+        .contains("plant.noise.force_master is set but plant.sense_force_master is false"));
     let twice = kappa1_text().replace("kind = \"slave_effort\"", "kind = \"master_effort\"");
     assert!(err_of(&twice).to_string().contains("plant.errors[3].kind"));
-    let aligned = kappa1_text().replace("kind = \"master_effort\"", "kind = \"master_effort\"\ndelay_aligned = true");
-    assert!(err_of(&aligned).to_string().contains("plant.errors[2].delay_aligned"));
+    let aligned = kappa1_text().replace(
+        "kind = \"master_effort\"",
+        "kind = \"master_effort\"\ndelay_aligned = true",
+    );
+    assert!(err_of(&aligned)
+        .to_string()
+        .contains("plant.errors[2].delay_aligned"));
     let e = PlantConfig::preset("kappa9").unwrap_err().to_string();
     assert!(e.contains("kappa9") && e.contains("kappa1"), "{e}");
     // build() validates configurations made in code, too.
     let mut cfg = PlantConfig::preset("kappa1").unwrap();
     cfg.slave.stiffness_n_per_m = f64::NAN;
-    assert!(plant::build(&cfg).unwrap_err().to_string().contains("plant.slave.stiffness_n_per_m"));
+    assert!(plant::build(&cfg)
+        .unwrap_err()
+        .to_string()
+        .contains("plant.slave.stiffness_n_per_m"));
 }
 
 #[test]

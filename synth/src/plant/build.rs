@@ -40,10 +40,14 @@ use crate::lti::minreal::minreal;
 use crate::{Continuous, Ss};
 
 /// Relative rank tolerance passed to [`minreal`]: a staircase singular value below
-/// `1e-10·max(‖A‖_F, ‖B‖_F)` (or `‖C‖_F` for observability) counts as zero. Far above rounding
-/// (the design-example plant has `‖A‖_F ≈ 10³`) and far below the smallest genuine coupling
-/// (the disturbance weight `W_cs = 0.001/(s+1)`, balanced by [`blocks::weight`]).
-pub const MINREAL_TOL: f64 = 1e-10;
+/// `1e-13·max(‖A‖_F, ‖B‖_F)` (or `‖C‖_F` for observability) counts as zero; about SLICOT
+/// `TB01PD`'s default `n²ε` for the orders met here. The interconnection is minimal by
+/// construction for every catalogue configuration, so `minreal` removes only what a
+/// configuration makes structurally redundant (a weight with a pole-zero cancellation, a zero
+/// weight with dynamics). A larger tolerance is harmful: the plant's couplings span many decades
+/// (noise weights of 10⁻⁶, `‖A‖_F ≈ 10³`), its staircase has genuine blocks with singular values
+/// near 10⁻¹⁰‖A‖, and zeroing them moved the κ₅ response by 10⁻⁸ at `tol = 10⁻¹⁰`.
+pub const MINREAL_TOL: f64 = 1e-13;
 
 /// The generalized plant with its signal bookkeeping.
 ///
@@ -105,12 +109,18 @@ impl TeleopPlant {
 
     /// Index of a named input among `[w; u]`.
     pub fn input_index(&self, name: &str) -> Option<usize> {
-        self.w_names.iter().chain(&self.u_names).position(|n| n == name)
+        self.w_names
+            .iter()
+            .chain(&self.u_names)
+            .position(|n| n == name)
     }
 
     /// Index of a named output among `[z; y]`.
     pub fn output_index(&self, name: &str) -> Option<usize> {
-        self.z_names.iter().chain(&self.y_names).position(|n| n == name)
+        self.z_names
+            .iter()
+            .chain(&self.y_names)
+            .position(|n| n == name)
     }
 }
 
@@ -148,7 +158,13 @@ impl Net {
     }
 
     /// `out = W input`, or `out = input` when there is no weight.
-    fn maybe_weighted(&mut self, out: &str, w: Option<&Weight>, input: &str, field: &str) -> Result<()> {
+    fn maybe_weighted(
+        &mut self,
+        out: &str,
+        w: Option<&Weight>,
+        input: &str,
+        field: &str,
+    ) -> Result<()> {
         match w {
             Some(w) => self.weighted(out, w, input, field),
             None => self.sum(out, &[(input, 1.0)]),
@@ -254,7 +270,12 @@ pub fn build(config: &PlantConfig) -> Result<TeleopPlant> {
 /// Exogenous forces, disturbances, both sites and the command link.
 fn wire_sites(net: &mut Net, cfg: &PlantConfig, inputs: &mut Inputs) -> Result<()> {
     let x = &cfg.exogenous;
-    net.maybe_weighted("f_ha:weighted", x.hand_force.as_ref(), "f_ha", "plant.exogenous.hand_force")?;
+    net.maybe_weighted(
+        "f_ha:weighted",
+        x.hand_force.as_ref(),
+        "f_ha",
+        "plant.exogenous.hand_force",
+    )?;
     net.maybe_weighted(
         "f_ea:weighted",
         x.environment_force.as_ref(),
@@ -263,22 +284,45 @@ fn wire_sites(net: &mut Net, cfg: &PlantConfig, inputs: &mut Inputs) -> Result<(
     )?;
     let d = &cfg.disturbance;
     // Master: the actuator applies the command plus its disturbance (remark 5).
-    if let Some(dm) =
-        net.with_additive("f_ma_act", "f_ma", d.master.as_ref(), "d_cm_hat", "plant.disturbance.master")?
-    {
+    if let Some(dm) = net.with_additive(
+        "f_ma_act",
+        "f_ma",
+        d.master.as_ref(),
+        "d_cm_hat",
+        "plant.disturbance.master",
+    )? {
         inputs.disturbance.push(dm);
     }
     let master = blocks::device_in_contact(&cfg.master, &cfg.hand)?;
-    net.block("master", &master, &["f_ma_act", "f_ha:weighted"], &["x_m", "f_h"])?;
+    net.block(
+        "master",
+        &master,
+        &["f_ma_act", "f_ha:weighted"],
+        &["x_m", "f_h"],
+    )?;
     // Slave: command plus disturbance, then the master → slave delay (eqs. 16–17).
-    if let Some(ds) =
-        net.with_additive("f_sa_cmd", "f_sa", d.slave.as_ref(), "d_cs_hat", "plant.disturbance.slave")?
-    {
+    if let Some(ds) = net.with_additive(
+        "f_sa_cmd",
+        "f_sa",
+        d.slave.as_ref(),
+        "d_cs_hat",
+        "plant.disturbance.slave",
+    )? {
         inputs.disturbance.push(ds);
     }
-    net.delayed("f_sa_act", &cfg.delay.master_to_slave, "f_sa_cmd", "delay master_to_slave: command")?;
+    net.delayed(
+        "f_sa_act",
+        &cfg.delay.master_to_slave,
+        "f_sa_cmd",
+        "delay master_to_slave: command",
+    )?;
     let slave = blocks::device_in_contact(&cfg.slave, &cfg.environment)?;
-    net.block("slave", &slave, &["f_sa_act", "f_ea:weighted"], &["x_s", "f_e"])?;
+    net.block(
+        "slave",
+        &slave,
+        &["f_sa_act", "f_ea:weighted"],
+        &["x_s", "f_e"],
+    )?;
     Ok(())
 }
 
@@ -286,7 +330,10 @@ fn wire_sites(net: &mut Net, cfg: &PlantConfig, inputs: &mut Inputs) -> Result<(
 fn needs_force_back(cfg: &PlantConfig, kinds: &[ErrorKind]) -> bool {
     cfg.sense_force_slave
         || kinds.iter().any(|k| {
-            matches!(k, ErrorKind::ForceTransparencyMaster | ErrorKind::PositionTransparencySlave)
+            matches!(
+                k,
+                ErrorKind::ForceTransparencyMaster | ErrorKind::PositionTransparencySlave
+            )
         })
 }
 
@@ -305,30 +352,50 @@ fn wire_measurements(
     }
     if cfg.sense_force_master {
         let field = "plant.noise.force_master";
-        if let Some(i) = net.with_additive("f_h_meas", "f_h", n.force_master.as_ref(), "n_fm_hat", field)? {
+        if let Some(i) = net.with_additive(
+            "f_h_meas",
+            "f_h",
+            n.force_master.as_ref(),
+            "n_fm_hat",
+            field,
+        )? {
             inputs.noise_force.push(i);
         }
         y.push("f_h_meas".to_string());
     }
     if cfg.sense_force_slave {
         let field = "plant.noise.force_slave";
-        if let Some(i) =
-            net.with_additive("f_e_meas", "f_e_back", n.force_slave.as_ref(), "n_fs_hat", field)?
-        {
+        if let Some(i) = net.with_additive(
+            "f_e_meas",
+            "f_e_back",
+            n.force_slave.as_ref(),
+            "n_fs_hat",
+            field,
+        )? {
             inputs.noise_force.push(i);
         }
         y.push("f_e_meas".to_string());
     }
     let field = "plant.noise.position_master";
-    if let Some(i) = net.with_additive("x_m_meas", "x_m", n.position_master.as_ref(), "n_pm_hat", field)? {
+    if let Some(i) = net.with_additive(
+        "x_m_meas",
+        "x_m",
+        n.position_master.as_ref(),
+        "n_pm_hat",
+        field,
+    )? {
         inputs.noise_position.push(i);
     }
     y.push("x_m_meas".to_string());
     net.delayed("x_s_back", sm, "x_s", "delay slave_to_master: x_s")?;
     let field = "plant.noise.position_slave";
-    if let Some(i) =
-        net.with_additive("x_s_meas", "x_s_back", n.position_slave.as_ref(), "n_ps_hat", field)?
-    {
+    if let Some(i) = net.with_additive(
+        "x_s_meas",
+        "x_s_back",
+        n.position_slave.as_ref(),
+        "n_ps_hat",
+        field,
+    )? {
         inputs.noise_position.push(i);
     }
     y.push("x_s_meas".to_string());
@@ -351,8 +418,16 @@ fn wire_errors(net: &mut Net, cfg: &PlantConfig, kinds: &[ErrorKind]) -> Result<
                 net.sum("q_expected", &[("f_h", 1.0), ("f_e_back", cfg.n_f)])?;
                 let model = blocks::device(&cfg.master)?;
                 net.block("master model", &model, &["q_expected"], &["x_m_expected"])?;
-                net.delayed("x_m_expected_at_slave", ms, "x_m_expected", "delay master_to_slave: expected x_m")?;
-                net.sum(&raw, &[("x_s", 1.0), ("x_m_expected_at_slave", -1.0 / cfg.n_p)])?;
+                net.delayed(
+                    "x_m_expected_at_slave",
+                    ms,
+                    "x_m_expected",
+                    "delay master_to_slave: expected x_m",
+                )?;
+                net.sum(
+                    &raw,
+                    &[("x_s", 1.0), ("x_m_expected_at_slave", -1.0 / cfg.n_p)],
+                )?;
             }
             ErrorKind::KinematicCorrespondence => {
                 let xm = if e.delay_aligned {

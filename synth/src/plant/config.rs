@@ -167,13 +167,16 @@ impl ErrorKind {
 
     /// Parse a configuration name; `field` names it in the error.
     pub fn parse(name: &str, field: &str) -> Result<Self> {
-        Self::ALL.into_iter().find(|k| k.as_str() == name).ok_or_else(|| {
-            let known: Vec<&str> = Self::ALL.iter().map(|k| k.as_str()).collect();
-            SynthError::InvalidArgument(format!(
-                "{field}: unknown error output \"{name}\" (expected one of {})",
-                known.join(", ")
-            ))
-        })
+        Self::ALL
+            .into_iter()
+            .find(|k| k.as_str() == name)
+            .ok_or_else(|| {
+                let known: Vec<&str> = Self::ALL.iter().map(|k| k.as_str()).collect();
+                SynthError::InvalidArgument(format!(
+                    "{field}: unknown error output \"{name}\" (expected one of {})",
+                    known.join(", ")
+                ))
+            })
     }
 }
 
@@ -307,7 +310,12 @@ impl Impedance {
             non_negative,
             ">= 0",
         )?;
-        check_value(&format!("{path}.mass_kg"), self.mass_kg, non_negative, ">= 0")
+        check_value(
+            &format!("{path}.mass_kg"),
+            self.mass_kg,
+            non_negative,
+            ">= 0",
+        )
     }
 }
 
@@ -316,7 +324,12 @@ pub const MAX_PADE_ORDER: usize = 10;
 
 impl Delay {
     fn validate(&self, path: &str) -> Result<()> {
-        check_value(&format!("{path}.delay_s"), self.delay_s, non_negative, ">= 0")?;
+        check_value(
+            &format!("{path}.delay_s"),
+            self.delay_s,
+            non_negative,
+            ">= 0",
+        )?;
         if self.is_active() && !(1..=MAX_PADE_ORDER).contains(&self.pade_order) {
             return Err(SynthError::InvalidArgument(format!(
                 "{path}.pade_order must be in 1..={MAX_PADE_ORDER} when delay_s > 0, got {}",
@@ -377,8 +390,12 @@ impl PlantConfig {
         self.slave.validate("plant.slave")?;
         self.hand.validate("plant.hand")?;
         self.environment.validate("plant.environment")?;
-        self.delay.master_to_slave.validate("plant.delay.master_to_slave")?;
-        self.delay.slave_to_master.validate("plant.delay.slave_to_master")?;
+        self.delay
+            .master_to_slave
+            .validate("plant.delay.master_to_slave")?;
+        self.delay
+            .slave_to_master
+            .validate("plant.delay.slave_to_master")?;
         self.validate_input_weights()?;
         self.validate_errors()
     }
@@ -386,11 +403,22 @@ impl PlantConfig {
     fn validate_input_weights(&self) -> Result<()> {
         let x = &self.exogenous;
         check_weight("plant.exogenous.hand_force", x.hand_force.as_ref())?;
-        check_weight("plant.exogenous.environment_force", x.environment_force.as_ref())?;
+        check_weight(
+            "plant.exogenous.environment_force",
+            x.environment_force.as_ref(),
+        )?;
         let n = &self.noise;
         for (field, w, sensed) in [
-            ("plant.noise.force_master", &n.force_master, self.sense_force_master),
-            ("plant.noise.force_slave", &n.force_slave, self.sense_force_slave),
+            (
+                "plant.noise.force_master",
+                &n.force_master,
+                self.sense_force_master,
+            ),
+            (
+                "plant.noise.force_slave",
+                &n.force_slave,
+                self.sense_force_slave,
+            ),
         ] {
             if w.is_some() && !sensed {
                 let site = &field["plant.noise.force_".len()..];

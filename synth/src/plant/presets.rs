@@ -34,5 +34,8 @@ pub fn preset_names() -> Vec<&'static str> {
 
 /// The TOML text of preset `name`, or `None` if there is no such preset.
 pub fn preset_toml(name: &str) -> Option<&'static str> {
-    PRESETS.iter().find(|(n, _)| *n == name).map(|(_, text)| *text)
+    PRESETS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, text)| *text)
 }

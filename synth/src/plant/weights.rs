@@ -129,13 +129,18 @@ impl Weight {
 
 /// Coefficients without leading zeros (at least one kept).
 fn trim(c: &[f64]) -> &[f64] {
-    let first = c.iter().position(|&v| v != 0.0).unwrap_or(c.len().saturating_sub(1));
+    let first = c
+        .iter()
+        .position(|&v| v != 0.0)
+        .unwrap_or(c.len().saturating_sub(1));
     &c[first..]
 }
 
 /// Degree of a polynomial, `None` when it is identically zero.
 fn degree(c: &[f64]) -> Option<usize> {
-    c.iter().position(|&v| v != 0.0).map(|first| c.len() - 1 - first)
+    c.iter()
+        .position(|&v| v != 0.0)
+        .map(|first| c.len() - 1 - first)
 }
 
 #[cfg(test)]
@@ -152,7 +157,10 @@ mod tests {
     #[test]
     fn unstable_weight_is_rejected() {
         let w = Weight::new(&[1.0], &[1.0, -2.0]);
-        let e = w.check("plant.noise.position_master").unwrap_err().to_string();
+        let e = w
+            .check("plant.noise.position_master")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("plant.noise.position_master has a pole"), "{e}");
     }
 
@@ -162,6 +170,8 @@ mod tests {
         assert!(Weight::new(&[0.0], &[1.0, 1.0]).is_zero());
         assert!(Weight::constant(2.5e-6).check("w").is_ok());
         // Leading zeros of the numerator do not count toward its degree.
-        assert!(Weight::new(&[0.0, 0.0, 1.0], &[1.0, 1.0]).check("w").is_ok());
+        assert!(Weight::new(&[0.0, 0.0, 1.0], &[1.0, 1.0])
+            .check("w")
+            .is_ok());
     }
 }
