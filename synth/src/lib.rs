@@ -15,6 +15,7 @@ pub mod linalg;
 pub mod lti;
 pub mod norms;
 pub mod plant;
+pub mod plot;
 pub mod reduce;
 pub mod sim;
 pub mod types;
