@@ -2,8 +2,12 @@
 //! and the simulator own timing, I/O and safety around them (the copper-rs split of algorithm
 //! and runtime wrapper).
 
+pub mod ideal_law;
+pub mod position_pd;
 pub mod state_space;
 
+pub use ideal_law::IdealLaw;
+pub use position_pd::PositionPd;
 pub use state_space::StateSpaceController;
 
 use crate::error::Result;

@@ -1,0 +1,106 @@
+//! Position–position PD, the classical bilateral baseline: a virtual spring–damper couples the
+//! scaled master position to the slave, and the master feels the coupling force scaled by n_f.
+//!
+//! ```text
+//! e    = x_m / n_p − x_s
+//! f_sa = k_p e + k_d ė
+//! f_ma = −n_f (k_p e + k_d ė)
+//! ```
+//! `ė` is a backward difference through a first-order low-pass at `cutoff_rad_s` (Tustin), so
+//! the D term does not amplify quantization noise.
+
+use crate::error::{Result, SynthError};
+
+use super::Controller;
+
+/// Inputs `[x_m, x_s]`, outputs `[f_ma, f_sa]`.
+#[derive(Clone, Debug)]
+pub struct PositionPd {
+    kp_n_per_m: f64,
+    kd_n_s_per_m: f64,
+    n_p: f64,
+    n_f: f64,
+    ts_s: f64,
+    alpha: f64,
+    last_e: Option<f64>,
+    de: f64,
+}
+
+impl PositionPd {
+    /// Gains on the slave-side error, scalings, sample time and derivative filter cutoff.
+    pub fn new(
+        kp_n_per_m: f64,
+        kd_n_s_per_m: f64,
+        n_p: f64,
+        n_f: f64,
+        ts_s: f64,
+        cutoff_rad_s: f64,
+    ) -> Result<Self> {
+        for (name, v) in [("k_p", kp_n_per_m), ("k_d", kd_n_s_per_m)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(SynthError::InvalidArgument(format!(
+                    "position PD: {name} must be ≥ 0, got {v}"
+                )));
+            }
+        }
+        for (name, v) in [
+            ("n_p", n_p),
+            ("n_f", n_f),
+            ("ts", ts_s),
+            ("cutoff", cutoff_rad_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(SynthError::InvalidArgument(format!(
+                    "position PD: {name} must be > 0, got {v}"
+                )));
+            }
+        }
+        // Tustin low-pass: y_k = a y_{k-1} + (1 − a)·x_k with a = (2 − ωT)/(2 + ωT).
+        let wt = cutoff_rad_s * ts_s;
+        let alpha = (2.0 - wt) / (2.0 + wt);
+        Ok(Self {
+            kp_n_per_m,
+            kd_n_s_per_m,
+            n_p,
+            n_f,
+            ts_s,
+            alpha,
+            last_e: None,
+            de: 0.0,
+        })
+    }
+}
+
+impl Controller for PositionPd {
+    fn name(&self) -> &str {
+        "position-position PD"
+    }
+    fn ninputs(&self) -> usize {
+        2
+    }
+    fn noutputs(&self) -> usize {
+        2
+    }
+    fn step(&mut self, y: &[f64], u: &mut [f64]) -> Result<()> {
+        let ulen = u.len();
+        let ([x_m, x_s], [f_ma, f_sa]) = (y, u) else {
+            return Err(SynthError::Dimension(format!(
+                "position PD takes y = [x_m, x_s] and gives u = [f_ma, f_sa]; got {} and {}",
+                y.len(),
+                ulen
+            )));
+        };
+        let e = *x_m / self.n_p - *x_s;
+        let raw = self.last_e.map_or(0.0, |last| (e - last) / self.ts_s);
+        self.de = self.alpha * self.de + (1.0 - self.alpha) * raw;
+        self.last_e = Some(e);
+        let coupling = self.kp_n_per_m * e + self.kd_n_s_per_m * self.de;
+        *f_sa = coupling;
+        *f_ma = -self.n_f * coupling;
+        Ok(())
+    }
+    fn reset(&mut self) {
+        self.last_e = None;
+        self.de = 0.0;
+    }
+}

@@ -1,0 +1,82 @@
+//! The simulator against what can be known without it: the ideal law's exact scaling with
+//! undelayed force measurements, determinism, and divergence being caught rather than silent.
+
+use teleop_synth::control::{IdealLaw, PositionPd};
+use teleop_synth::sim::{simulate, Environment, Operator, Scenario, SignalLayout, SimSetup};
+
+fn names(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+fn push_scenario(env: Environment) -> Scenario {
+    Scenario {
+        duration_s: 2.0,
+        operator: Operator::Force {
+            force: vec![[0.0, 0.0], [0.2, 2.0], [2.0, 2.0]],
+        },
+        environment: env,
+        master: teleop_synth::sim::Device::PAPER_MASTER,
+        slave: teleop_synth::sim::Device::PAPER_SLAVE,
+        force_limit_n: None,
+    }
+}
+
+/// Eq. (5) with the assumed devices (master = 4 × slave in every coefficient, n_f = n_m n_p)
+/// gives x_m = n_p x_s and f_ma = n_f f_e. The only error is that the sampled law holds forces
+/// over a period while the hand force ramps and the wall force varies: O(Ts) small.
+#[test]
+fn ideal_law_scales_motion_and_force_without_delay() {
+    let layout =
+        SignalLayout::from_names(&names(&["f_h", "f_e"]), &names(&["f_ma", "f_sa"])).unwrap();
+    let setup = SimSetup {
+        substeps: 8,
+        ..SimSetup::with_delay(1e-4, 0.0, layout).unwrap()
+    };
+    let wall = Environment::Wall {
+        position_m: 0.0001,
+        stiffness_n_per_m: 500.0,
+        damping_n_s_per_m: 0.0,
+    };
+    let mut k = IdealLaw::new(40.0, 10.0, 4.0).unwrap();
+    let tr = simulate(&setup, &push_scenario(wall), &mut k).unwrap();
+    assert!(tr.diverged_at_s.is_none());
+    let peak_x_m = tr.x_m_m.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    assert!(peak_x_m > 1e-3, "the hand moved the master: {peak_x_m}");
+    let rel_track = tr.position_tracking_rms_m(10.0) / peak_x_m;
+    assert!(rel_track < 2e-3, "x_m − n_p x_s relative rms {rel_track}");
+    let scale = tr
+        .force_scale_achieved(0.01)
+        .expect("the slave touched the wall");
+    assert!((scale - 40.0).abs() < 0.05, "force scale {scale}");
+}
+
+#[test]
+fn same_inputs_give_the_same_trace() {
+    let layout = SignalLayout::positions_only();
+    let setup = SimSetup::with_delay(1e-3, 0.02, layout).unwrap();
+    let run = || {
+        let mut k = PositionPd::new(300.0, 5.0, 10.0, 40.0, 1e-3, 200.0).unwrap();
+        simulate(&setup, &Scenario::free_then_wall(), &mut k).unwrap()
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a.len(), 5000);
+    assert_eq!(a.x_s_m, b.x_s_m);
+    assert_eq!(a.f_ma_n, b.f_ma_n);
+    // Delay shows up as exactly d samples between command and application.
+    let d = 20;
+    assert!((d..a.len()).all(|i| a.f_sa_n[i] == a.f_sa_cmd_n[i - d].clamp(-50.0, 50.0)));
+}
+
+/// A stiff position coupling with a 100 ms round trip oscillates and grows; the simulator must
+/// say so (stop and mark the time) instead of returning garbage.
+#[test]
+fn divergence_is_detected() {
+    let layout = SignalLayout::positions_only();
+    let setup = SimSetup::with_delay(1e-3, 0.05, layout).unwrap();
+    let mut scenario = push_scenario(Environment::Free);
+    scenario.duration_s = 30.0;
+    let mut k = PositionPd::new(20000.0, 0.0, 10.0, 40.0, 1e-3, 200.0).unwrap();
+    let tr = simulate(&setup, &scenario, &mut k).unwrap();
+    let t = tr.diverged_at_s.expect("diverged");
+    assert!(t < 30.0 && tr.len() < 30000);
+}
