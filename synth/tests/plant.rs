@@ -36,6 +36,7 @@ use teleop_synth::linalg::eig::eigenvalues;
 use teleop_synth::lti::lft::lft_lower;
 use teleop_synth::lti::tf2ss::tfm2ss;
 use teleop_synth::norms::freqresp::{freqresp, logspace};
+use teleop_synth::norms::hinf::hinf_norm;
 use teleop_synth::plant::{
     self, Delay, Device, ErrorKind, ErrorOutput, Impedance, PlantConfig, Weight,
 };
@@ -440,6 +441,13 @@ fn check_ideal_law(cfg: &PlantConfig) {
     assert!(
         worst <= 1e-9,
         "ideal law leaves relative transparency error {worst:e}"
+    );
+    // The same through the H∞ norm itself (Bruinsma–Steinbuch), not only on the grid.
+    let closed_norm = hinf_norm(&closed, 1e-6).unwrap().norm;
+    let open_norm = hinf_norm(&open, 1e-6).unwrap().norm;
+    assert!(
+        closed_norm <= 1e-9 * open_norm,
+        "‖T(f_ha, f_ea → z1..z3)‖∞ = {closed_norm:e} vs open loop {open_norm:e}"
     );
     // And the transparency is not trivially zero: the effort outputs are driven.
     let effort = freqresp(&cl.select(&[3, 4], &cols).unwrap(), 3.0).unwrap();
