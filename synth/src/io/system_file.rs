@@ -4,7 +4,8 @@
 //!
 //! `d` is always required, so the input and output counts are known when n = 0; with n = 0,
 //! `a` and `b` may be `[]` and `c` may be `[]` or p empty rows. Every error names the field and
-//! the shape that was expected.
+//! the shape that was expected. A document whose system sits under a `"system"` or `"plant"`
+//! key (as in the reference fixtures) is read from there.
 
 use nalgebra::DMatrix;
 use serde_json::{Map, Value};
@@ -103,6 +104,14 @@ pub fn system_from_json(v: &Value) -> Result<SystemFile> {
             kind(v)
         ))
     })?;
+    if !obj.contains_key("a") {
+        let inner = ["system", "plant"]
+            .iter()
+            .find_map(|k| obj.get(*k).filter(|x| x.is_object()));
+        if let Some(inner) = inner {
+            return system_from_json(inner);
+        }
+    }
     let d = matrix_field(obj, "d", 0)?;
     let (p, m) = d.shape();
     let a = matrix_field(obj, "a", 0)?;
@@ -213,6 +222,8 @@ mod tests {
         assert_eq!((s.nstates(), s.ninputs(), s.noutputs()), (0, 3, 2));
         let text = r#"{"a": [], "b": [], "c": [], "d": [[1]]}"#;
         assert!(system_from_str(text).is_ok());
+        let nested = r#"{"name": "x", "system": {"a": [], "b": [], "c": [], "d": [[1]]}}"#;
+        assert!(system_from_str(nested).is_ok());
     }
 
     #[test]

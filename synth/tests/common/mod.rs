@@ -2,7 +2,7 @@
 //! turn its JSON into nalgebra matrices and systems.
 //!
 //! The fixtures are required: a missing reference directory is a test failure, never a skip.
-#![allow(dead_code)]
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::path::{Path, PathBuf};
 
@@ -34,7 +34,15 @@ pub fn fixtures(sub: &str) -> Vec<(String, Value)> {
         .collect();
     paths.sort();
     assert!(!paths.is_empty(), "no fixtures in {}", dir.display());
-    paths.into_iter().map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), load(&p))).collect()
+    paths
+        .into_iter()
+        .map(|p| {
+            (
+                p.file_name().unwrap().to_string_lossy().into_owned(),
+                load(&p),
+            )
+        })
+        .collect()
 }
 
 /// Parse one JSON file.
@@ -47,13 +55,19 @@ pub fn load(path: &Path) -> Value {
 pub fn matrix(v: &Value) -> DMatrix<f64> {
     let rows = v.as_array().expect("matrix must be an array of rows");
     let r = rows.len();
-    let c = rows.first().map_or(0, |row| row.as_array().expect("row").len());
+    let c = rows
+        .first()
+        .map_or(0, |row| row.as_array().expect("row").len());
     DMatrix::from_fn(r, c, |i, j| rows[i][j].as_f64().expect("number"))
 }
 
 /// A vector of numbers.
 pub fn vector(v: &Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(|x| x.as_f64().expect("number")).collect()
+    v.as_array()
+        .expect("array")
+        .iter()
+        .map(|x| x.as_f64().expect("number"))
+        .collect()
 }
 
 /// A continuous system `{"a","b","c","d"}`, shaping empty blocks from `d` and `a`.
@@ -62,9 +76,20 @@ pub fn system(v: &Value) -> Ss {
     let a = matrix(&v["a"]);
     let n = a.nrows();
     let (p, m) = d.shape();
-    let fix = |mat: DMatrix<f64>, r: usize, c: usize| if mat.is_empty() { DMatrix::zeros(r, c) } else { mat };
-    Ss::new(fix(a, n, n), fix(matrix(&v["b"]), n, m), fix(matrix(&v["c"]), p, n), d)
-        .expect("fixture system is well formed")
+    let fix = |mat: DMatrix<f64>, r: usize, c: usize| {
+        if mat.is_empty() {
+            DMatrix::zeros(r, c)
+        } else {
+            mat
+        }
+    };
+    Ss::new(
+        fix(a, n, n),
+        fix(matrix(&v["b"]), n, m),
+        fix(matrix(&v["c"]), p, n),
+        d,
+    )
+    .expect("fixture system is well formed")
 }
 
 /// Relative difference |a − b| / max(|b|, floor).

@@ -1,0 +1,60 @@
+//! Command-line interface: one file per subcommand. Errors print with their whole cause chain;
+//! bad input (a malformed or missing file, an invalid argument) exits with status 2, any other
+//! failure with 1, as clap does for usage errors.
+
+mod balred;
+mod c2d;
+mod hinfnorm;
+mod output;
+mod pade;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+pub use output::BadInput;
+
+/// H∞ design tools for bilateral teleoperation (Yan & Salcudean, 1996).
+///
+/// System files are JSON: {"a": n×n, "b": n×m, "c": p×n, "d": p×m} as row-major nested arrays,
+/// with "ts" (seconds) added for discrete time. Every subcommand takes --json for machine output.
+#[derive(Debug, Parser)]
+#[command(name = "teleop-synth", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// H∞ norm and peak frequency of a stable continuous or discrete system.
+    Hinfnorm(hinfnorm::Args),
+    /// Balanced truncation to a given order (square-root method; unstable part kept).
+    Balred(balred::Args),
+    /// Discretize a continuous system (Tustin, optionally prewarped, or zero-order hold).
+    C2d(c2d::Args),
+    /// Padé approximant of the delay e^{-sT}.
+    Pade(pade::Args),
+}
+
+/// Parse the arguments, run the subcommand, map errors to exit codes.
+pub fn run() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Hinfnorm(a) => hinfnorm::run(&a),
+        Command::Balred(a) => balred::run(&a),
+        Command::C2d(a) => c2d::run(&a),
+        Command::Pade(a) => pade::run(&a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            if e.chain().any(|c| c.downcast_ref::<BadInput>().is_some()) {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
