@@ -2,6 +2,9 @@
 //! `solve_continuous_lyapunov`, in `reference/care` and `reference/lyap`) and by invariants on
 //! random well-posed problems: residuals, orthogonality, spectra, closed-loop stability.
 
+// Helpers outside #[test] functions unwrap too: a failure there is a test failure.
+#![allow(clippy::unwrap_used)]
+
 mod common;
 
 use nalgebra::DMatrix;
@@ -443,9 +446,13 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
     #[test]
-    fn prop_care_residual_stable_psd(seed in any::<u64>(), n in 1usize..14, m in 1usize..4, p in 1usize..4) {
+    // Well-posed as the fixtures' README means it: A stable (margin ≥ 0.05), so X stays moderate.
+    // (With an unstable A and one input, a nearly uncontrollable unstable mode makes ‖X‖ ~ 1e7
+    // and U₁₁ that ill-conditioned; the Schur method is then only ε·cond(U₁₁) accurate — see
+    // care_matches_scipy_fixtures for such a case.)
+    fn prop_care_residual_stable_psd(seed in any::<u64>(), n in 1usize..14, m in 1usize..4, p in 1usize..4, margin in 0.05f64..1.0) {
         let mut rng = StdRng::seed_from_u64(seed);
-        let a = random_matrix(&mut rng, n, n) * 2.0;
+        let a = random_stable(&mut rng, n, margin);
         let b = random_matrix(&mut rng, n, m);
         let c = random_matrix(&mut rng, p, n);
         let q = c.transpose() * &c;

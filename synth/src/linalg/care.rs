@@ -88,7 +88,7 @@ fn balance_scaling(m: &DMatrix<f64>) -> Vec<f64> {
     let mut d = vec![1.0; n];
     for _ in 0..BALANCE_SWEEPS {
         let mut converged = true;
-        for i in 0..n {
+        for (i, di) in d.iter_mut().enumerate() {
             let mut c = m.column(i).norm();
             let mut r = m.row(i).norm();
             if c == 0.0 || r == 0.0 {
@@ -113,7 +113,7 @@ fn balance_scaling(m: &DMatrix<f64>) -> Vec<f64> {
             if c + r >= 0.95 * s {
                 continue;
             }
-            d[i] *= f;
+            *di *= f;
             converged = false;
             m.row_mut(i).scale_mut(1.0 / f);
             m.column_mut(i).scale_mut(f);

@@ -8,13 +8,19 @@
 //! - a swap involving a 2×2 block solves the small Sylvester equation `T₁₁ X − X T₂₂ = T₁₂`
 //!   (`dlasy2`), takes the orthogonal factor `V` of a QR factorization of `[−X; I]`, and applies
 //!   `Vᵀ T V`. The swap is accepted only if the would-be-zero block of `Vᵀ D V` is below
-//!   `10 ε ‖D‖_max` (the weak test of `dlaexc`) and `V D̃ Vᵀ` reproduces `D` to the same threshold
-//!   (the strong test of Bai & Demmel §4); otherwise the eigenvalues are too close to be
-//!   separated and [`SynthError::Singular`] is returned;
+//!   `10 ε ‖D‖_max` (the weak test of `dlaexc`) and `V D̃ Vᵀ` reproduces `D` to
+//!   `20 ε ‖D‖_F` (the strong test of Bai & Demmel §4, with the threshold LAPACK `dtgex2`
+//!   uses); otherwise the eigenvalues are too close to be separated and
+//!   [`SynthError::Singular`] is returned;
 //! - every new 2×2 block is re-standardized (`dlanv2`: equal diagonal, off-diagonal entries of
 //!   opposite sign, or split into two 1×1 blocks if its eigenvalues became real).
 //!
 //! The Schur form itself comes from [`crate::linalg::eig::real_schur`] (capped iterations).
+//! nalgebra's QR iteration has no exceptional shifts and, rarely, stagnates on a matrix that an
+//! orthogonal similarity of it would not stall on (seen on about one balanced Hamiltonian in
+//! 5000 random CAREs); [`schur_with_retry`] then retries on `P A P` (`P` the reversal
+//! permutation: exact) and on `H A H` (`H` a fixed Householder reflection: backward stable) and
+//! maps the Schur vectors back.
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
@@ -27,6 +33,38 @@ use crate::linalg::sylvester::{get_block, solve_block};
 const EPS: f64 = f64::EPSILON;
 /// LAPACK `dlamch('S') / dlamch('P')`.
 const SMLNUM: f64 = f64::MIN_POSITIVE / f64::EPSILON;
+
+/// `P M P` for the reversal permutation `P` (rows and columns reversed).
+fn reverse_both(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let (r, c) = m.shape();
+    DMatrix::from_fn(r, c, |i, j| m[(r - 1 - i, c - 1 - j)])
+}
+
+/// The real Schur form of `a`, retried on orthogonally similar matrices if nalgebra's QR
+/// iteration stagnates (see the module notes). Errors as [`real_schur`].
+pub(crate) fn schur_with_retry(a: &DMatrix<f64>) -> Result<RealSchur> {
+    let first = match real_schur(a) {
+        Err(SynthError::NoConvergence { .. }) => None,
+        other => Some(other),
+    };
+    if let Some(result) = first {
+        return result;
+    }
+    let n = a.nrows();
+    // A = P (P A P) P = (P Z) T (P Z)ᵀ.
+    if let Ok(rs) = real_schur(&reverse_both(a)) {
+        let z = DMatrix::from_fn(n, n, |i, j| rs.z[(n - 1 - i, j)]);
+        return Ok(RealSchur { t: rs.t, z });
+    }
+    // H = I − 2 v vᵀ / vᵀv with v = (1, 2, …, n): A = H (H A H) H = (H Z) T (H Z)ᵀ.
+    let v = nalgebra::DVector::from_fn(n, |i, _| (i + 1) as f64);
+    let h = DMatrix::identity(n, n) - &v * v.transpose() * (2.0 / v.norm_squared());
+    let rs = real_schur(&(&h * a * &h))?;
+    Ok(RealSchur {
+        z: &h * rs.z,
+        t: rs.t,
+    })
+}
 
 /// Result of [`lanv2`]: the standardized block and the rotation that produced it.
 #[derive(Clone, Copy, Debug)]
@@ -49,97 +87,108 @@ fn sign(x: f64, y: f64) -> f64 {
 /// eigenvalues) or `aa = dd` and `bb cc < 0` (a complex pair).
 pub(crate) fn lanv2(a: f64, b: f64, c: f64, d: f64) -> Lanv2 {
     const MULTPL: f64 = 4.0;
+    if c == 0.0 {
+        return Lanv2 {
+            a,
+            b,
+            c,
+            d,
+            cs: 1.0,
+            sn: 0.0,
+        };
+    }
+    if b == 0.0 {
+        // Swap rows and columns.
+        return Lanv2 {
+            a: d,
+            b: -c,
+            c: 0.0,
+            d: a,
+            cs: 0.0,
+            sn: 1.0,
+        };
+    }
+    if a - d == 0.0 && b.signum() != c.signum() {
+        return Lanv2 {
+            a,
+            b,
+            c,
+            d,
+            cs: 1.0,
+            sn: 0.0,
+        };
+    }
+    let p = 0.5 * (a - d);
+    let bcmax = b.abs().max(c.abs());
+    let bcmis = b.abs().min(c.abs()) * b.signum() * c.signum();
+    let scale = p.abs().max(bcmax);
+    let z = (p / scale) * p + (bcmax / scale) * bcmis;
+    if z >= MULTPL * EPS {
+        // Real eigenvalues: compute a and d, then b and the rotation.
+        let z = p + sign(scale.sqrt() * z.sqrt(), p);
+        let tau = c.hypot(z);
+        return Lanv2 {
+            a: d + z,
+            b: b - c,
+            c: 0.0,
+            d: d - (bcmax / z) * bcmis,
+            cs: z / tau,
+            sn: c / tau,
+        };
+    }
+    lanv2_equalize(a, b, c, d)
+}
+
+/// The branch of `dlanv2` for complex or (almost) equal real eigenvalues: a rotation making the
+/// diagonal equal, then, if the eigenvalues turn out real, a second one making it triangular.
+fn lanv2_equalize(a: f64, b: f64, c: f64, d: f64) -> Lanv2 {
     // dlamch('B')^int(log(safmin/eps)/log(2)/2) = 2^−485.
     let safmn2 = 2f64.powi(-485);
     let safmx2 = 1.0 / safmn2;
-    let (mut a, mut b, mut c, mut d) = (a, b, c, d);
-    let (mut cs, mut sn);
-    if c == 0.0 {
-        cs = 1.0;
-        sn = 0.0;
-    } else if b == 0.0 {
-        // Swap rows and columns.
-        cs = 0.0;
-        sn = 1.0;
-        std::mem::swap(&mut a, &mut d);
-        b = -c;
-        c = 0.0;
-    } else if a - d == 0.0 && b.signum() != c.signum() {
-        cs = 1.0;
-        sn = 0.0;
-    } else {
-        let mut temp = a - d;
-        let mut p = 0.5 * temp;
-        let bcmax = b.abs().max(c.abs());
-        let bcmis = b.abs().min(c.abs()) * b.signum() * c.signum();
-        let mut scale = p.abs().max(bcmax);
-        let mut z = (p / scale) * p + (bcmax / scale) * bcmis;
-        if z >= MULTPL * EPS {
-            // Real eigenvalues.
-            z = p + sign(scale.sqrt() * z.sqrt(), p);
-            a = d + z;
-            d -= (bcmax / z) * bcmis;
-            let tau = c.hypot(z);
-            cs = z / tau;
-            sn = c / tau;
+    let (mut temp, mut sigma) = (a - d, b + c);
+    for _ in 0..=20 {
+        let scale = temp.abs().max(sigma.abs());
+        if scale >= safmx2 {
+            sigma *= safmn2;
+            temp *= safmn2;
+        } else if scale <= safmn2 {
+            sigma *= safmx2;
+            temp *= safmx2;
+        } else {
+            break;
+        }
+    }
+    let p = 0.5 * temp;
+    let tau = sigma.hypot(temp);
+    let mut cs = (0.5 * (1.0 + sigma.abs() / tau)).sqrt();
+    let mut sn = -(p / (tau * cs)) * sign(1.0, sigma);
+    // [aa bb; cc dd] = [a b; c d] [cs −sn; sn cs], then [a b; c d] = [cs sn; −sn cs] [aa bb; cc dd].
+    let (aa, bb) = (a * cs + b * sn, -a * sn + b * cs);
+    let (cc, dd) = (c * cs + d * sn, -c * sn + d * cs);
+    let mut b = bb * cs + dd * sn;
+    let mut c = -aa * sn + cc * cs;
+    let mean = 0.5 * ((aa * cs + cc * sn) + (-bb * sn + dd * cs));
+    let (mut a, mut d) = (mean, mean);
+    if c != 0.0 {
+        if b == 0.0 {
+            b = -c;
+            c = 0.0;
+            let t = cs;
+            cs = -sn;
+            sn = t;
+        } else if b.signum() == c.signum() {
+            // Real eigenvalues: reduce to upper triangular form.
+            let (sab, sac) = (b.abs().sqrt(), c.abs().sqrt());
+            let p = sign(sab * sac, c);
+            let tau = 1.0 / (b + c).abs().sqrt();
+            a = mean + p;
+            d = mean - p;
             b -= c;
             c = 0.0;
-        } else {
-            // Complex or (almost) equal real eigenvalues: make the diagonal equal.
-            let mut sigma = b + c;
-            for _ in 0..=20 {
-                scale = temp.abs().max(sigma.abs());
-                if scale >= safmx2 {
-                    sigma *= safmn2;
-                    temp *= safmn2;
-                } else if scale <= safmn2 {
-                    sigma *= safmx2;
-                    temp *= safmx2;
-                } else {
-                    break;
-                }
-            }
-            p = 0.5 * temp;
-            let tau = sigma.hypot(temp);
-            cs = (0.5 * (1.0 + sigma.abs() / tau)).sqrt();
-            sn = -(p / (tau * cs)) * sign(1.0, sigma);
-            let aa = a * cs + b * sn;
-            let bb = -a * sn + b * cs;
-            let cc = c * cs + d * sn;
-            let dd = -c * sn + d * cs;
-            a = aa * cs + cc * sn;
-            b = bb * cs + dd * sn;
-            c = -aa * sn + cc * cs;
-            d = -bb * sn + dd * cs;
-            let temp = 0.5 * (a + d);
-            a = temp;
-            d = temp;
-            if c != 0.0 {
-                if b != 0.0 {
-                    if b.signum() == c.signum() {
-                        // Real eigenvalues: reduce to upper triangular form.
-                        let sab = b.abs().sqrt();
-                        let sac = c.abs().sqrt();
-                        p = sign(sab * sac, c);
-                        let tau = 1.0 / (b + c).abs().sqrt();
-                        a = temp + p;
-                        d = temp - p;
-                        b -= c;
-                        c = 0.0;
-                        let cs1 = sab * tau;
-                        let sn1 = sac * tau;
-                        let t = cs * cs1 - sn * sn1;
-                        sn = cs * sn1 + sn * cs1;
-                        cs = t;
-                    }
-                } else {
-                    b = -c;
-                    c = 0.0;
-                    let t = cs;
-                    cs = -sn;
-                    sn = t;
-                }
-            }
+            let (cs1, sn1) = (sab * tau, sac * tau);
+            let t = cs * cs1 - sn * sn1;
+            sn = cs * sn1 + sn * cs1;
+            cs = t;
         }
     }
     Lanv2 { a, b, c, d, cs, sn }
@@ -289,15 +338,17 @@ fn similarity(v: &[[f64; 4]; 4], d: &[[f64; 4]; 4], nd: usize) -> [[f64; 4]; 4] 
     out
 }
 
-/// `V D Vᵀ` for `nd × nd` arrays (the inverse of [`similarity`]).
-fn similarity_back(v: &[[f64; 4]; 4], d: &[[f64; 4]; 4], nd: usize) -> [[f64; 4]; 4] {
-    let mut vt = [[0.0; 4]; 4];
+/// `‖D V − V D̃‖_F` for `nd × nd` arrays.
+fn residual_fro(d: &[[f64; 4]; 4], v: &[[f64; 4]; 4], dt: &[[f64; 4]; 4], nd: usize) -> f64 {
+    let mut sum = 0.0;
     for i in 0..nd {
         for j in 0..nd {
-            vt[i][j] = v[j][i];
+            let dv: f64 = (0..nd).map(|k| d[i][k] * v[k][j]).sum();
+            let vd: f64 = (0..nd).map(|k| v[i][k] * dt[k][j]).sum();
+            sum += (dv - vd).powi(2);
         }
     }
-    similarity(&vt, d, nd)
+    sum.sqrt()
 }
 
 /// LAPACK `dlaexc` for blocks of sizes `n1`, `n2` (at least one of them 2) starting at `j1`.
@@ -352,11 +403,11 @@ fn swap_with_2x2(rs: &mut RealSchur, j1: usize, n1: usize, n2: usize) -> bool {
     if weak > thresh {
         return false;
     }
-    let back = similarity_back(&v, &dt, nd);
-    let strong = (0..nd)
-        .flat_map(|i| (0..nd).map(move |j| (i, j)))
-        .fold(0.0f64, |m, (i, j)| m.max((back[i][j] - d[i][j]).abs()));
-    if strong > thresh {
+    // Strong test (Bai & Demmel §4, with the Frobenius norms and factor 20 of LAPACK `dtgex2`):
+    // ‖D V − V D̃‖_F = ‖D − V D̃ Vᵀ‖_F, evaluated with one product on each side.
+    let d_fro = d.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
+    let strong = residual_fro(&d, &v, &dt, nd);
+    if strong > (20.0 * EPS * d_fro).max(SMLNUM) {
         return false;
     }
 
@@ -510,7 +561,7 @@ pub fn ordered_schur(
     a: &DMatrix<f64>,
     select: impl Fn(Complex64) -> bool,
 ) -> Result<(RealSchur, usize)> {
-    let mut rs = real_schur(a)?;
+    let mut rs = schur_with_retry(a)?;
     let k = reorder_schur(&mut rs, select)?;
     Ok((rs, k))
 }

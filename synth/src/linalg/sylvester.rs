@@ -15,7 +15,8 @@
 use nalgebra::DMatrix;
 
 use crate::error::{Result, SynthError};
-use crate::linalg::eig::{quasi_triangular_eigenvalues, real_schur};
+use crate::linalg::eig::quasi_triangular_eigenvalues;
+use crate::linalg::schur_reorder::schur_with_retry;
 use crate::types::state_space::{check_finite, check_shape};
 
 /// The equation is declared singular when `min |λᵢ(A) + μⱼ(B)| ≤ SEPARATION_RTOL · scale`, with
@@ -55,11 +56,12 @@ pub(crate) fn solve_small(k: &mut [[f64; 4]; 4], b: &mut [f64; 4], dim: usize, s
             k[p][p] = smin;
             perturbed = true;
         }
+        let pivot_row = k[p];
         for i in p + 1..dim {
-            let f = k[i][p] / k[p][p];
+            let f = k[i][p] / pivot_row[p];
             k[i][p] = 0.0;
-            for j in p + 1..dim {
-                k[i][j] -= f * k[p][j];
+            for (kij, kpj) in k[i][p + 1..dim].iter_mut().zip(&pivot_row[p + 1..dim]) {
+                *kij -= f * kpj;
             }
             b[i] -= f * b[p];
         }
@@ -81,6 +83,7 @@ pub(crate) fn solve_small(k: &mut [[f64; 4]; 4], b: &mut [f64; 4], dim: usize, s
 /// Solve the small Sylvester equation `s y + y r = f` for the `p × q` block `y` (`p, q ∈ {1, 2}`)
 /// through its Kronecker form `(I ⊗ s + rᵀ ⊗ I) vec y = vec f` (`dlasy2`). Returns `y` and whether
 /// a pivot had to be perturbed.
+#[allow(clippy::needless_range_loop)] // Kronecker indices read clearer than iterator chains
 pub(crate) fn solve_block(
     s: &Block,
     p: usize,
@@ -122,6 +125,7 @@ pub(crate) fn solve_block(
 
 /// Solve the small Stein equation `s y r − y = f` for the `p × q` block `y` through
 /// `(rᵀ ⊗ s − I) vec y = vec f`.
+#[allow(clippy::needless_range_loop)] // Kronecker indices read clearer than iterator chains
 fn solve_block_stein(
     s: &Block,
     p: usize,
@@ -364,8 +368,8 @@ pub fn sylvester(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> Result
     if m == 0 || n == 0 {
         return Ok(DMatrix::zeros(m, n));
     }
-    let sa = real_schur(a)?;
-    let sb = real_schur(b)?;
+    let sa = schur_with_retry(a)?;
+    let sb = schur_with_retry(b)?;
     let ea = quasi_triangular_eigenvalues(&sa.t);
     let eb = quasi_triangular_eigenvalues(&sb.t);
     let sep = ea

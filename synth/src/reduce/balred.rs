@@ -26,13 +26,12 @@
 //! stable part) the stable part is non-minimal there and those states are dropped as well (SLICOT
 //! `AB09AD`'s `NMINR` rule), so `system` may have fewer states than `order`.
 
-use nalgebra::{DMatrix, SVD};
+use nalgebra::{DMatrix, DVector, SVD};
 
 use crate::error::{Result, SynthError};
-use crate::linalg::eig::real_schur;
 use crate::linalg::hammarling::hammarling_quasi_triangular;
 use crate::linalg::lyapunov::flip_transpose;
-use crate::linalg::schur_reorder::reorder_schur;
+use crate::linalg::schur_reorder::{reorder_schur, schur_with_retry};
 use crate::linalg::sylvester::solve_quasi_triangular;
 use crate::Ss;
 
@@ -41,6 +40,23 @@ pub const STABILITY_MARGIN_RTOL: f64 = 1e-8;
 
 /// Iteration cap of the SVD (nalgebra's `try_new`).
 const SVD_MAX_ITER: usize = 1000;
+
+/// Convergence threshold passed to nalgebra's SVD: its own default (5ε). With a smaller one
+/// nalgebra 0.35 can return a wrong decomposition (seen: backward error 1.6e-6, small singular
+/// values 5% off), hence also the backward-error check in [`checked_svd`].
+const SVD_EPS: f64 = 5.0 * f64::EPSILON;
+
+/// Largest accepted `‖U Σ Vᵀ − M‖_F / ‖M‖_F` of the SVD. nalgebra usually reaches 1e-15 but
+/// on these structured products (single-input factors) sometimes only 1e-11, which perturbs the
+/// Hankel singular values by at most that times σ₁; the wrong decompositions it can return
+/// with a small threshold are off by 1e-6 and more.
+const SVD_BACKWARD_RTOL: f64 = 1e-10;
+
+/// An SVD `(U, Σ, Vᵀ)`.
+type Svd = (DMatrix<f64>, DVector<f64>, DMatrix<f64>);
+
+/// A realization `(A, B, C)`.
+type Realization = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
 
 /// The result of [`balanced_truncation`].
 #[derive(Clone, Debug)]
@@ -70,7 +86,7 @@ fn split_stable(sys: &Ss) -> Result<Split> {
     let a = sys.a();
     let n = a.nrows();
     let margin = STABILITY_MARGIN_RTOL * a.norm();
-    let mut rs = real_schur(a)?;
+    let mut rs = schur_with_retry(a)?;
     let k = reorder_schur(&mut rs, |l| l.re < -margin)?;
     let nu = n - k;
     let bh = rs.z.transpose() * sys.b();
@@ -99,6 +115,31 @@ fn split_stable(sys: &Ss) -> Result<Split> {
     })
 }
 
+/// The SVD `M = U Σ Vᵀ` (descending Σ), checked by its backward error; on failure retried on
+/// `Mᵀ = V Σ Uᵀ`.
+fn checked_svd(m: &DMatrix<f64>) -> Result<Svd> {
+    let attempt = |mat: &DMatrix<f64>| -> Option<Svd> {
+        let svd = SVD::try_new(mat.clone(), true, true, SVD_EPS, SVD_MAX_ITER)?;
+        let (u, vt) = (svd.u?, svd.v_t?);
+        let rebuilt = &u * DMatrix::from_diagonal(&svd.singular_values) * &vt;
+        ((rebuilt - mat).norm() <= SVD_BACKWARD_RTOL * mat.norm()).then_some((
+            u,
+            svd.singular_values,
+            vt,
+        ))
+    };
+    if let Some(found) = attempt(m) {
+        return Ok(found);
+    }
+    if let Some((u, s, vt)) = attempt(&m.transpose()) {
+        return Ok((vt.transpose(), s, u.transpose()));
+    }
+    Err(SynthError::NoConvergence {
+        algorithm: "SVD of the gramian factors (nalgebra; no accurate decomposition found)",
+        iterations: SVD_MAX_ITER,
+    })
+}
+
 /// Steps 2–3 on the stable part: Hankel singular values (descending) and the reduced part of
 /// order at most `r`.
 fn reduce_stable(
@@ -106,7 +147,7 @@ fn reduce_stable(
     b1: &DMatrix<f64>,
     c1: &DMatrix<f64>,
     r: usize,
-) -> Result<(Vec<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> {
+) -> Result<(Vec<f64>, Realization)> {
     let k = t11.nrows();
     let lc = hammarling_quasi_triangular(t11, b1)?;
     // Observability: T₁₁ᵀ Q + Q T₁₁ + C₁ᵀ C₁ = 0. With P the reversal, P T₁₁ᵀ P is upper
@@ -114,45 +155,26 @@ fn reduce_stable(
     let c1t_flipped = DMatrix::from_fn(k, c1.nrows(), |i, j| c1[(j, k - 1 - i)]);
     let uo = hammarling_quasi_triangular(&flip_transpose(t11), &c1t_flipped)?;
     let lo = DMatrix::from_fn(k, k, |i, j| uo[(k - 1 - i, j)]);
-    let product = lo.transpose() * &lc;
-    let svd = SVD::try_new(product, true, true, f64::EPSILON, SVD_MAX_ITER).ok_or(
-        SynthError::NoConvergence {
-            algorithm: "SVD of the gramian factors (nalgebra)",
-            iterations: SVD_MAX_ITER,
-        },
-    )?;
-    let (u, vt) = match (svd.u, svd.v_t) {
-        (Some(u), Some(vt)) => (u, vt),
-        _ => {
-            return Err(SynthError::NoConvergence {
-                algorithm: "SVD of the gramian factors (nalgebra): no singular vectors",
-                iterations: SVD_MAX_ITER,
-            })
-        }
-    };
-    let hsv: Vec<f64> = svd.singular_values.iter().copied().collect();
+    let (u, hsv_vec, vt) = checked_svd(&(lo.transpose() * &lc))?;
+    let hsv: Vec<f64> = hsv_vec.iter().copied().collect();
     let tol = k as f64 * f64::EPSILON * hsv.first().copied().unwrap_or(0.0);
     let n_min = hsv.iter().filter(|s| **s > tol).count();
     let r = r.min(n_min);
     let mut tl = u.columns(0, r).transpose() * lo.transpose();
     let mut tr = &lc * vt.rows(0, r).transpose();
-    for i in 0..r {
-        let w = 1.0 / hsv[i].sqrt();
+    for (i, s) in hsv.iter().take(r).enumerate() {
+        let w = 1.0 / s.sqrt();
         tl.row_mut(i).scale_mut(w);
         tr.column_mut(i).scale_mut(w);
     }
     let ar = &tl * t11 * &tr;
     let br = &tl * b1;
     let cr = c1 * &tr;
-    Ok((hsv, ar, br, cr))
+    Ok((hsv, (ar, br, cr)))
 }
 
 /// Stack the reduced stable part and the unstable part into one system with feedthrough `d`.
-fn assemble(
-    (ar, br, cr): (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>),
-    split: &Split,
-    d: &DMatrix<f64>,
-) -> Result<Ss> {
+fn assemble((ar, br, cr): Realization, split: &Split, d: &DMatrix<f64>) -> Result<Ss> {
     let (r, nu) = (ar.nrows(), split.t22.nrows());
     let (p, m) = d.shape();
     let mut a = DMatrix::<f64>::zeros(r + nu, r + nu);
@@ -205,9 +227,7 @@ pub fn balanced_truncation(sys: &Ss, order: usize) -> Result<BalancedTruncation>
             ),
         )
     } else {
-        let (hsv, ar, br, cr) =
-            reduce_stable(&split.t11, &split.b1, &split.c1, order - n_unstable)?;
-        (hsv, (ar, br, cr))
+        reduce_stable(&split.t11, &split.b1, &split.c1, order - n_unstable)?
     };
     let kept = reduced.0.nrows();
     let error_bound = 2.0 * hsv.iter().skip(kept).sum::<f64>();
