@@ -12,7 +12,7 @@
 //! is brought to ordered real Schur form with its n stable eigenvalues first
 //! ([`crate::linalg::schur_reorder`], Bai & Demmel 1993 swaps); the leading n Schur vectors
 //! `[U₁₁; U₂₁]` span the stable invariant subspace and the stabilizing solution is
-//! `X = U₂₁ U₁₁⁻¹` (Laub eq. 12), computed by an LU solve of `U₁₁ᵀ Xᵀ = U₂₁ᵀ` and symmetrized.
+//! `X = U₂₁ U₁₁⁻¹` (Laub 1979), computed by an LU solve of `U₁₁ᵀ Xᵀ = U₂₁ᵀ` and symmetrized.
 //!
 //! Before that, `H` is balanced by a symplectic diagonal similarity `diag(D, D⁻¹)` with `D` a
 //! power-of-two diagonal (Benner, "Symplectic balancing of Hamiltonian matrices", SIAM J. Sci.

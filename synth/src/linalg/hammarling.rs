@@ -9,7 +9,7 @@
 //! ```
 //!
 //! Steps: `A = Z S Zᵀ` (real Schur, canonical 2×2 blocks); an upper triangular `R` with
-//! `R Rᵀ = (Zᵀ B)(Zᵀ B)ᵀ` (Householder RQ); then the recursion of Hammarling §5–6 from the
+//! `R Rᵀ = (Zᵀ B)(Zᵀ B)ᵀ` (Householder RQ); then Hammarling's recursion from the
 //! bottom-right diagonal block upward. With `S = [S₁ s; 0 Λ]`, `R = [R₁ r; 0 ρ]` and the unknown
 //! factor `Ũ = [Ũ₁ u; 0 T]`:
 //!

@@ -2,7 +2,7 @@
 //! `A X Aᵀ − X + Q = 0`.
 //!
 //! Bartels & Stewart, "Solution of the matrix equation AX + XB = C", Comm. ACM 15(9), 1972,
-//! 820–826, §3 (the case B = Aᵀ). With `A = U S Uᵀ` (real Schur) the equation becomes
+//! 820–826 (the case B = Aᵀ). With `A = U S Uᵀ` (real Schur) the equation becomes
 //! `S Y + Y Sᵀ = −Uᵀ Q U`. `Sᵀ` is lower quasi-triangular; with the reversal permutation `P`,
 //! `P Sᵀ P` is upper quasi-triangular and `W = Y P` solves `S W + W (P Sᵀ P) = −Uᵀ Q U P`, so the
 //! quasi-triangular Sylvester solver of [`crate::linalg::sylvester`] serves both cases. The

@@ -9,7 +9,7 @@
 //!   (`dlasy2`), takes the orthogonal factor `V` of a QR factorization of `[−X; I]`, and applies
 //!   `Vᵀ T V`. The swap is accepted only if the would-be-zero block of `Vᵀ D V` is below
 //!   `10 ε ‖D‖_max` (the weak test of `dlaexc`) and `V D̃ Vᵀ` reproduces `D` to
-//!   `20 ε ‖D‖_F` (the strong test of Bai & Demmel §4, with the threshold LAPACK `dtgex2`
+//!   `20 ε ‖D‖_F` (the strong test of Bai & Demmel, with the threshold LAPACK `dtgex2`
 //!   uses); otherwise the eigenvalues are too close to be separated and
 //!   [`SynthError::Singular`] is returned;
 //! - every new 2×2 block is re-standardized (`dlanv2`: equal diagonal, off-diagonal entries of
@@ -403,7 +403,7 @@ fn swap_with_2x2(rs: &mut RealSchur, j1: usize, n1: usize, n2: usize) -> bool {
     if weak > thresh {
         return false;
     }
-    // Strong test (Bai & Demmel §4, with the Frobenius norms and factor 20 of LAPACK `dtgex2`):
+    // Strong test (Bai & Demmel, with the Frobenius norms and factor 20 of LAPACK `dtgex2`):
     // ‖D V − V D̃‖_F = ‖D − V D̃ Vᵀ‖_F, evaluated with one product on each side.
     let d_fro = d.iter().flatten().map(|x| x * x).sum::<f64>().sqrt();
     let strong = residual_fro(&d, &v, &dt, nd);

@@ -2,7 +2,7 @@
 //! controllability gramian.
 //!
 //! `‖G‖₂² = (1/2π) ∫ ‖G(jω)‖_F² dω = tr(C P Cᵀ)` with `A P + P Aᵀ + B Bᵀ = 0` (Zhou, Doyle &
-//! Glover, *Robust and Optimal Control*, 1996, Lemma 4.4). With `P = U Uᵀ` from Hammarling's
+//! Glover, *Robust and Optimal Control*, 1996, ch. 4). With `P = U Uᵀ` from Hammarling's
 //! method (Hammarling 1982, IMA J. Numer. Anal. 2; see [`crate::linalg::hammarling`]) this is
 //! `‖C U‖_F`, a sum of squares that cannot cancel, so the norm keeps full relative accuracy even
 //! when `P` is ill-conditioned.

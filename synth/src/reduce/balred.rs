@@ -6,7 +6,7 @@
 //! diagonalization algorithms", IEEE Trans. Automat. Control 32(2), 1987, 115–122; as in SLICOT
 //! `AB09AX`/`AB09AD` (JOB = 'B'). The error bound `‖G − G_r‖∞ ≤ 2 Σ_{i>r} σᵢ` is Glover,
 //! "All optimal Hankel-norm approximations of linear multivariable systems and their
-//! L∞-error bounds", Int. J. Control 39(6), 1984, 1115–1193 (Theorem 9.7).
+//! L∞-error bounds", Int. J. Control 39(6), 1984, 1115–1193.
 //!
 //! Steps:
 //! 1. Ordered real Schur form `A = Z T Zᵀ` with the stable eigenvalues (Re λ < −margin,
