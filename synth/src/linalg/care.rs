@@ -12,7 +12,7 @@
 //! is brought to ordered real Schur form with its n stable eigenvalues first
 //! ([`crate::linalg::schur_reorder`], Bai & Demmel 1993 swaps); the leading n Schur vectors
 //! `[U₁₁; U₂₁]` span the stable invariant subspace and the stabilizing solution is
-//! `X = U₂₁ U₁₁⁻¹` (Laub eq. 12), computed by an LU solve of `U₁₁ᵀ Xᵀ = U₂₁ᵀ` and symmetrized.
+//! `X = U₂₁ U₁₁⁻¹` (Laub 1979), computed by an LU solve of `U₁₁ᵀ Xᵀ = U₂₁ᵀ` and symmetrized.
 //!
 //! Before that, `H` is balanced by a symplectic diagonal similarity `diag(D, D⁻¹)` with `D` a
 //! power-of-two diagonal (Benner, "Symplectic balancing of Hamiltonian matrices", SIAM J. Sci.
@@ -88,7 +88,7 @@ fn balance_scaling(m: &DMatrix<f64>) -> Vec<f64> {
     let mut d = vec![1.0; n];
     for _ in 0..BALANCE_SWEEPS {
         let mut converged = true;
-        for i in 0..n {
+        for (i, di) in d.iter_mut().enumerate() {
             let mut c = m.column(i).norm();
             let mut r = m.row(i).norm();
             if c == 0.0 || r == 0.0 {
@@ -113,7 +113,7 @@ fn balance_scaling(m: &DMatrix<f64>) -> Vec<f64> {
             if c + r >= 0.95 * s {
                 continue;
             }
-            d[i] *= f;
+            *di *= f;
             converged = false;
             m.row_mut(i).scale_mut(1.0 / f);
             m.column_mut(i).scale_mut(f);
