@@ -1,0 +1,343 @@
+//! γ-optimal H∞ output-feedback synthesis, [`hinfsyn`]: the public entry point, built from the
+//! steps in the sibling files and ending with a check that recomputes ‖F_l(P, K)‖∞.
+//!
+//! 1. split the plant ([`super::plant`]) and check the assumptions ([`super::assumptions`]);
+//! 2. normalize D12 and D21 once ([`super::normalize`]; Glover & Doyle 1988; SLICOT SB10PD);
+//! 3. bisect on γ ([`super::gamma_search`]), each step two Riccati solves and the explicit tests
+//!    of Zhou, Doyle & Glover (1996), Thm 17.1 ([`super::riccati_pair`]; SLICOT SB10QD);
+//! 4. form the central controller once, at the bisection's upper end ([`super::controller`];
+//!    SLICOT SB10RD), undo the scalings and shift the loop for D22 (Safonov, Limebeer & Chiang
+//!    1989);
+//! 5. verify: the closed loop `F_l(P, K)` must be internally stable and have
+//!    ‖F_l(P, K)‖∞ ≤ γ(1 + rel_tol), computed with `norms::hinf::hinf_norm`.
+//!
+//! If the controller at the very edge of feasibility fails step 5 (it is close to singular
+//! there: Z∞ = (I − γ⁻²Y∞X∞)⁻¹ blows up as ρ(X∞Y∞) → γ², giving huge gains and a closed-loop
+//! pole racing to −∞, which rounding can push across the axis or inflate the norm with), γ is
+//! backed off by factors 1 + 10ᵏ·rel_tol, k = 1, 2, …, and the design repeated; each back-off
+//! and its reason are recorded in [`HinfDiagnostics`].
+//!
+//! Convention: `u = K y` (positive feedback, as SLICOT and MATLAB); the last `ncon` inputs of
+//! the plant are `u` and the last `nmeas` outputs are `y`.
+
+use super::assumptions;
+use super::controller::{central_controller, denormalize, shift_d22};
+use super::gamma_search::{search, GammaTrial, SearchOptions};
+use super::normalize::{normalize, Normalized};
+use super::plant::PartitionedPlant;
+use super::riccati_pair::{GammaTest, PairTolerances, RiccatiData, RiccatiPair};
+use crate::error::{Result, SynthError};
+use crate::linalg::eig::eigenvalues;
+use crate::lti::lft::lft_lower;
+use crate::norms::hinf::hinf_norm;
+use crate::Ss;
+
+/// Options of [`hinfsyn`].
+#[derive(Clone, Debug)]
+pub struct HinfOptions {
+    /// Relative tolerance of the γ bisection (default 1e-6).
+    pub rel_tol: f64,
+    /// The largest γ to try; `None` for no limit. Infeasible up to it → `SynthError::Infeasible`.
+    pub gamma_max: Option<f64>,
+    /// Cap on the number of γ tests (default 200).
+    pub max_iterations: usize,
+    /// First γ of the bracket search; `None` picks `max(1, 2 × D11 bound)`.
+    pub gamma_init: Option<f64>,
+    /// Reciprocal condition number below which D12/D21 count as rank deficient (default √ε,
+    /// as SLICOT SB10PD).
+    pub rank_tol: f64,
+    /// X, Y ≥ 0 is accepted when λ_min ≥ −psd_tol·‖·‖ (default 1e-8).
+    pub psd_tol: f64,
+    /// The coupling test is ρ(XY) < γ²(1 − coupling_margin) (default 1e-10).
+    pub coupling_margin: f64,
+    /// Tolerance of the stabilizability, detectability and imaginary-axis-zero tests (`None`,
+    /// the default: those of `lti::structure`).
+    pub structure_tol: Option<f64>,
+    /// Relative tolerance of the final H∞-norm computation (default 1e-8).
+    pub norm_rel_tol: f64,
+    /// How many times to back γ off when the edge controller fails verification (default 5).
+    pub max_backoffs: usize,
+}
+
+impl Default for HinfOptions {
+    fn default() -> Self {
+        Self {
+            rel_tol: 1e-6,
+            gamma_max: None,
+            max_iterations: 200,
+            gamma_init: None,
+            rank_tol: f64::EPSILON.sqrt(),
+            psd_tol: 1e-8,
+            coupling_margin: 1e-10,
+            structure_tol: None,
+            norm_rel_tol: 1e-8,
+            max_backoffs: 5,
+        }
+    }
+}
+
+/// What the synthesis did, for a user who wants to know how close to the edge the answer is.
+#[derive(Clone, Debug, Default)]
+pub struct HinfDiagnostics {
+    /// Number of γ tests in the search (each two Riccati solves).
+    pub iterations: usize,
+    /// Every γ tried by the search and its verdict, in order.
+    pub trials: Vec<GammaTrial>,
+    /// The Glover–Doyle D11 bound max(σ̄[D1111 D1112], σ̄[D1111; D1121]).
+    pub gamma_d11_bound: f64,
+    /// Final bracket: largest γ found infeasible (or the D11 bound)…
+    pub gamma_lower: f64,
+    /// …and smallest γ found feasible.
+    pub gamma_upper: f64,
+    /// Relative residual of the X∞ equation at the delivered γ.
+    pub x_residual: f64,
+    /// Relative residual of the Y∞ equation at the delivered γ.
+    pub y_residual: f64,
+    /// ρ(X∞Y∞)/γ² at the delivered γ (< 1).
+    pub rho_ratio: f64,
+    /// `cond₁(I − γ⁻²Y∞X∞)` at the delivered γ.
+    pub z_condition: f64,
+    /// max Re λ of the closed-loop A (< 0).
+    pub closed_loop_spectral_abscissa: f64,
+    /// σ_min/σ_max of D12 and of D21.
+    pub d12_rcond: f64,
+    /// See `d12_rcond`.
+    pub d21_rcond: f64,
+    /// Why γ was backed off from the bisection's upper end, one entry per back-off.
+    pub backoffs: Vec<String>,
+}
+
+/// A γ-optimal controller and its certificate.
+#[derive(Clone, Debug)]
+pub struct HinfSolution {
+    /// The γ the controller was designed at (the bisection's upper end, or backed off).
+    pub gamma: f64,
+    /// The central controller, `u = K y`.
+    pub controller: Ss,
+    /// ‖F_l(P, K)‖∞, recomputed (≤ γ(1 + rel_tol)).
+    pub closed_loop_hinf: f64,
+    /// How it was found.
+    pub diagnostics: HinfDiagnostics,
+}
+
+/// A controller designed at one γ and checked on the true plant.
+#[derive(Clone, Debug)]
+pub(crate) struct Verified {
+    pub controller: Ss,
+    pub closed_loop_hinf: f64,
+    pub spectral_abscissa: f64,
+    pub z_condition: f64,
+}
+
+/// The prepared problem: split, checked and normalized once, reused for every γ (and by the
+/// β iteration for every γ = 1 test).
+#[derive(Clone, Debug)]
+pub(crate) struct Prepared {
+    pub partitioned: PartitionedPlant,
+    pub normalized: Normalized,
+    pub data: RiccatiData,
+}
+
+impl HinfOptions {
+    fn validate(&self) -> Result<()> {
+        let positive = [
+            ("rel_tol", self.rel_tol),
+            ("rank_tol", self.rank_tol),
+            ("norm_rel_tol", self.norm_rel_tol),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(SynthError::InvalidArgument(format!(
+                    "HinfOptions::{name} must be finite and > 0, got {v}"
+                )));
+            }
+        }
+        for (name, v) in [
+            ("psd_tol", self.psd_tol),
+            ("coupling_margin", self.coupling_margin),
+            ("structure_tol", self.structure_tol.unwrap_or(0.0)),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(SynthError::InvalidArgument(format!(
+                    "HinfOptions::{name} must be finite and ≥ 0, got {v}"
+                )));
+            }
+        }
+        for (name, v) in [("gamma_max", self.gamma_max), ("gamma_init", self.gamma_init)] {
+            if let Some(g) = v {
+                if !(g.is_finite() && g > 0.0) {
+                    return Err(SynthError::InvalidArgument(format!(
+                        "HinfOptions::{name} must be finite and > 0, got {g}"
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    pub(crate) fn pair_tolerances(&self) -> PairTolerances {
+        PairTolerances {
+            psd_tol: self.psd_tol,
+            coupling_margin: self.coupling_margin,
+        }
+    }
+}
+
+/// Split, check the assumptions, normalize and form the γ-independent Riccati data.
+pub(crate) fn prepare(
+    plant: &Ss,
+    nmeas: usize,
+    ncon: usize,
+    opts: &HinfOptions,
+    check_structure: bool,
+) -> Result<Prepared> {
+    let partitioned = PartitionedPlant::new(plant, nmeas, ncon)?;
+    let normalized = normalize(&partitioned, opts.rank_tol)?;
+    if check_structure {
+        assumptions::check(&partitioned, opts.structure_tol)?;
+    }
+    let data = RiccatiData::new(&normalized)?;
+    Ok(Prepared {
+        partitioned,
+        normalized,
+        data,
+    })
+}
+
+/// γ-optimal H∞ synthesis: the smallest γ (to `opts.rel_tol`) for which a stabilizing
+/// controller with ‖F_l(P, K)‖∞ < γ exists, and the central controller at it.
+///
+/// `plant` has inputs `[w; u]` and outputs `[z; y]` with `ncon` controls and `nmeas`
+/// measurements last; `u = K y`. Errors: `Assumption` naming the failed assumption
+/// (D12/D21 rank, stabilizability, detectability, imaginary-axis zeros), `Infeasible` when no γ
+/// up to `opts.gamma_max` works, or numerical failures; never an empty controller.
+pub fn hinfsyn(plant: &Ss, nmeas: usize, ncon: usize, opts: &HinfOptions) -> Result<HinfSolution> {
+    opts.validate()?;
+    let prep = prepare(plant, nmeas, ncon, opts, true)?;
+    let sopts = SearchOptions {
+        rel_tol: opts.rel_tol,
+        gamma_init: opts.gamma_init,
+        gamma_max: opts.gamma_max,
+        max_iterations: opts.max_iterations,
+        tol: opts.pair_tolerances(),
+    };
+    let found = search(&prep.data, &sopts)?;
+    let mut diagnostics = HinfDiagnostics {
+        iterations: found.trials.len(),
+        trials: found.trials,
+        gamma_d11_bound: prep.data.gamma_lower_bound,
+        gamma_lower: found.lower,
+        gamma_upper: found.upper,
+        d12_rcond: prep.normalized.d12_rcond,
+        d21_rcond: prep.normalized.d21_rcond,
+        ..HinfDiagnostics::default()
+    };
+    let (pair, verified) = design_with_backoff(plant, &prep, found.pair, opts, &mut diagnostics)?;
+    diagnostics.x_residual = pair.x_residual;
+    diagnostics.y_residual = pair.y_residual;
+    diagnostics.rho_ratio = pair.rho_ratio;
+    diagnostics.z_condition = verified.z_condition;
+    diagnostics.closed_loop_spectral_abscissa = verified.spectral_abscissa;
+    Ok(HinfSolution {
+        gamma: pair.gamma,
+        controller: verified.controller,
+        closed_loop_hinf: verified.closed_loop_hinf,
+        diagnostics,
+    })
+}
+
+/// Design at the pair's γ and verify; on failure back γ off by 1 + 10ᵏ·rel_tol and retry.
+pub(crate) fn design_with_backoff(
+    plant: &Ss,
+    prep: &Prepared,
+    pair: RiccatiPair,
+    opts: &HinfOptions,
+    diagnostics: &mut HinfDiagnostics,
+) -> Result<(RiccatiPair, Verified)> {
+    let gamma_edge = pair.gamma;
+    let mut pair = pair;
+    let mut k = 0;
+    loop {
+        let failure = match design_and_verify(plant, prep, &pair, opts.norm_rel_tol)? {
+            Check::Passed(v) if v.closed_loop_hinf <= pair.gamma * (1.0 + opts.rel_tol) => {
+                return Ok((pair, v));
+            }
+            Check::Passed(v) => format!(
+                "‖F_l(P,K)‖∞ = {} > γ(1 + {:e}) at γ = {}",
+                v.closed_loop_hinf, opts.rel_tol, pair.gamma
+            ),
+            Check::Failed(why) => format!("{why} at γ = {}", pair.gamma),
+        };
+        diagnostics.backoffs.push(failure.clone());
+        k += 1;
+        if k > opts.max_backoffs {
+            return Err(SynthError::Infeasible {
+                gamma: pair.gamma,
+                reason: format!(
+                    "the central controller failed verification at every γ tried from {gamma_edge} \
+                     ({} back-offs); last: {failure}",
+                    opts.max_backoffs
+                ),
+            });
+        }
+        let gamma = gamma_edge * (1.0 + 10f64.powi(k as i32) * opts.rel_tol);
+        pair = match prep.data.test(gamma, opts.pair_tolerances())? {
+            GammaTest::Feasible(p) => *p,
+            GammaTest::Infeasible(why) => {
+                return Err(SynthError::Infeasible {
+                    gamma,
+                    reason: format!(
+                        "backing off from {gamma_edge} after a failed verification ({failure}), \
+                         γ = {gamma} tested infeasible: {why}"
+                    ),
+                })
+            }
+        };
+    }
+}
+
+/// The verdict of [`design_and_verify`].
+pub(crate) enum Check {
+    /// Stable closed loop; its norm still has to be compared with γ by the caller.
+    Passed(Verified),
+    /// Why the controller was rejected.
+    Failed(String),
+}
+
+/// Form the controller for the true plant at the pair's γ and check the closed loop: internal
+/// stability, then its H∞ norm (the answer verifies itself).
+pub(crate) fn design_and_verify(
+    plant: &Ss,
+    prep: &Prepared,
+    pair: &RiccatiPair,
+    norm_rel_tol: f64,
+) -> Result<Check> {
+    let central = match central_controller(&prep.normalized, pair) {
+        Ok(c) => c,
+        Err(SynthError::Singular(why)) => return Ok(Check::Failed(why)),
+        Err(e) => return Err(e),
+    };
+    let k_hat = denormalize(&central.k, &prep.normalized)?;
+    let controller = match shift_d22(&k_hat, &prep.partitioned.d22) {
+        Ok(k) => k,
+        Err(SynthError::Singular(why)) => return Ok(Check::Failed(why)),
+        Err(e) => return Err(e),
+    };
+    let (p2, m2) = (prep.partitioned.p2(), prep.partitioned.m2());
+    let cl = lft_lower(plant, &controller, p2, m2)?;
+    let spectral_abscissa = eigenvalues(cl.a())?
+        .iter()
+        .fold(f64::NEG_INFINITY, |m, l| m.max(l.re));
+    if !(spectral_abscissa < 0.0) {
+        return Ok(Check::Failed(format!(
+            "closed loop not internally stable (max Re λ = {spectral_abscissa:e})"
+        )));
+    }
+    let closed_loop_hinf = hinf_norm(&cl, norm_rel_tol)?.norm;
+    Ok(Check::Passed(Verified {
+        controller,
+        closed_loop_hinf,
+        spectral_abscissa,
+        z_condition: central.z_condition,
+    }))
+}
