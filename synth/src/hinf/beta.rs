@@ -255,7 +255,7 @@ fn deliver(pb: &mut Problem<'_>, beta: f64, beta_upper: f64) -> Result<BetaSolut
         let scaled = scale_outputs(pb.plant, pb.phi, beta_del)?;
         let prep = prepare(&scaled, pb.nmeas, pb.ncon, &o.hinf, false)?;
         let pair = match prep.data.test(1.0, o.hinf.pair_tolerances())? {
-            GammaTest::Feasible(p) => *p,
+            GammaTest::Feasible(p) => prep.data.refine(&p)?,
             GammaTest::Infeasible(why) => {
                 last = format!("β_del = {beta_del}: {why}");
                 continue;

@@ -14,8 +14,9 @@
 //! If the controller at the very edge of feasibility fails step 5 (it is close to singular
 //! there: Z∞ = (I − γ⁻²Y∞X∞)⁻¹ blows up as ρ(X∞Y∞) → γ², giving huge gains and a closed-loop
 //! pole racing to −∞, which rounding can push across the axis or inflate the norm with), γ is
-//! backed off by factors 1 + 10ᵏ·rel_tol, k = 1, 2, …, and the design repeated; each back-off
-//! and its reason are recorded in [`HinfDiagnostics`].
+//! backed off by factors 1 + 10^(k/2)·rel_tol, k = 1, 2, …, and the design repeated; each
+//! back-off and its reason are recorded in [`HinfDiagnostics`]. Before each design the Riccati
+//! pair is polished by Newton steps ([`RiccatiData::refine`]).
 //!
 //! Convention: `u = K y` (positive feedback, as SLICOT and MATLAB); the last `ncon` inputs of
 //! the plant are `u` and the last `nmeas` outputs are `y`.
@@ -55,7 +56,8 @@ pub struct HinfOptions {
     pub structure_tol: Option<f64>,
     /// Relative tolerance of the final H∞-norm computation (default 1e-8).
     pub norm_rel_tol: f64,
-    /// How many times to back γ off when the edge controller fails verification (default 5).
+    /// How many times to back γ off when the edge controller fails verification (default 8,
+    /// i.e. up to 1e4·rel_tol).
     pub max_backoffs: usize,
 }
 
@@ -71,7 +73,7 @@ impl Default for HinfOptions {
             coupling_margin: 1e-10,
             structure_tol: None,
             norm_rel_tol: 1e-8,
-            max_backoffs: 5,
+            max_backoffs: 8,
         }
     }
 }
@@ -255,7 +257,7 @@ pub(crate) fn design_with_backoff(
     diagnostics: &mut HinfDiagnostics,
 ) -> Result<(RiccatiPair, Verified)> {
     let gamma_edge = pair.gamma;
-    let mut pair = pair;
+    let mut pair = prep.data.refine(&pair)?;
     let mut k = 0;
     loop {
         let failure = match design_and_verify(plant, prep, &pair, opts.norm_rel_tol)? {
@@ -280,9 +282,17 @@ pub(crate) fn design_with_backoff(
                 ),
             });
         }
-        let gamma = gamma_edge * (1.0 + 10f64.powi(k as i32) * opts.rel_tol);
+        let gamma = gamma_edge * (1.0 + backoff_factor(k) * opts.rel_tol);
+        if let Some(cap) = opts.gamma_max.filter(|&cap| gamma > cap) {
+            return Err(SynthError::Infeasible {
+                gamma: cap,
+                reason: format!(
+                    "γ = {gamma_edge} passes the Riccati tests but its controller failed                      verification ({failure}), and backing off would exceed gamma_max"
+                ),
+            });
+        }
         pair = match prep.data.test(gamma, opts.pair_tolerances())? {
-            GammaTest::Feasible(p) => *p,
+            GammaTest::Feasible(p) => prep.data.refine(&p)?,
             GammaTest::Infeasible(why) => {
                 return Err(SynthError::Infeasible {
                     gamma,
@@ -294,6 +304,12 @@ pub(crate) fn design_with_backoff(
             }
         };
     }
+}
+
+/// The k-th back-off is γ_edge(1 + 10^(k/2)·rel_tol): 3.2, 10, 32, 100, … times the bisection
+/// tolerance, gentle enough that a few back-offs keep γ within 1e-4 of the optimum.
+fn backoff_factor(k: usize) -> f64 {
+    10f64.powf(0.5 * k as f64)
 }
 
 /// The verdict of [`design_and_verify`].
@@ -324,16 +340,30 @@ pub(crate) fn design_and_verify(
         Err(e) => return Err(e),
     };
     let (p2, m2) = (prep.partitioned.p2(), prep.partitioned.m2());
-    let cl = lft_lower(plant, &controller, p2, m2)?;
-    let spectral_abscissa = eigenvalues(cl.a())?
-        .iter()
-        .fold(f64::NEG_INFINITY, |m, l| m.max(l.re));
+    let cl = match lft_lower(plant, &controller, p2, m2) {
+        Ok(cl) => cl,
+        Err(e @ SynthError::Singular(_)) => return Ok(Check::Failed(e.to_string())),
+        Err(e) => return Err(e),
+    };
+    // An edge controller can be so badly scaled that the eigensolver gives up on the closed
+    // loop: that is a reason to back off, not to fail the synthesis.
+    let spectral_abscissa = match eigenvalues(cl.a()) {
+        Ok(l) => l.iter().fold(f64::NEG_INFINITY, |m, l| m.max(l.re)),
+        Err(e @ SynthError::NoConvergence { .. }) => return Ok(Check::Failed(e.to_string())),
+        Err(e) => return Err(e),
+    };
     if !(spectral_abscissa < 0.0) {
         return Ok(Check::Failed(format!(
             "closed loop not internally stable (max Re λ = {spectral_abscissa:e})"
         )));
     }
-    let closed_loop_hinf = hinf_norm(&cl, norm_rel_tol)?.norm;
+    let closed_loop_hinf = match hinf_norm(&cl, norm_rel_tol) {
+        Ok(h) => h.norm,
+        Err(e @ (SynthError::NoConvergence { .. } | SynthError::Unstable(_))) => {
+            return Ok(Check::Failed(e.to_string()))
+        }
+        Err(e) => return Err(e),
+    };
     Ok(Check::Passed(Verified {
         controller,
         closed_loop_hinf,

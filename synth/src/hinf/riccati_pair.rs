@@ -33,7 +33,8 @@ use nalgebra::{DMatrix, SymmetricEigen};
 use super::normalize::{D11Blocks, Normalized};
 use super::plant::{hcat, vcat};
 use crate::error::{Result, SynthError};
-use crate::linalg::care::{riccati_hamiltonian, CareSolution};
+use crate::linalg::care::{riccati_hamiltonian, riccati_residual_rel, CareSolution};
+use crate::linalg::lyapunov::lyap;
 
 /// Iteration cap of the symmetric eigensolver (QR sweeps in total).
 const SYM_MAX_ITER: usize = 10_000;
@@ -117,6 +118,9 @@ pub enum Infeasibility {
         /// λ_min / max|λ|.
         min_eig_rel: f64,
     },
+    /// The Hamiltonian's Schur form did not converge at this γ. Counted as infeasible: the
+    /// search then only moves γ up, which is the safe direction.
+    NoConvergence(Which),
     /// ρ(X∞ Y∞) ≥ γ² (1 − margin).
     Coupling {
         /// ρ(X∞ Y∞) / γ².
@@ -146,6 +150,9 @@ impl fmt::Display for Infeasibility {
                 f,
                 "{which} Riccati solution is not positive semidefinite (λ_min/‖·‖ = {min_eig_rel:e})"
             ),
+            Self::NoConvergence(w) => {
+                write!(f, "{w} Hamiltonian: Schur form did not converge at this γ")
+            }
             Self::Coupling { rho_ratio } => {
                 write!(f, "coupling condition fails: ρ(XY)/γ² = {rho_ratio}")
             }
@@ -240,20 +247,54 @@ impl RiccatiData {
         })))
     }
 
-    /// X∞, its square root, residual and F∞.
-    fn solve_x(&self, g2: f64, tol: PairTolerances) -> Result<Step<OneSolution>> {
+    /// The X equation at γ² (`None` when R is singular).
+    fn x_equation(&self, g2: f64) -> Option<Equation> {
         let mut r = self.s_x.clone();
         for i in 0..self.m1 {
             r[(i, i)] -= g2;
         }
-        let Some(rinv) = invert(r) else {
+        let rinv = invert(r)?;
+        let rinv_dc = &rinv * &self.dc_x; // R⁻¹ D1*ᵀ C1
+        Some(Equation {
+            a: &self.a - &self.b * &rinv_dc,
+            g: symmetrize(&self.b * &rinv * self.b.transpose()),
+            q: symmetrize(&self.q0_x - self.dc_x.transpose() * &rinv_dc),
+            rinv,
+        })
+    }
+
+    /// The Y equation at γ², in the form `ĀᵀY + YĀ − YGY + Q = 0` (`None` when R̃ is singular).
+    fn y_equation(&self, g2: f64) -> Option<Equation> {
+        let mut r = self.s_y.clone();
+        for i in 0..self.p1 {
+            r[(i, i)] -= g2;
+        }
+        let rinv = invert(r)?;
+        let bd_rinv = &self.bd_y * &rinv; // B1 D*1ᵀ R̃⁻¹
+        Some(Equation {
+            a: (&self.a - &bd_rinv * &self.c).transpose(),
+            g: symmetrize(self.c.transpose() * &rinv * &self.c),
+            q: symmetrize(&self.q0_y - &bd_rinv * self.bd_y.transpose()),
+            rinv,
+        })
+    }
+
+    /// F∞ = −R⁻¹(D1*ᵀC1 + BᵀX).
+    fn f_gain(&self, eq: &Equation, x: &DMatrix<f64>) -> DMatrix<f64> {
+        -(&eq.rinv * (&self.dc_x + self.b.transpose() * x))
+    }
+
+    /// L∞ = −(B1D*1ᵀ + YCᵀ)R̃⁻¹.
+    fn l_gain(&self, eq: &Equation, y: &DMatrix<f64>) -> DMatrix<f64> {
+        -((&self.bd_y + y * self.c.transpose()) * &eq.rinv)
+    }
+
+    /// X∞, its square root, residual and F∞.
+    fn solve_x(&self, g2: f64, tol: PairTolerances) -> Result<Step<OneSolution>> {
+        let Some(eq) = self.x_equation(g2) else {
             return Ok(Err(Infeasibility::RSingular(Which::X)));
         };
-        let rinv_dc = &rinv * &self.dc_x; // R⁻¹ D1*ᵀ C1
-        let abar = &self.a - &self.b * &rinv_dc;
-        let g = symmetrize(&self.b * &rinv * self.b.transpose());
-        let q = symmetrize(&self.q0_x - self.dc_x.transpose() * &rinv_dc);
-        let sol = match solve(&abar, &g, &q, Which::X)? {
+        let sol = match solve(&eq, Which::X)? {
             Ok(s) => s,
             Err(why) => return Ok(Err(why)),
         };
@@ -262,7 +303,7 @@ impl RiccatiData {
             Ok(eig) => psd_root(&eig),
             Err(why) => return Ok(Err(why)),
         };
-        let gain = -(rinv_dc + &rinv * self.b.transpose() * &x);
+        let gain = self.f_gain(&eq, &x);
         Ok(Ok(OneSolution {
             sol: x,
             root,
@@ -273,18 +314,10 @@ impl RiccatiData {
 
     /// Y∞, residual and L∞ (the coupling test needs only X's square root).
     fn solve_y(&self, g2: f64, tol: PairTolerances) -> Result<Step<OneSolution>> {
-        let mut r = self.s_y.clone();
-        for i in 0..self.p1 {
-            r[(i, i)] -= g2;
-        }
-        let Some(rinv) = invert(r) else {
+        let Some(eq) = self.y_equation(g2) else {
             return Ok(Err(Infeasibility::RSingular(Which::Y)));
         };
-        let bd_rinv = &self.bd_y * &rinv; // B1 D*1ᵀ R̃⁻¹
-        let abar_t = (&self.a - &bd_rinv * &self.c).transpose();
-        let g = symmetrize(self.c.transpose() * &rinv * &self.c);
-        let q = symmetrize(&self.q0_y - &bd_rinv * self.bd_y.transpose());
-        let sol = match solve(&abar_t, &g, &q, Which::Y)? {
+        let sol = match solve(&eq, Which::Y)? {
             Ok(s) => s,
             Err(why) => return Ok(Err(why)),
         };
@@ -292,7 +325,7 @@ impl RiccatiData {
         if let Err(why) = psd_eigen(&y, tol.psd_tol, Which::Y)? {
             return Ok(Err(why));
         }
-        let gain = -(bd_rinv + &y * self.c.transpose() * &rinv);
+        let gain = self.l_gain(&eq, &y);
         Ok(Ok(OneSolution {
             sol: y,
             root: DMatrix::zeros(0, 0),
@@ -300,6 +333,71 @@ impl RiccatiData {
             gain,
         }))
     }
+
+    /// Polish a feasible pair by Newton's method (Kleinman 1968; Benner & Byers 1998) before the
+    /// controller is formed from it: at most [`NEWTON_STEPS`] steps per equation, each kept only
+    /// if it lowers the relative residual. The Schur method is backward stable for the
+    /// Hamiltonian, but when an equation is ill-conditioned (Y∞ singular, say) its X can be off
+    /// in the 4th digit with a residual of 1e-13; the central controller, formed near the edge
+    /// of feasibility, magnifies that into a closed-loop norm above γ. Each Newton step is one
+    /// n×n Lyapunov solve, cheap beside the Hamiltonian, and done once per design, not per γ.
+    pub fn refine(&self, pair: &RiccatiPair) -> Result<RiccatiPair> {
+        let g2 = pair.gamma * pair.gamma;
+        let (Some(ex), Some(ey)) = (self.x_equation(g2), self.y_equation(g2)) else {
+            return Ok(pair.clone());
+        };
+        let (x, x_residual) = newton(&ex, &pair.x, pair.x_residual)?;
+        let (y, y_residual) = newton(&ey, &pair.y, pair.y_residual)?;
+        let root = match psd_eigen(&x, f64::INFINITY, Which::X)? {
+            Ok(eig) => psd_root(&eig),
+            Err(_) => return Ok(pair.clone()),
+        };
+        Ok(RiccatiPair {
+            gamma: pair.gamma,
+            f: self.f_gain(&ex, &x),
+            l: self.l_gain(&ey, &y),
+            rho_ratio: spectral_radius_product(&root, &y)? / g2,
+            x,
+            y,
+            x_residual,
+            y_residual,
+        })
+    }
+}
+
+/// Newton steps allowed per equation in [`RiccatiData::refine`].
+pub const NEWTON_STEPS: usize = 2;
+
+/// Up to [`NEWTON_STEPS`] Newton steps on `ĀᵀX + XĀ − XGX + Q = 0` from `x`: with
+/// `A_c = Ā − G X` and residual `R(X)`, solve `A_cᵀ ΔX + ΔX A_c + R(X) = 0`; keep a step only if
+/// the residual drops.
+fn newton(eq: &Equation, x: &DMatrix<f64>, residual: f64) -> Result<(DMatrix<f64>, f64)> {
+    let (mut x, mut residual) = (x.clone(), residual);
+    for _ in 0..NEWTON_STEPS {
+        let ac = &eq.a - &eq.g * &x;
+        let xa = &x * &eq.a;
+        let res = symmetrize(xa.transpose() + &xa - &x * &eq.g * &x + &eq.q);
+        let dx = match lyap(&ac.transpose(), &res) {
+            Ok(d) => d,
+            Err(SynthError::Singular(_) | SynthError::NoConvergence { .. }) => break,
+            Err(e) => return Err(e),
+        };
+        let cand = symmetrize(&x + dx);
+        let r = riccati_residual_rel(&eq.a, &eq.g, &eq.q, &cand);
+        if !(r < residual) {
+            break;
+        }
+        (x, residual) = (cand, r);
+    }
+    Ok((x, residual))
+}
+
+/// One Riccati equation `ĀᵀX + XĀ − XGX + Q = 0` at a given γ, with the inverse of its R.
+struct Equation {
+    a: DMatrix<f64>,
+    g: DMatrix<f64>,
+    q: DMatrix<f64>,
+    rinv: DMatrix<f64>,
 }
 
 /// Either a value or the reason this γ is infeasible.
@@ -316,15 +414,11 @@ struct OneSolution {
 
 /// Solve one Hamiltonian Riccati equation, turning "no solution at this γ" into an
 /// [`Infeasibility`] and keeping genuine numerical failures as errors.
-fn solve(
-    a: &DMatrix<f64>,
-    g: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    which: Which,
-) -> Result<Step<CareSolution>> {
-    match riccati_hamiltonian(a, g, q) {
+fn solve(eq: &Equation, which: Which) -> Result<Step<CareSolution>> {
+    match riccati_hamiltonian(&eq.a, &eq.g, &eq.q) {
         Ok(sol) if sol.x.iter().all(|v| v.is_finite()) => Ok(Ok(sol)),
         Ok(_) | Err(SynthError::Singular(_)) => Ok(Err(Infeasibility::NoStabilizingSolution(which))),
+        Err(SynthError::NoConvergence { .. }) => Ok(Err(Infeasibility::NoConvergence(which))),
         Err(SynthError::ImaginaryAxis { min_abs_real, .. }) => Ok(Err(Infeasibility::ImaginaryAxis {
             which,
             min_abs_real,
