@@ -2,6 +2,9 @@
 //! 2 controls) and `beta_opt` on each κ preset, plants read from `reference/paper` at start.
 //! Run: `cargo bench -p teleop-synth --bench hinfsyn`.
 
+// Bench code: a missing fixture should stop the bench loudly.
+#![allow(clippy::expect_used, clippy::panic)]
+
 use std::path::PathBuf;
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -28,7 +31,13 @@ fn kappa(k: usize) -> Ss {
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let fx: Value = serde_json::from_str(&text).expect("json");
     let p = &fx["plant"];
-    Ss::new(matrix(&p["a"]), matrix(&p["b"]), matrix(&p["c"]), matrix(&p["d"])).expect("plant")
+    Ss::new(
+        matrix(&p["a"]),
+        matrix(&p["b"]),
+        matrix(&p["c"]),
+        matrix(&p["d"]),
+    )
+    .expect("plant")
 }
 
 fn bench(c: &mut Criterion) {

@@ -14,16 +14,22 @@ use teleop_synth::hinf::{beta_opt, hinfsyn, BetaOptions, HinfOptions};
 use teleop_synth::Ss;
 
 fn matrix(v: &Value, name: &str) -> Result<DMatrix<f64>> {
-    let rows = v.as_array().with_context(|| format!("{name} must be an array of rows"))?;
+    let rows = v
+        .as_array()
+        .with_context(|| format!("{name} must be an array of rows"))?;
     let ncols = rows.first().and_then(Value::as_array).map_or(0, Vec::len);
     let mut m = DMatrix::zeros(rows.len(), ncols);
     for (i, row) in rows.iter().enumerate() {
-        let row = row.as_array().with_context(|| format!("{name}[{i}] must be an array"))?;
+        let row = row
+            .as_array()
+            .with_context(|| format!("{name}[{i}] must be an array"))?;
         if row.len() != ncols {
             bail!("{name}[{i}] has {} entries, expected {ncols}", row.len());
         }
         for (j, x) in row.iter().enumerate() {
-            m[(i, j)] = x.as_f64().with_context(|| format!("{name}[{i}][{j}] is not a number"))?;
+            m[(i, j)] = x
+                .as_f64()
+                .with_context(|| format!("{name}[{i}][{j}] is not a number"))?;
         }
     }
     Ok(m)

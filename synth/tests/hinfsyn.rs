@@ -8,6 +8,9 @@
 //! norm here is recomputed in the test with `norms::hinf::hinf_norm`, not taken from the
 //! synthesis' own report.
 
+// Test code: a failed unwrap is a failed test with a location (see clippy.toml).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 mod common;
 
 use common::{fixtures, rel, system};
@@ -42,7 +45,10 @@ fn spectral_abscissa(sys: &Ss) -> f64 {
 fn closed_loop(plant: &Ss, k: &Ss, nmeas: usize, ncon: usize) -> (f64, f64) {
     let cl = lft_lower(plant, k, nmeas, ncon).unwrap();
     let abscissa = spectral_abscissa(&cl);
-    assert!(abscissa < 0.0, "closed loop unstable: max Re λ = {abscissa}");
+    assert!(
+        abscissa < 0.0,
+        "closed loop unstable: max Re λ = {abscissa}"
+    );
     (abscissa, hinf_norm(&cl, NORM_RTOL).unwrap().norm)
 }
 
@@ -66,10 +72,19 @@ fn check_synthesis(name: &str, plant: &Ss, nmeas: usize, ncon: usize, gamma_ref:
     assert_eq!(sol.controller.ninputs(), nmeas, "{name}");
     assert_eq!(sol.controller.noutputs(), ncon, "{name}");
     // The report agrees with what we recomputed.
-    assert!(rel(sol.closed_loop_hinf, norm) <= 1e-6, "{name}: reported norm");
+    assert!(
+        rel(sol.closed_loop_hinf, norm) <= 1e-6,
+        "{name}: reported norm"
+    );
     let d = &sol.diagnostics;
-    assert!(d.rho_ratio < 1.0 && d.closed_loop_spectral_abscissa < 0.0, "{name}");
-    assert!(d.gamma_lower < d.gamma_upper && d.gamma_upper <= sol.gamma, "{name}");
+    assert!(
+        d.rho_ratio < 1.0 && d.closed_loop_spectral_abscissa < 0.0,
+        "{name}"
+    );
+    assert!(
+        d.gamma_lower < d.gamma_upper && d.gamma_upper <= sol.gamma,
+        "{name}"
+    );
     assert_eq!(d.iterations, d.trials.len(), "{name}");
 }
 
@@ -185,9 +200,11 @@ fn with_uncontrollable_unstable_mode(plant: &Ss) -> Ss {
     a.view_mut((0, 0), (n, n)).copy_from(plant.a());
     a[(n, n)] = 1.0;
     let mut b = DMatrix::zeros(n + 1, plant.ninputs());
-    b.view_mut((0, 0), (n, plant.ninputs())).copy_from(plant.b());
+    b.view_mut((0, 0), (n, plant.ninputs()))
+        .copy_from(plant.b());
     let mut c = DMatrix::from_element(plant.noutputs(), n + 1, 1.0);
-    c.view_mut((0, 0), (plant.noutputs(), n)).copy_from(plant.c());
+    c.view_mut((0, 0), (plant.noutputs(), n))
+        .copy_from(plant.c());
     Ss::new(a, b, c, plant.d().clone()).unwrap()
 }
 
@@ -305,12 +322,7 @@ fn beta_rejects_bad_phi() {
 
 /// A random plant with the shapes of `gen_reference.py`'s `random_plant`: D12 of full column
 /// rank and D21 of full row rank with singular values in [0.3, 3], a little D11 and D22.
-fn random_plant(
-    n: usize,
-    m2: usize,
-    p2: usize,
-    seed: &[f64],
-) -> (Ss, usize, usize) {
+fn random_plant(n: usize, m2: usize, p2: usize, seed: &[f64]) -> (Ss, usize, usize) {
     let m1 = p2 + 1;
     let p1 = m2 + 1;
     let mut it = seed.iter().copied().cycle();

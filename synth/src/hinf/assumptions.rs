@@ -25,8 +25,7 @@ pub fn check(p: &PartitionedPlant, tol: Option<f64>) -> Result<()> {
     }
     if !is_detectable(&p.a, &p.c2, tol)? {
         return Err(SynthError::Assumption(
-            "(C2, A) is not detectable: an unstable mode is invisible in the measurements y"
-                .into(),
+            "(C2, A) is not detectable: an unstable mode is invisible in the measurements y".into(),
         ));
     }
     let z12 = imaginary_axis_zeros(&p.a, &p.b2, &p.c1, &p.d12, tol)?;

@@ -198,10 +198,13 @@ fn validate(plant: &Ss, nmeas: usize, phi: &[usize], opts: &BetaOptions) -> Resu
         }
     }
     let fine = |v: f64| v.is_finite() && v > 0.0;
-    if !(fine(opts.rel_tol) && fine(opts.beta_init) && fine(opts.beta_min))
-        || !(opts.beta_max > opts.beta_min)
-        || !(opts.back_off >= 0.0 && opts.back_off < 1.0)
-    {
+    let ok = fine(opts.rel_tol)
+        && fine(opts.beta_init)
+        && fine(opts.beta_min)
+        && opts.beta_max.is_finite()
+        && opts.beta_max > opts.beta_min
+        && (0.0..1.0).contains(&opts.back_off);
+    if !ok {
         return Err(SynthError::InvalidArgument(format!(
             "BetaOptions: need rel_tol, beta_init, beta_min > 0, beta_max > beta_min and \
              0 ≤ back_off < 1, got {opts:?}"
@@ -275,7 +278,10 @@ fn deliver(pb: &mut Problem<'_>, beta: f64, beta_upper: f64) -> Result<BetaSolut
                 });
             }
             Check::Passed(v) => {
-                last = format!("β_del = {beta_del}: closed-loop norm {}", v.closed_loop_hinf);
+                last = format!(
+                    "β_del = {beta_del}: closed-loop norm {}",
+                    v.closed_loop_hinf
+                );
             }
             Check::Failed(why) => last = format!("β_del = {beta_del}: {why}"),
         }

@@ -99,7 +99,7 @@ impl Search<'_> {
 pub fn search(data: &RiccatiData, opts: &SearchOptions) -> Result<SearchResult> {
     let bound = data.gamma_lower_bound;
     let cap = opts.gamma_max.unwrap_or(GAMMA_CEILING).min(GAMMA_CEILING);
-    if !(cap > bound) {
+    if cap.is_nan() || cap <= bound {
         return Err(SynthError::Infeasible {
             gamma: cap,
             reason: Infeasibility::BelowD11Bound { bound }.to_string(),

@@ -165,7 +165,10 @@ impl HinfOptions {
                 )));
             }
         }
-        for (name, v) in [("gamma_max", self.gamma_max), ("gamma_init", self.gamma_init)] {
+        for (name, v) in [
+            ("gamma_max", self.gamma_max),
+            ("gamma_init", self.gamma_init),
+        ] {
             if let Some(g) = v {
                 if !(g.is_finite() && g > 0.0) {
                     return Err(SynthError::InvalidArgument(format!(
@@ -352,7 +355,7 @@ pub(crate) fn design_and_verify(
         Err(e @ SynthError::NoConvergence { .. }) => return Ok(Check::Failed(e.to_string())),
         Err(e) => return Err(e),
     };
-    if !(spectral_abscissa < 0.0) {
+    if spectral_abscissa.is_nan() || spectral_abscissa >= 0.0 {
         return Ok(Check::Failed(format!(
             "closed loop not internally stable (max Re λ = {spectral_abscissa:e})"
         )));

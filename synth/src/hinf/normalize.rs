@@ -120,7 +120,10 @@ pub fn normalize(plant: &PartitionedPlant, rank_tol: f64) -> Result<Normalized> 
              σ_min/σ_max = {d12_rcond:e} < {rank_tol:e}"
         )));
     }
-    let (u1, vt) = (s12.u.ok_or_else(no_vectors)?, s12.v_t.ok_or_else(no_vectors)?);
+    let (u1, vt) = (
+        s12.u.ok_or_else(no_vectors)?,
+        s12.v_t.ok_or_else(no_vectors)?,
+    );
     let inv_s12 = DMatrix::from_diagonal(&s12.singular_values.map(|s| 1.0 / s));
     let tu = vt.transpose() * inv_s12;
     let u12 = super::plant::hcat(&complement(&u1)?, &u1);
@@ -135,7 +138,10 @@ pub fn normalize(plant: &PartitionedPlant, rank_tol: f64) -> Result<Normalized> 
              σ_min/σ_max = {d21_rcond:e} < {rank_tol:e}"
         )));
     }
-    let (u2, v2t) = (s21.u.ok_or_else(no_vectors)?, s21.v_t.ok_or_else(no_vectors)?);
+    let (u2, v2t) = (
+        s21.u.ok_or_else(no_vectors)?,
+        s21.v_t.ok_or_else(no_vectors)?,
+    );
     let inv_s21 = DMatrix::from_diagonal(&s21.singular_values.map(|s| 1.0 / s));
     let ty = inv_s21 * u2.transpose();
     let v2 = v2t.transpose();

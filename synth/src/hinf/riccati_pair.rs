@@ -217,7 +217,7 @@ impl RiccatiData {
     /// Test every condition at `gamma` and return the pair, or the first condition that fails.
     /// Numerical failures that say nothing about γ (non-convergence, bad shapes) are errors.
     pub fn test(&self, gamma: f64, tol: PairTolerances) -> Result<GammaTest> {
-        if !(gamma > self.gamma_lower_bound) {
+        if gamma.is_nan() || gamma <= self.gamma_lower_bound {
             return Ok(GammaTest::Infeasible(Infeasibility::BelowD11Bound {
                 bound: self.gamma_lower_bound,
             }));
@@ -232,7 +232,8 @@ impl RiccatiData {
             Err(why) => return Ok(GammaTest::Infeasible(why)),
         };
         let rho_ratio = spectral_radius_product(&x.root, &y.sol)? / g2;
-        if !(rho_ratio < 1.0 - tol.coupling_margin) {
+        // NaN (a broken pair) fails the test too.
+        if rho_ratio.is_nan() || rho_ratio >= 1.0 - tol.coupling_margin {
             return Ok(GammaTest::Infeasible(Infeasibility::Coupling { rho_ratio }));
         }
         Ok(GammaTest::Feasible(Box::new(RiccatiPair {
@@ -384,7 +385,7 @@ fn newton(eq: &Equation, x: &DMatrix<f64>, residual: f64) -> Result<(DMatrix<f64
         };
         let cand = symmetrize(&x + dx);
         let r = riccati_residual_rel(&eq.a, &eq.g, &eq.q, &cand);
-        if !(r < residual) {
+        if r.is_nan() || r >= residual {
             break;
         }
         (x, residual) = (cand, r);
@@ -417,12 +418,16 @@ struct OneSolution {
 fn solve(eq: &Equation, which: Which) -> Result<Step<CareSolution>> {
     match riccati_hamiltonian(&eq.a, &eq.g, &eq.q) {
         Ok(sol) if sol.x.iter().all(|v| v.is_finite()) => Ok(Ok(sol)),
-        Ok(_) | Err(SynthError::Singular(_)) => Ok(Err(Infeasibility::NoStabilizingSolution(which))),
+        Ok(_) | Err(SynthError::Singular(_)) => {
+            Ok(Err(Infeasibility::NoStabilizingSolution(which)))
+        }
         Err(SynthError::NoConvergence { .. }) => Ok(Err(Infeasibility::NoConvergence(which))),
-        Err(SynthError::ImaginaryAxis { min_abs_real, .. }) => Ok(Err(Infeasibility::ImaginaryAxis {
-            which,
-            min_abs_real,
-        })),
+        Err(SynthError::ImaginaryAxis { min_abs_real, .. }) => {
+            Ok(Err(Infeasibility::ImaginaryAxis {
+                which,
+                min_abs_real,
+            }))
+        }
         Err(e) => Err(e),
     }
 }
@@ -448,7 +453,11 @@ fn psd_eigen(
 ) -> Result<Step<SymmetricEigen<f64, nalgebra::Dyn>>> {
     let eig = sym_eigen(x)?;
     let scale = eig.eigenvalues.iter().fold(0.0_f64, |m, v| m.max(v.abs()));
-    let min = eig.eigenvalues.iter().copied().fold(f64::INFINITY, f64::min);
+    let min = eig
+        .eigenvalues
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
     if scale > 0.0 && min < -psd_tol * scale {
         return Ok(Err(Infeasibility::NotPsd {
             which,
