@@ -7,6 +7,7 @@
 
 pub mod control;
 pub mod delay;
+pub mod design;
 pub mod discretize;
 pub mod error;
 pub mod hinf;
