@@ -1,0 +1,142 @@
+//! ros2msg schema text of every message, as stored in MCAP schema records (encoding
+//! `ros2msg`), so that Foxglove, the `mcap` CLI and `mcap-ros2-support` decode recordings.
+//!
+//! The text follows the ROS 2 `.msg` format; a message with a nested type carries the nested
+//! definition after a line of `=` and a `MSG: <package>/<name>` line, as rosbag2 writes it.
+//! Enumerations are `uint8` fields with their values as constants. Arrays are unbounded
+//! sequences in the schema (`float64[]`); the decoder enforces 1 to 6 axes and the string
+//! capacities noted in the comments.
+
+/// ROS package of the messages.
+pub const PACKAGE: &str = "teleop_msgs";
+/// MCAP message encoding of every channel.
+pub const MESSAGE_ENCODING: &str = "cdr";
+/// MCAP schema encoding of every schema.
+pub const SCHEMA_ENCODING: &str = "ros2msg";
+
+/// Schema name of [`SlaveCommand`](crate::SlaveCommand).
+pub const SLAVE_COMMAND_NAME: &str = "teleop_msgs/msg/SlaveCommand";
+/// Schema name of [`SlaveState`](crate::SlaveState).
+pub const SLAVE_STATE_NAME: &str = "teleop_msgs/msg/SlaveState";
+/// Schema name of [`MasterState`](crate::MasterState).
+pub const MASTER_STATE_NAME: &str = "teleop_msgs/msg/MasterState";
+/// Schema name of [`Event`](crate::Event).
+pub const EVENT_NAME: &str = "teleop_msgs/msg/Event";
+
+/// Schema text of [`SlaveCommand`](crate::SlaveCommand).
+pub const SLAVE_COMMAND: &str = "\
+# Slave actuator command, master to slave, on teleop/<session>/cmd.
+# Arrays hold one value per axis, 1 to 6 axes.
+uint8 MODE_DISENGAGE=0
+uint8 MODE_ENGAGE=1
+string session # at most 64 characters of [A-Za-z0-9_-]
+uint64 seq # one per master tick, from 1
+uint64 send_time_ns # master clock at send
+uint8 mode # MODE_*
+float64[] f_sa # slave actuator force, N
+";
+
+/// Schema text of [`SlaveState`](crate::SlaveState) (without the header comment it is also the
+/// nested definition inside [`MASTER_STATE`]).
+pub const SLAVE_STATE: &str = "\
+# Slave state, slave to master, on teleop/<session>/state.
+# Arrays hold one value per axis, 1 to 6 axes, all of the same length.
+uint8 MODE_IDLE=0
+uint8 MODE_ENGAGED=1
+uint8 MODE_SAFE=2
+uint8 FAULT_NONE=0
+uint8 FAULT_COMMAND_TIMEOUT=1
+uint8 FAULT_INVALID_COMMAND=2
+uint8 FAULT_NON_FINITE=3
+uint8 FAULT_WRONG_SESSION=4
+uint8 FAULT_STALE_SEQUENCE=5
+uint8 FAULT_FORCE_LIMIT=6
+uint8 FAULT_RATE_LIMIT=7
+uint8 FAULT_DEVICE=8
+uint8 FAULT_PEER_LOST=9
+uint8 FAULT_STATE_TIMEOUT=10
+string session # at most 64 characters of [A-Za-z0-9_-]
+uint64 seq # one per slave tick, from 1
+uint64 slave_time_ns # slave clock at sampling
+uint64 applied_cmd_seq # seq of the command applied this tick, 0 for none
+float64[] x_s # slave position, m
+float64[] v_s # slave velocity, m/s
+float64[] f_e # measured contact force, N
+float64[] f_sa_applied # actuator force applied, N
+uint8 mode # MODE_*
+uint8 fault # FAULT_*
+";
+
+/// Schema text of [`MasterState`](crate::MasterState), with the nested `SlaveState`.
+pub const MASTER_STATE: &str = concat!(
+    "\
+# Master site state, on teleop/<session>/master and in recordings.
+# Arrays hold one value per axis, 1 to 6 axes, all of the same length.
+uint8 MODE_IDLE=0
+uint8 MODE_ENGAGED=1
+uint8 MODE_FADING=2
+uint8 MODE_SAFE=3
+string session # at most 64 characters of [A-Za-z0-9_-]
+uint64 seq # master tick, from 1
+uint64 master_time_ns # master clock at the tick
+float64[] x_m # master position, m
+float64[] f_h # hand force, N
+float64[] f_ma # master actuator force, N
+uint8 mode # MODE_*
+teleop_msgs/SlaveState[<=1] slave_state # the slave state used, empty before the first
+uint64 slave_state_age_ns # time since that slave state was received, master clock
+================================================================================
+MSG: teleop_msgs/SlaveState
+",
+    "\
+uint8 MODE_IDLE=0
+uint8 MODE_ENGAGED=1
+uint8 MODE_SAFE=2
+uint8 FAULT_NONE=0
+uint8 FAULT_COMMAND_TIMEOUT=1
+uint8 FAULT_INVALID_COMMAND=2
+uint8 FAULT_NON_FINITE=3
+uint8 FAULT_WRONG_SESSION=4
+uint8 FAULT_STALE_SEQUENCE=5
+uint8 FAULT_FORCE_LIMIT=6
+uint8 FAULT_RATE_LIMIT=7
+uint8 FAULT_DEVICE=8
+uint8 FAULT_PEER_LOST=9
+uint8 FAULT_STATE_TIMEOUT=10
+string session
+uint64 seq
+uint64 slave_time_ns
+uint64 applied_cmd_seq
+float64[] x_s
+float64[] v_s
+float64[] f_e
+float64[] f_sa_applied
+uint8 mode
+uint8 fault
+"
+);
+
+/// Schema text of [`Event`](crate::Event).
+pub const EVENT: &str = "\
+# A site's state transition, warning or fault, on teleop/<session>/events.
+uint8 KIND_TRANSITION=0
+uint8 KIND_WARNING=1
+uint8 KIND_FAULT=2
+uint8 FAULT_NONE=0
+uint8 FAULT_COMMAND_TIMEOUT=1
+uint8 FAULT_INVALID_COMMAND=2
+uint8 FAULT_NON_FINITE=3
+uint8 FAULT_WRONG_SESSION=4
+uint8 FAULT_STALE_SEQUENCE=5
+uint8 FAULT_FORCE_LIMIT=6
+uint8 FAULT_RATE_LIMIT=7
+uint8 FAULT_DEVICE=8
+uint8 FAULT_PEER_LOST=9
+uint8 FAULT_STATE_TIMEOUT=10
+string session # at most 64 characters of [A-Za-z0-9_-]
+string site # reporting site, at most 64 characters of [A-Za-z0-9_-]
+uint64 time_ns # site clock at the event
+uint8 kind # KIND_*
+uint8 fault # FAULT_*, FAULT_NONE unless kind is KIND_FAULT
+string reason # at most 200 bytes of UTF-8
+";
