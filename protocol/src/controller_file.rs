@@ -204,6 +204,31 @@ fn check_positive(field: &str, v: f64) -> Result<()> {
     }
 }
 
+/// A TOML basic string (quotes and escapes as TOML requires).
+fn toml_str(s: &str) -> String {
+    toml::Value::String(s.to_owned()).to_string()
+}
+
+fn toml_strs(v: &[String]) -> String {
+    let items: Vec<String> = v.iter().map(|s| toml_str(s)).collect();
+    format!("[{}]", items.join(", "))
+}
+
+/// `name = [` then one row per line; `{:?}` of an `f64` is its shortest round-trip spelling,
+/// which is valid TOML for finite values (`1.0`, `-0.0`, `1e-300`).
+fn emit_matrix(t: &mut String, name: &str, m: &[Vec<f64>]) {
+    if m.is_empty() {
+        let _ = writeln!(t, "{name} = []");
+        return;
+    }
+    let _ = writeln!(t, "{name} = [");
+    for row in m {
+        let items: Vec<String> = row.iter().map(|x| format!("{x:?}")).collect();
+        let _ = writeln!(t, "    [{}],", items.join(", "));
+    }
+    let _ = writeln!(t, "]");
+}
+
 /// Appends the canonical encoding of one field (see the module documentation).
 struct Canonical(Sha256);
 
@@ -375,11 +400,50 @@ impl ControllerFile {
         Ok(file)
     }
 
-    /// The TOML text of a valid, sealed file.
+    /// The TOML text of a valid, sealed file: the layout of the module documentation, one
+    /// matrix row per line, floats in Rust's shortest round-trip form (exact on reload).
     pub fn to_toml_string(&self) -> Result<String> {
         self.validate()?;
         self.verify_hash()?;
-        toml::to_string_pretty(self).map_err(|e| ProtocolError::Toml(e.to_string()))
+        Ok(self.emit())
+    }
+
+    fn emit(&self) -> String {
+        let mut t = String::with_capacity(4096);
+        let _ = writeln!(
+            t,
+            "# teleop controller file; content_hash covers every other field."
+        );
+        let _ = writeln!(t, "format_version = {}", self.format_version);
+        let _ = writeln!(t, "content_hash = {}", toml_str(&self.content_hash));
+        for (k, v) in [
+            ("ts_s", self.ts_s),
+            ("gamma", self.gamma),
+            ("beta", self.beta),
+            ("design_delay_s", self.design_delay_s),
+        ] {
+            let _ = writeln!(t, "{k} = {v:?}");
+        }
+        let _ = writeln!(t, "pade_order = {}", self.pade_order);
+        let _ = writeln!(t, "n_p = {:?}\nn_f = {:?}", self.n_p, self.n_f);
+        let _ = writeln!(t, "axes = {}", self.axes);
+        let _ = writeln!(t, "inputs = {}", toml_strs(&self.inputs));
+        let _ = writeln!(t, "outputs = {}", toml_strs(&self.outputs));
+        let p = &self.provenance;
+        let _ = writeln!(t, "\n[provenance]\nsource = {}", toml_str(&p.source));
+        let _ = writeln!(t, "tool_version = {}", toml_str(&p.tool_version));
+        let _ = writeln!(t, "created_unix_s = {}", p.created_unix_s);
+        for (name, sys) in [
+            ("continuous", &self.continuous),
+            ("discrete", &self.discrete),
+        ] {
+            let (n, m, q) = (sys.nstates(), self.inputs.len(), self.outputs.len());
+            let _ = writeln!(t, "\n[{name}]\n# {n} states, {m} inputs, {q} outputs");
+            for (k, mat) in [("a", &sys.a), ("b", &sys.b), ("c", &sys.c), ("d", &sys.d)] {
+                emit_matrix(&mut t, k, mat);
+            }
+        }
+        t
     }
 
     /// Reads `path` with [`ControllerFile::from_toml_str`].

@@ -54,7 +54,8 @@ pub struct RecorderConfig {
     pub flush_interval: Duration,
     /// Target uncompressed chunk size, bytes (a chunk also closes at each flush).
     pub chunk_size_bytes: u64,
-    /// zstd level (0: zstd's default, 3).
+    /// zstd level (0 means zstd's default, 3). The default, 1, costs a fifth less CPU than 3
+    /// for files about 5 % larger (doubles compress poorly at any level).
     pub compression_level: u32,
     /// How long the writer thread sleeps when the queue is empty.
     pub idle_sleep: Duration,
@@ -66,7 +67,7 @@ impl Default for RecorderConfig {
             queue_capacity: 16_384,
             flush_interval: Duration::from_millis(500),
             chunk_size_bytes: 512 * 1024,
-            compression_level: 0,
+            compression_level: 1,
             idle_sleep: Duration::from_millis(1),
         }
     }
