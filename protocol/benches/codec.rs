@@ -1,4 +1,5 @@
-//! Encode and decode time per message at 6 axes (the largest messages).
+//! Encode and decode time per message at 6 axes (the largest messages; an event has no axes
+//! and a 50-byte reason). Decoding includes every validation and the finiteness check.
 //!
 //! `cargo bench -p teleop-protocol --bench codec`
 
@@ -56,14 +57,14 @@ fn messages() -> (SlaveCommand, SlaveState, MasterState, Event) {
 
 fn bench_one<M: CdrMessage>(c: &mut Criterion, name: &str, msg: &M) {
     let mut buf = Vec::with_capacity(MAX_ENCODED_LEN);
-    c.bench_function(&format!("encode_into {name} (6 axes)"), |b| {
+    c.bench_function(&format!("encode_into {name}"), |b| {
         b.iter(|| {
             black_box(msg).encode_into(&mut buf);
             black_box(buf.len())
         })
     });
     let bytes = msg.encode();
-    c.bench_function(&format!("decode {name} (6 axes, {} B)", bytes.len()), |b| {
+    c.bench_function(&format!("decode {name} ({} B)", bytes.len()), |b| {
         b.iter(|| M::decode(black_box(&bytes)).unwrap())
     });
 }

@@ -11,7 +11,10 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use mcap::records::Record;
+use std::collections::HashMap;
+
+use mcap::records::{MessageHeader, Record};
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use crate::error::{ProtocolError, Result};
 use crate::messages::Message;
@@ -60,6 +63,10 @@ impl Recording {
     }
 }
 
+/// Longest MCAP record the reader accepts, and the most it buffers for one: every length in a
+/// file is untrusted, and a recording's records are at most a few hundred kilobytes (a chunk).
+pub const MAX_RECORD_LEN: usize = 64 << 20;
+
 /// A recording in memory.
 #[derive(Clone, Debug)]
 pub struct McapReader {
@@ -83,74 +90,176 @@ impl McapReader {
     }
 
     /// Iterates every message in file order. Undecodable messages give an `Err` and the
-    /// iteration goes on; an error of the MCAP structure (a truncated file) gives one `Err` and
-    /// ends it.
-    pub fn messages(&self) -> Result<Messages<'_>> {
-        Ok(Messages {
-            inner: mcap::MessageStream::new(&self.bytes)?,
-            done: false,
-        })
+    /// iteration goes on; an error of the MCAP structure (a truncated or damaged file) gives
+    /// one `Err` and ends it.
+    pub fn messages(&self) -> Messages<'_> {
+        Messages {
+            scan: Scan::new(&self.bytes),
+        }
     }
 
-    /// The messages on one topic (e.g. [`Topic::key`](crate::Topic::key)), errors included as in
-    /// [`McapReader::messages`].
+    /// The messages on one topic (e.g. [`Topic::key`](crate::Topic::key)), errors included as
+    /// in [`McapReader::messages`].
     pub fn messages_on<'a>(
         &'a self,
         topic: &'a str,
-    ) -> Result<impl Iterator<Item = Result<RecordedMessage>> + 'a> {
-        Ok(self
-            .messages()?
-            .filter(move |m| m.as_ref().map_or(true, |m| m.topic == topic)))
+    ) -> impl Iterator<Item = Result<RecordedMessage>> + 'a {
+        self.messages()
+            .filter(move |m| m.as_ref().map_or(true, |m| m.topic == topic))
     }
 
     /// Metadata records in file order, up to the first structural error.
-    pub fn metadata(&self) -> Result<Vec<(String, BTreeMap<String, String>)>> {
-        let mut out = Vec::new();
-        for record in mcap::read::LinearReader::new(&self.bytes)? {
-            match record {
-                Ok(Record::Metadata(m)) => out.push((m.name, m.metadata)),
-                Ok(_) => {}
-                Err(_) => break,
-            }
-        }
-        Ok(out)
+    pub fn metadata(&self) -> Vec<(String, BTreeMap<String, String>)> {
+        self.read_recovering().metadata
     }
 
-    /// Reads everything that can be read: the messages up to a truncation, the metadata, and
-    /// why reading stopped early, if it did.
+    /// Reads everything that can be read: the messages and metadata up to a truncation or
+    /// damage, and why reading stopped early, if it did.
     pub fn read_recovering(&self) -> Recording {
-        let mut rec = Recording {
-            metadata: self.metadata().unwrap_or_default(),
-            ..Recording::default()
-        };
-        let messages = match self.messages() {
-            Ok(m) => m,
-            Err(e) => {
-                rec.truncated = Some(e.to_string());
-                return rec;
-            }
-        };
-        for item in messages {
+        let mut rec = Recording::default();
+        let mut scan = Scan::new(&self.bytes);
+        while let Some(item) = scan.next_item() {
             match item {
-                Ok(m) => rec.messages.push(m),
-                Err(ProtocolError::Mcap(e)) => rec.truncated = Some(e.to_string()),
-                Err(e) => rec.undecodable.push(e.to_string()),
+                Scanned::Message(Ok(m)) => rec.messages.push(m),
+                Scanned::Message(Err(e)) => rec.undecodable.push(e.to_string()),
+                Scanned::Metadata(name, map) => rec.metadata.push((name, map)),
+                Scanned::Fatal(e) => rec.truncated = Some(e.to_string()),
             }
         }
         rec
     }
 }
 
+/// What one step of the scan found.
+// One exists at a time, returned by value: boxing the message would allocate per message.
+#[allow(clippy::large_enum_variant)]
+enum Scanned {
+    Message(Result<RecordedMessage>),
+    Metadata(String, BTreeMap<String, String>),
+    /// A structural error: the scan ends.
+    Fatal(mcap::McapError),
+}
+
+/// A channel as needed to decode its messages.
+struct ChannelInfo {
+    topic: String,
+    schema: String,
+    encoding: String,
+}
+
+/// A linear scan of an MCAP file with every length bounded by [`MAX_RECORD_LEN`] (the mcap
+/// crate's `MessageStream` sets no bound inside chunks, so a damaged length there could ask
+/// for exabytes), chunk CRCs checked before any record of the chunk is used.
+struct Scan<'a> {
+    rest: &'a [u8],
+    reader: LinearReader,
+    schemas: HashMap<u16, String>,
+    channels: HashMap<u16, ChannelInfo>,
+    done: bool,
+}
+
+impl<'a> Scan<'a> {
+    fn new(bytes: &'a [u8]) -> Self {
+        let options = LinearReaderOptions::default()
+            .with_record_length_limit(MAX_RECORD_LEN)
+            .with_prevalidate_chunk_crcs(true);
+        Self {
+            rest: bytes,
+            reader: LinearReader::new_with_options(options),
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            done: false,
+        }
+    }
+
+    /// The next message, metadata record or fatal error; `None` at the end.
+    fn next_item(&mut self) -> Option<Scanned> {
+        while !self.done {
+            let record = match self.next_record()? {
+                Ok(r) => r,
+                Err(e) => {
+                    self.done = true;
+                    return Some(Scanned::Fatal(e));
+                }
+            };
+            match record {
+                Record::Schema { header, .. } => {
+                    self.schemas.insert(header.id, header.name);
+                }
+                Record::Channel(c) => {
+                    let schema = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                    let info = ChannelInfo {
+                        topic: c.topic,
+                        schema,
+                        encoding: c.message_encoding,
+                    };
+                    self.channels.insert(c.id, info);
+                }
+                Record::Message { header, data } => {
+                    return Some(Scanned::Message(self.decode(&header, &data)));
+                }
+                Record::Metadata(m) => return Some(Scanned::Metadata(m.name, m.metadata)),
+                _ => {}
+            }
+        }
+        None
+    }
+
+    /// The next raw record, feeding the sans-I/O reader from the buffer.
+    fn next_record(&mut self) -> Option<std::result::Result<Record<'static>, mcap::McapError>> {
+        loop {
+            match self.reader.next_event()? {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let n = need.min(self.rest.len());
+                    self.reader.insert(n).copy_from_slice(&self.rest[..n]);
+                    self.reader.notify_read(n);
+                    self.rest = &self.rest[n..];
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    return Some(mcap::parse_record(opcode, data).map(Record::into_owned));
+                }
+                Err(e) => return Some(Err(e)),
+            }
+        }
+    }
+
+    fn decode(&self, header: &MessageHeader, data: &[u8]) -> Result<RecordedMessage> {
+        let Some(channel) = self.channels.get(&header.channel_id) else {
+            return Err(ProtocolError::UnknownSchema {
+                topic: format!("<unknown channel {}>", header.channel_id),
+                schema: String::new(),
+                encoding: String::new(),
+            });
+        };
+        let decoded = if channel.encoding == schema::MESSAGE_ENCODING {
+            Message::decode_by_schema(&channel.schema, data)
+        } else {
+            None
+        };
+        let message = decoded.ok_or_else(|| ProtocolError::UnknownSchema {
+            topic: channel.topic.clone(),
+            schema: channel.schema.clone(),
+            encoding: channel.encoding.clone(),
+        })??;
+        Ok(RecordedMessage {
+            topic: channel.topic.clone(),
+            log_time_ns: header.log_time,
+            publish_time_ns: header.publish_time,
+            sequence: header.sequence,
+            message,
+        })
+    }
+}
+
 /// Iterator over the messages of a recording; see [`McapReader::messages`].
 pub struct Messages<'a> {
-    inner: mcap::MessageStream<'a>,
-    done: bool,
+    scan: Scan<'a>,
 }
 
 impl std::fmt::Debug for Messages<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Messages")
-            .field("done", &self.done)
+            .field("done", &self.scan.done)
             .finish_non_exhaustive()
     }
 }
@@ -159,37 +268,12 @@ impl Iterator for Messages<'_> {
     type Item = Result<RecordedMessage>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        if self.done {
-            return None;
-        }
-        let raw = match self.inner.next()? {
-            Ok(raw) => raw,
-            Err(e) => {
-                self.done = true;
-                return Some(Err(ProtocolError::Mcap(e)));
+        loop {
+            match self.scan.next_item()? {
+                Scanned::Message(m) => return Some(m),
+                Scanned::Metadata(..) => {}
+                Scanned::Fatal(e) => return Some(Err(ProtocolError::Mcap(e))),
             }
-        };
-        let channel = &raw.channel;
-        let schema_name = channel.schema.as_ref().map_or("", |s| s.name.as_str());
-        let decoded = if channel.message_encoding == schema::MESSAGE_ENCODING {
-            Message::decode_by_schema(schema_name, &raw.data)
-        } else {
-            None
-        };
-        Some(match decoded {
-            None => Err(ProtocolError::UnknownSchema {
-                topic: channel.topic.clone(),
-                schema: schema_name.to_owned(),
-                encoding: channel.message_encoding.clone(),
-            }),
-            Some(Err(e)) => Err(e),
-            Some(Ok(message)) => Ok(RecordedMessage {
-                topic: channel.topic.clone(),
-                log_time_ns: raw.log_time,
-                publish_time_ns: raw.publish_time,
-                sequence: raw.sequence,
-                message,
-            }),
-        })
+        }
     }
 }

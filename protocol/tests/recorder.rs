@@ -86,17 +86,13 @@ fn round_trip_through_an_in_memory_cursor() {
     );
 
     let reader = McapReader::from_bytes(bytes.clone());
-    let read: Vec<RecordedMessage> = reader.messages().unwrap().map(Result::unwrap).collect();
+    let read: Vec<RecordedMessage> = reader.messages().map(Result::unwrap).collect();
     assert_eq!(read.len(), msgs.len());
     assert_is_prefix(&read, &msgs);
 
     // Typed iteration by topic.
     let cmd_topic = keys::cmd(&session());
-    let on_cmd: Vec<_> = reader
-        .messages_on(&cmd_topic)
-        .unwrap()
-        .map(Result::unwrap)
-        .collect();
+    let on_cmd: Vec<_> = reader.messages_on(&cmd_topic).map(Result::unwrap).collect();
     let expected = msgs
         .iter()
         .filter(|(_, m)| matches!(m, Message::SlaveCommand(_)))
@@ -400,4 +396,115 @@ fn killed_process_loses_at_most_about_a_second() {
     );
     assert!(lost_s <= 1.0, "lost {lost_s} s of records");
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn pushes_after_finish_are_dropped_and_counted() {
+    let rec = Recorder::new(
+        Cursor::new(Vec::new()),
+        &session(),
+        &metadata(),
+        big_queue(),
+    )
+    .unwrap();
+    let handle = rec.handle();
+    let msgs = messages(10, 15);
+    assert!(handle.push(msgs[0].0, msgs[0].1));
+    let stats = rec.finish().unwrap();
+    assert_eq!(
+        stats,
+        RecorderStats {
+            written: 1,
+            dropped: 0
+        }
+    );
+    assert!(!handle.push(msgs[1].0, msgs[1].1));
+    assert!(!handle.try_push(recorder::Record {
+        log_time_ns: 1,
+        message: msgs[2].1
+    }));
+    assert_eq!(handle.dropped(), 1);
+}
+
+/// A stream that fails every write after the first `budget` bytes: a full or failing disk.
+struct FailAfter {
+    inner: Cursor<Vec<u8>>,
+    budget: usize,
+}
+
+impl Write for FailAfter {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.inner.get_ref().len() + buf.len() > self.budget {
+            return Err(std::io::Error::other("disk full"));
+        }
+        self.inner.write(buf)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl Seek for FailAfter {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        self.inner.seek(pos)
+    }
+}
+
+#[test]
+fn a_failing_disk_is_reported_and_never_blocks_the_loop() {
+    let out = FailAfter {
+        inner: Cursor::new(Vec::new()),
+        budget: 20_000,
+    };
+    let config = RecorderConfig {
+        queue_capacity: 256,
+        chunk_size_bytes: 2048,
+        ..RecorderConfig::default()
+    };
+    let rec = Recorder::new(out, &session(), &metadata(), config).unwrap();
+    let msgs = messages(20_000, 16);
+    let start = Instant::now();
+    for &(t, m) in &msgs {
+        rec.push(t, m);
+    }
+    assert!(start.elapsed() < Duration::from_millis(500));
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !rec.failed() && Instant::now() < deadline {
+        std::thread::yield_now();
+    }
+    assert!(rec.failed(), "the writer should have hit the write error");
+    let err = rec.finish().unwrap_err();
+    assert!(matches!(err, ProtocolError::Mcap(_)), "{err}");
+    let mut chain = Vec::new();
+    let mut cause: Option<&dyn std::error::Error> = Some(&err);
+    while let Some(c) = cause {
+        chain.push(c.to_string());
+        cause = c.source();
+    }
+    assert!(chain.iter().any(|c| c.contains("disk full")), "{chain:?}");
+}
+
+#[test]
+fn corrupted_recordings_do_not_panic_the_reader() {
+    let msgs = messages(300, 17);
+    let config = RecorderConfig {
+        chunk_size_bytes: 2048,
+        ..big_queue()
+    };
+    let (_, bytes) = record_in_memory(&msgs, config);
+    let mut r = common::rng(18);
+    // Damaged lengths inside chunks once made the mcap crate's own stream reader try to
+    // allocate exabytes and abort; the reader bounds every record by MAX_RECORD_LEN.
+    let mut kept_most = 0;
+    for _ in 0..3_000 {
+        let mut b = bytes.clone();
+        for _ in 0..4 {
+            common::mutate(&mut r, &mut b);
+        }
+        let rec = McapReader::from_bytes(b).read_recovering();
+        assert!(rec.messages.len() <= msgs.len());
+        kept_most += usize::from(rec.messages.len() >= 150);
+    }
+    // Damage mostly costs the rest of the file, not all of it.
+    assert!(kept_most > 300, "{kept_most}");
 }

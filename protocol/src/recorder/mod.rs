@@ -128,12 +128,18 @@ pub struct RecorderHandle {
 impl RecorderHandle {
     /// Queues `message` with `log_time_ns`; never blocks or allocates. Returns `false` if the
     /// queue was full and the record was dropped (and counted).
+    /// After [`Recorder::finish`] has begun, every push is dropped (and counted).
     pub fn push(&self, log_time_ns: u64, message: impl Into<Message>) -> bool {
         let record = Record {
             log_time_ns,
             message: message.into(),
         };
-        match self.shared.queue.push(record) {
+        let closed = self.shared.stop.load(Ordering::Relaxed);
+        match if closed {
+            Err(record)
+        } else {
+            self.shared.queue.push(record)
+        } {
             Ok(()) => true,
             Err(_) => {
                 self.shared.dropped.fetch_add(1, Ordering::Relaxed);
@@ -142,10 +148,10 @@ impl RecorderHandle {
         }
     }
 
-    /// Queues a record; `false` if the queue is full, and then it is not counted as dropped
-    /// (for callers that retry, like benchmarks).
+    /// Queues a record; `false` if the queue is full (or the recorder finishing), and then it
+    /// is not counted as dropped (for callers that retry, like benchmarks).
     pub fn try_push(&self, record: Record) -> bool {
-        self.shared.queue.push(record).is_ok()
+        !self.shared.stop.load(Ordering::Relaxed) && self.shared.queue.push(record).is_ok()
     }
 
     /// Records dropped so far.
@@ -262,14 +268,22 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
     }
 
     fn stop_and_join(&mut self) -> WriterResult<W> {
-        self.handle.shared.stop.store(true, Ordering::Release);
+        let shared = &self.handle.shared;
+        shared.stop.store(true, Ordering::Release);
         let thread = self
             .thread
             .take()
             .ok_or_else(|| ProtocolError::RecorderThread("already finished".into()))?;
-        thread
+        let result = thread
             .join()
-            .map_err(|_| ProtocolError::RecorderThread("panicked".into()))?
+            .map_err(|_| ProtocolError::RecorderThread("panicked".into()));
+        // A push racing with the stop flag can land after the thread's last drain: count it.
+        let mut left = 0;
+        while shared.queue.pop().is_some() {
+            left += 1;
+        }
+        shared.dropped.fetch_add(left, Ordering::Relaxed);
+        result?
     }
 }
 
