@@ -716,3 +716,21 @@ proptest! {
         prop_assert!(reason.starts_with(e.reason.as_str()));
     }
 }
+
+#[test]
+fn serde_round_trip_validates_axes_and_names() {
+    let (m, _) = golden_master();
+    let msg = Message::MasterState(m);
+    let text = serde_json::to_string(&msg).unwrap();
+    assert!(text.contains("\"type\":\"MasterState\""), "{text}");
+    assert!(text.contains("\"mode\":\"engaged\""), "{text}");
+    let back: Message = serde_json::from_str(&text).unwrap();
+    assert_eq!(back, msg);
+    let seven = text.replacen("\"x_m\":[1.0]", "\"x_m\":[1,2,3,4,5,6,7]", 1);
+    assert_ne!(seven, text);
+    assert!(serde_json::from_str::<Message>(&seven).is_err());
+    let empty = text.replacen("\"x_m\":[1.0]", "\"x_m\":[]", 1);
+    assert!(serde_json::from_str::<Message>(&empty).is_err());
+    let bad_session = text.replacen("\"session\":\"m\"", "\"session\":\"m/*\"", 1);
+    assert!(serde_json::from_str::<Message>(&bad_session).is_err());
+}
