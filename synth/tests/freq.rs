@@ -2,6 +2,9 @@
 //! (`reference/hinfnorm`: SLICOT AB13DD; `reference/pade`: python-control `pade`) and against
 //! invariants on random stable systems.
 
+// An integration-test crate: a failed unwrap is a failed test with its location.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 mod common;
 
 use nalgebra::DMatrix;
@@ -37,6 +40,35 @@ fn random_stable(seed: u64, n: usize, m: usize, p: usize, with_d: bool, margin: 
         .fold(f64::NEG_INFINITY, f64::max);
     let a = a0 - DMatrix::identity(n, n) * (alpha + margin);
     Ss::new(a, b, c, d).unwrap()
+}
+
+/// Damped modes (ζ ∈ [0.02, 0.5], ω ∈ [0.1, 10] rad/s, and one real pole for odd n) in a
+/// random orthogonal basis: resonant peaks away from the pole-based starting candidates.
+fn random_modal(seed: u64, n: usize, m: usize, p: usize, with_d: bool) -> Ss {
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut modal = DMatrix::zeros(n, n);
+    for k in (0..n.saturating_sub(1)).step_by(2) {
+        let w: f64 = 10f64.powf(rng.gen_range(-1.0..1.0));
+        let zeta: f64 = rng.gen_range(0.02..0.5);
+        let (re, im) = (-zeta * w, w * (1.0 - zeta * zeta).sqrt());
+        modal[(k, k)] = re;
+        modal[(k + 1, k + 1)] = re;
+        modal[(k, k + 1)] = im;
+        modal[(k + 1, k)] = -im;
+    }
+    if n % 2 == 1 {
+        modal[(n - 1, n - 1)] = -rng.gen_range(0.1..10.0);
+    }
+    let mut r =
+        |rows: usize, cols: usize| DMatrix::from_fn(rows, cols, |_, _| rng.gen_range(-1.0..1.0));
+    let q = r(n, n).qr().q();
+    let (b, c) = (r(n, m), r(p, n));
+    let d = if with_d {
+        r(p, m)
+    } else {
+        DMatrix::zeros(p, m)
+    };
+    Ss::new(&q * modal * q.transpose(), b, c, d).unwrap()
 }
 
 /// G at the complex point `s` by a dense complex LU (independent of the Hessenberg path).
@@ -224,31 +256,45 @@ fn refined_grid_max(sys: &Ss) -> f64 {
     best.max(sigma_max(sys, 0.0).unwrap())
 }
 
+/// The invariants every H∞ norm must satisfy against σ̄ sampled independently.
+fn check_hinf_against_sampling(sys: &Ss, seed: u64) -> Result<(), TestCaseError> {
+    let r = hinf_norm(sys, 1e-10).unwrap();
+    let mut rng = StdRng::seed_from_u64(seed ^ 0x5eed);
+    for _ in 0..50 {
+        let w = 10f64.powf(rng.gen_range(-3.0..3.0));
+        let s = sigma_max(sys, w).unwrap();
+        prop_assert!(r.norm >= s * (1.0 - 1e-8), "norm {} < σ̄({w}) = {s}", r.norm);
+    }
+    let grid = refined_grid_max(sys);
+    prop_assert!(r.norm >= grid * (1.0 - 1e-8));
+    // The grid search cannot see a supremum approached only at ω → ∞.
+    if r.peak_frequency_rad_s.is_finite() {
+        prop_assert!(
+            r.norm <= grid * (1.0 + 1e-6),
+            "norm {} vs refined grid {grid}",
+            r.norm
+        );
+    }
+    let at_peak = if r.peak_frequency_rad_s.is_finite() {
+        sigma_max(sys, r.peak_frequency_rad_s).unwrap()
+    } else {
+        sys.d().clone().svd(false, false).singular_values.max()
+    };
+    prop_assert!(common::rel(at_peak, r.norm) < 1e-9);
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(40))]
 
     #[test]
     fn hinf_norm_bounds_sigma_and_is_reached(seed in any::<u64>(), n in 1usize..12, m in 1usize..4, p in 1usize..4, with_d in any::<bool>()) {
-        let sys = random_stable(seed, n, m, p, with_d, 0.3);
-        let r = hinf_norm(&sys, 1e-10).unwrap();
-        let mut rng = StdRng::seed_from_u64(seed ^ 0x5eed);
-        for _ in 0..50 {
-            let w = 10f64.powf(rng.gen_range(-3.0..3.0));
-            let s = sigma_max(&sys, w).unwrap();
-            prop_assert!(r.norm >= s * (1.0 - 1e-8), "norm {} < σ̄({w}) = {s}", r.norm);
-        }
-        let grid = refined_grid_max(&sys);
-        prop_assert!(r.norm >= grid * (1.0 - 1e-8));
-        // The grid search cannot see a supremum approached only at ω → ∞.
-        if r.peak_frequency_rad_s.is_finite() {
-            prop_assert!(r.norm <= grid * (1.0 + 1e-6), "norm {} vs refined grid {grid}", r.norm);
-        }
-        let at_peak = if r.peak_frequency_rad_s.is_finite() {
-            sigma_max(&sys, r.peak_frequency_rad_s).unwrap()
-        } else {
-            sys.d().clone().svd(false, false).singular_values.max()
-        };
-        prop_assert!(common::rel(at_peak, r.norm) < 1e-9);
+        check_hinf_against_sampling(&random_stable(seed, n, m, p, with_d, 0.3), seed)?;
+    }
+
+    #[test]
+    fn hinf_norm_of_resonant_systems_bounds_sigma_and_is_reached(seed in any::<u64>(), n in 2usize..16, m in 1usize..4, p in 1usize..4, with_d in any::<bool>()) {
+        check_hinf_against_sampling(&random_modal(seed, n, m, p, with_d), seed)?;
     }
 }
 

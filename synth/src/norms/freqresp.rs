@@ -24,49 +24,61 @@ const SVD_MAX_ITER: usize = 200;
 
 /// A system reduced once to Hessenberg form, evaluated at many frequencies without further
 /// O(n³) work (Laub 1981). Holds its own scratch space, so evaluation allocates only the
-/// returned matrix.
+/// returned matrix (and [`ResponseEvaluator::sigma_max`] nothing at all for one or two inputs
+/// or outputs).
+///
+/// Storage is transposed where that makes the inner loops run down contiguous columns: the
+/// row operations of the elimination act on columns of `(sI − H)ᵀ`.
 #[derive(Clone, Debug)]
 pub struct ResponseEvaluator {
-    /// `QᵀAQ`, upper Hessenberg.
-    h: DMatrix<f64>,
+    /// `Hᵀ = (QᵀAQ)ᵀ`, lower Hessenberg.
+    ht: DMatrix<f64>,
     /// `QᵀB`.
     b: DMatrix<f64>,
-    /// `CQ`.
-    c: DMatrix<f64>,
+    /// `(CQ)ᵀ`.
+    ct: DMatrix<f64>,
     /// `D`.
     d: DMatrix<f64>,
     /// Sample time of a discrete system, `None` for continuous time.
     ts_s: Option<f64>,
     /// ‖H‖₁, for the singularity threshold.
     h_norm1: f64,
-    /// Scratch: the factored `sI − H`.
-    lu: DMatrix<Complex64>,
+    /// Scratch: `(sI − H)ᵀ`, overwritten by its factorization.
+    w: DMatrix<Complex64>,
     /// Scratch: the solution `(sI − H)⁻¹ QᵀB`.
     x: DMatrix<Complex64>,
+    /// Scratch: the response.
+    g: DMatrix<Complex64>,
 }
 
 impl ResponseEvaluator {
     /// Reduce `sys` to Hessenberg form.
     pub fn new<T: TimeDomain>(sys: &StateSpace<T>) -> Result<Self> {
-        let (n, m) = (sys.nstates(), sys.ninputs());
-        let (h, b, c) = if n == 0 {
-            (sys.a().clone(), sys.b().clone(), sys.c().clone())
+        let (n, m, p) = (sys.nstates(), sys.ninputs(), sys.noutputs());
+        let (ht, b, ct) = if n == 0 {
+            (DMatrix::zeros(0, 0), sys.b().clone(), DMatrix::zeros(0, p))
         } else {
             let (q, h) = Hessenberg::new(sys.a().clone()).unpack();
-            (h, q.transpose() * sys.b(), sys.c() * &q)
+            (
+                h.transpose(),
+                q.transpose() * sys.b(),
+                q.transpose() * sys.c().transpose(),
+            )
         };
+        // ‖H‖₁ = ‖Hᵀ‖_∞, the largest row sum of Hᵀ.
         let h_norm1 = (0..n)
-            .map(|j| h.column(j).iter().map(|v| v.abs()).sum::<f64>())
+            .map(|i| ht.row(i).iter().map(|v| v.abs()).sum::<f64>())
             .fold(0.0, f64::max);
         Ok(Self {
-            h,
+            ht,
             b,
-            c,
+            ct,
             d: sys.d().clone(),
             ts_s: sys.domain().sample_time_s(),
             h_norm1,
-            lu: DMatrix::zeros(n, n),
+            w: DMatrix::zeros(n, n),
             x: DMatrix::zeros(n, m),
+            g: DMatrix::zeros(p, m),
         })
     }
 
@@ -80,93 +92,117 @@ impl ResponseEvaluator {
 
     /// `G` at frequency `w_rad_s` (rad/s).
     pub fn eval(&mut self, w_rad_s: f64) -> Result<DMatrix<Complex64>> {
-        if !w_rad_s.is_finite() {
-            return Err(SynthError::NonFinite(format!("frequency {w_rad_s} rad/s")));
-        }
-        let s = self.point(w_rad_s);
-        self.eval_at(s)
+        self.eval_frequency(w_rad_s)?;
+        Ok(self.g.clone())
     }
 
     /// `G` at an arbitrary complex point (`s` for a continuous system, `z` for a discrete one).
     pub fn eval_at(&mut self, s: Complex64) -> Result<DMatrix<Complex64>> {
-        if !(s.re.is_finite() && s.im.is_finite()) {
-            return Err(SynthError::NonFinite(format!("evaluation point {s}")));
-        }
-        let n = self.h.nrows();
-        let mut g = self.d.map(|v| Complex64::new(v, 0.0));
-        if n == 0 {
-            return Ok(g);
-        }
-        self.solve_shifted(s)?;
-        for j in 0..g.ncols() {
-            for i in 0..g.nrows() {
-                let mut acc = Complex64::new(0.0, 0.0);
-                for k in 0..n {
-                    acc += self.x[(k, j)] * self.c[(i, k)];
-                }
-                g[(i, j)] += acc;
-            }
-        }
-        if g.iter().any(|v| !(v.re.is_finite() && v.im.is_finite())) {
-            return Err(SynthError::Singular(format!(
-                "sI − A at s = {s}: response overflows"
-            )));
-        }
-        Ok(g)
+        self.eval_point(s)?;
+        Ok(self.g.clone())
     }
 
     /// σ̄(G) at frequency `w_rad_s`.
     pub fn sigma_max(&mut self, w_rad_s: f64) -> Result<f64> {
-        largest_singular_value(&self.eval(w_rad_s)?)
+        self.eval_frequency(w_rad_s)?;
+        largest_singular_value(&self.g)
     }
 
-    /// Solve `(sI − H) X = QᵀB` into `self.x`, by elimination with adjacent-row pivoting.
+    /// `G(jω)` or `G(e^{jωTs})` into `self.g`.
+    fn eval_frequency(&mut self, w_rad_s: f64) -> Result<()> {
+        if !w_rad_s.is_finite() {
+            return Err(SynthError::NonFinite(format!("frequency {w_rad_s} rad/s")));
+        }
+        self.eval_point(self.point(w_rad_s))
+    }
+
+    /// `G(s)` into `self.g`.
+    fn eval_point(&mut self, s: Complex64) -> Result<()> {
+        if !(s.re.is_finite() && s.im.is_finite()) {
+            return Err(SynthError::NonFinite(format!("evaluation point {s}")));
+        }
+        let n = self.ht.nrows();
+        let (p, m) = self.d.shape();
+        for (gv, dv) in self.g.iter_mut().zip(self.d.iter()) {
+            *gv = Complex64::new(*dv, 0.0);
+        }
+        if n == 0 {
+            return Ok(());
+        }
+        self.solve_shifted(s)?;
+        for j in 0..m {
+            let xj = self.x.column(j);
+            for i in 0..p {
+                let ci = self.ct.column(i);
+                let acc: Complex64 = ci.iter().zip(xj.iter()).map(|(c, x)| x * c).sum();
+                self.g[(i, j)] += acc;
+            }
+        }
+        if self
+            .g
+            .iter()
+            .any(|v| !(v.re.is_finite() && v.im.is_finite()))
+        {
+            return Err(SynthError::Singular(format!(
+                "sI − A at s = {s}: response overflows"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Solve `(sI − H) X = QᵀB` into `self.x`, by elimination with adjacent-row pivoting,
+    /// working on `W = (sI − H)ᵀ` so that each row operation runs down a column.
     fn solve_shifted(&mut self, s: Complex64) -> Result<()> {
-        let n = self.h.nrows();
-        let m = self.b.ncols();
+        let n = self.ht.nrows();
         let tol = n as f64 * f64::EPSILON * (self.h_norm1 + s.norm());
-        // sI − H, upper Hessenberg part only (the rest is never read).
-        for j in 0..n {
-            for i in 0..=(j + 1).min(n - 1) {
-                self.lu[(i, j)] = Complex64::new(-self.h[(i, j)], 0.0);
+        let ht = self.ht.as_slice();
+        let w = self.w.as_mut_slice();
+        // Column i of W is row i of sI − H: entries i−1..n (upper Hessenberg H).
+        for i in 0..n {
+            let lo = i.saturating_sub(1);
+            let col = &mut w[i * n..(i + 1) * n];
+            for (wv, hv) in col[lo..].iter_mut().zip(&ht[i * n + lo..(i + 1) * n]) {
+                *wv = Complex64::new(-hv, 0.0);
             }
-            self.lu[(j, j)] += s;
+            col[i] += s;
         }
-        for j in 0..m {
-            for i in 0..n {
-                self.x[(i, j)] = Complex64::new(self.b[(i, j)], 0.0);
-            }
+        for (xv, bv) in self.x.iter_mut().zip(self.b.iter()) {
+            *xv = Complex64::new(*bv, 0.0);
         }
+        let x = self.x.as_mut_slice();
         for k in 0..n - 1 {
-            if self.lu[(k + 1, k)].norm() > self.lu[(k, k)].norm() {
-                for j in k..n {
-                    self.lu.swap((k, j), (k + 1, j));
-                }
-                for j in 0..m {
-                    self.x.swap((k, j), (k + 1, j));
+            let (left, right) = w.split_at_mut((k + 1) * n);
+            let row_k = &mut left[k * n..];
+            let row_k1 = &mut right[..n];
+            if row_k1[k].norm_sqr() > row_k[k].norm_sqr() {
+                row_k[k..].swap_with_slice(&mut row_k1[k..]);
+                for xj in x.chunks_exact_mut(n) {
+                    xj.swap(k, k + 1);
                 }
             }
-            let pivot = self.lu[(k, k)];
+            let pivot = row_k[k];
             check_pivot(pivot, tol, s)?;
-            let l = self.lu[(k + 1, k)] / pivot;
-            for j in k + 1..n {
-                let u = self.lu[(k, j)];
-                self.lu[(k + 1, j)] -= l * u;
+            let l = row_k1[k] / pivot;
+            for (a, u) in row_k1[k + 1..].iter_mut().zip(&row_k[k + 1..]) {
+                *a -= l * u;
             }
-            for j in 0..m {
-                let u = self.x[(k, j)];
-                self.x[(k + 1, j)] -= l * u;
+            for xj in x.chunks_exact_mut(n) {
+                let u = xj[k];
+                xj[k + 1] -= l * u;
             }
         }
-        check_pivot(self.lu[(n - 1, n - 1)], tol, s)?;
-        // Back substitution with the upper-triangular factor.
-        for j in 0..m {
+        check_pivot(w[n * n - 1], tol, s)?;
+        // Back substitution with the upper-triangular factor (row i of U is column i of W).
+        for xj in x.chunks_exact_mut(n) {
             for i in (0..n).rev() {
-                let mut acc = self.x[(i, j)];
-                for k in i + 1..n {
-                    acc -= self.lu[(i, k)] * self.x[(k, j)];
-                }
-                self.x[(i, j)] = acc / self.lu[(i, i)];
+                let row = &w[i * n..(i + 1) * n];
+                let (head, tail) = xj.split_at_mut(i + 1);
+                let acc: Complex64 = row[i + 1..]
+                    .iter()
+                    .zip(tail.iter())
+                    .map(|(u, x)| u * x)
+                    .sum();
+                head[i] = (head[i] - acc) / row[i];
             }
         }
         Ok(())
@@ -192,6 +228,9 @@ pub fn largest_singular_value(g: &DMatrix<Complex64>) -> Result<f64> {
         // A vector: σ̄ is its Euclidean norm.
         return Ok(g.norm());
     }
+    if g.nrows() == 2 || g.ncols() == 2 {
+        return Ok(largest_singular_value_rank2(g));
+    }
     let svd = SVD::try_new(g.clone(), false, false, f64::EPSILON, SVD_MAX_ITER).ok_or(
         SynthError::NoConvergence {
             algorithm: "complex SVD (nalgebra)",
@@ -199,6 +238,27 @@ pub fn largest_singular_value(g: &DMatrix<Complex64>) -> Result<f64> {
         },
     )?;
     Ok(svd.singular_values.iter().copied().fold(0.0, f64::max))
+}
+
+/// σ̄ of a matrix with two rows or two columns: the square root of the larger eigenvalue of
+/// the 2×2 Hermitian Gram matrix `[[a, b], [b̄, c]]`, `(a + c)/2 + √(((a − c)/2)² + |b|²)`
+/// (no cancellation: both terms are ≥ 0).
+fn largest_singular_value_rank2(g: &DMatrix<Complex64>) -> f64 {
+    let by_columns = g.ncols() == 2;
+    let len = if by_columns { g.nrows() } else { g.ncols() };
+    let (mut a, mut c, mut b) = (0.0, 0.0, Complex64::new(0.0, 0.0));
+    for i in 0..len {
+        let (x, y) = if by_columns {
+            (g[(i, 0)], g[(i, 1)])
+        } else {
+            (g[(0, i)], g[(1, i)])
+        };
+        a += x.norm_sqr();
+        c += y.norm_sqr();
+        b += x.conj() * y;
+    }
+    let half_diff = 0.5 * (a - c);
+    (0.5 * (a + c) + half_diff.hypot(b.norm())).sqrt()
 }
 
 /// `G` at frequency `w_rad_s`: `s = jω` for a continuous system, `z = e^{jωTs}` for a

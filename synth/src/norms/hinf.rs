@@ -21,7 +21,10 @@
 //!    |λ| for every complex pole pair, which contains B–S's single choice) and ω = ∞ (σ̄(D));
 //! 2. γ = (1 + 2·tol)·γ_lb; the imaginary-axis eigenvalues jω₁ ≤ … ≤ jω_k of M_γ bound the
 //!    intervals where σ̄ > γ; γ_lb ← max σ̄ at their midpoints (B–S step 3, taken over every
-//!    consecutive pair, which tolerates spurious candidates);
+//!    consecutive pair, which tolerates spurious candidates). Each new lower bound is then climbed to its local peak by a golden-section search over
+//!    the interval (and the initial bound over [ω/2, 2ω]): σ̄ costs O(n²) against the
+//!    O((2n)³) of an eigenvalue problem, and a bound at a local peak usually lets the next
+//!    Hamiltonian test certify the norm at once;
 //! 3. stop when M_γ has no imaginary-axis eigenvalue or no midpoint exceeds γ; the norm lies in
 //!    [γ_lb, γ] and the midpoint (1 + tol)·γ_lb is returned (B–S step 4), so the relative error
 //!    is at most `tol`. The peak frequency is where σ̄ = γ_lb was seen.
@@ -83,20 +86,34 @@ pub fn hinf_norm(sys: &Ss, rel_tol: f64) -> Result<HinfNorm> {
             peak_frequency_rad_s: 0.0,
         });
     }
+    if w_peak.is_finite() && w_peak > 0.0 {
+        (gamma_lb, w_peak) =
+            refine_peak(&mut eval, 0.5 * w_peak, 2.0 * w_peak, (gamma_lb, w_peak))?;
+    }
+    let mut certified = false;
     for _ in 0..MAX_ITERATIONS {
         let gamma = (1.0 + 2.0 * tol) * gamma_lb;
         let crossings = imaginary_axis_frequencies(&hamiltonian(sys, gamma)?)?;
-        let Some((sigma, w)) = best_midpoint(&crossings, &mut eval)? else {
+        let Some((sigma, w, lo, hi)) = best_midpoint(&crossings, &mut eval)? else {
+            certified = true;
             break;
         };
-        if sigma > gamma_lb {
-            gamma_lb = sigma;
-            w_peak = w;
-        }
         if sigma <= gamma {
             // No midpoint confirms σ̄ > γ: the candidates were not crossings, ‖G‖∞ ≤ γ.
+            if sigma > gamma_lb {
+                (gamma_lb, w_peak) = (sigma, w);
+            }
+            certified = true;
             break;
         }
+        // σ̄ > γ on [lo, hi]: climb to the local peak so that the next γ test is decisive.
+        (gamma_lb, w_peak) = refine_peak(&mut eval, lo, hi, (sigma, w))?;
+    }
+    if !certified {
+        return Err(SynthError::NoConvergence {
+            algorithm: "H∞ norm (Bruinsma–Steinbuch)",
+            iterations: MAX_ITERATIONS,
+        });
     }
     Ok(HinfNorm {
         norm: (1.0 + tol) * gamma_lb,
@@ -254,14 +271,65 @@ fn imaginary_axis_frequencies(m: &DMatrix<f64>) -> Result<Vec<f64>> {
     Ok(w)
 }
 
-/// The largest σ̄ at midpoints of consecutive candidate frequencies, with its frequency.
-fn best_midpoint(crossings: &[f64], eval: &mut ResponseEvaluator) -> Result<Option<(f64, f64)>> {
-    let mut best: Option<(f64, f64)> = None;
+/// The largest σ̄ at midpoints of consecutive candidate frequencies: (σ̄, ω, interval).
+fn best_midpoint(
+    crossings: &[f64],
+    eval: &mut ResponseEvaluator,
+) -> Result<Option<(f64, f64, f64, f64)>> {
+    let mut best: Option<(f64, f64, f64, f64)> = None;
     for pair in crossings.windows(2) {
         let w = 0.5 * (pair[0] + pair[1]);
         let s = eval.sigma_max(w)?;
-        if best.is_none_or(|(b, _)| s > b) {
-            best = Some((s, w));
+        if best.is_none_or(|(b, ..)| s > b) {
+            best = Some((s, w, pair[0], pair[1]));
+        }
+    }
+    Ok(best)
+}
+
+/// Golden-section steps of [`refine_peak`]; the bracket shrinks to 0.618^k of its width.
+const REFINE_STEPS: usize = 40;
+
+/// Bracket width, relative to its upper end, below which refinement stops.
+const REFINE_REL_WIDTH: f64 = 1e-7;
+
+/// Climb σ̄ on `[lo, hi]` by golden-section search and return the best (σ̄, ω) seen, `start`
+/// included. Every value seen is σ̄ at some frequency, hence a valid lower bound: if σ̄ is not
+/// unimodal on the bracket the refinement helps less, it is never wrong. It only saves
+/// Hamiltonian iterations (each an O((2n)³) eigenvalue problem, against O(n²) per σ̄).
+fn refine_peak(
+    eval: &mut ResponseEvaluator,
+    lo: f64,
+    hi: f64,
+    start: (f64, f64),
+) -> Result<(f64, f64)> {
+    const G: f64 = 0.618_033_988_749_894_9;
+    let mut best = start;
+    let (mut a, mut b) = (lo, hi);
+    let (mut x1, mut x2) = (b - G * (b - a), a + G * (b - a));
+    let (mut f1, mut f2) = (eval.sigma_max(x1)?, eval.sigma_max(x2)?);
+    for _ in 0..REFINE_STEPS {
+        for (f, x) in [(f1, x1), (f2, x2)] {
+            if f > best.0 {
+                best = (f, x);
+            }
+        }
+        if b - a <= REFINE_REL_WIDTH * b {
+            break;
+        }
+        if f1 >= f2 {
+            (b, x2, f2) = (x2, x1, f1);
+            x1 = b - G * (b - a);
+            f1 = eval.sigma_max(x1)?;
+        } else {
+            (a, x1, f1) = (x1, x2, f2);
+            x2 = a + G * (b - a);
+            f2 = eval.sigma_max(x2)?;
+        }
+    }
+    for (f, x) in [(f1, x1), (f2, x2)] {
+        if f > best.0 {
+            best = (f, x);
         }
     }
     Ok(best)
