@@ -19,20 +19,16 @@ use teleop_synth::norms::freqresp::{freqresp, freqresp_grid, logspace, sigma_gri
 use teleop_synth::norms::hinf::{hinf_norm, hinf_norm_discrete, DEFAULT_REL_TOL};
 use teleop_synth::{DSs, Ss, StateSpace, SynthError, TimeDomain};
 
-/// A random stable system: entries uniform in [−1, 1], A shifted so that its rightmost pole
-/// has real part −`margin`.
-fn random_stable(seed: u64, n: usize, m: usize, p: usize, with_d: bool, margin: f64) -> Ss {
+/// A random stable system: entries uniform in [−1, 1] (D's scaled by `d_scale`), A shifted so
+/// that its rightmost pole has real part −`margin`.
+fn random_stable(seed: u64, n: usize, m: usize, p: usize, d_scale: f64, margin: f64) -> Ss {
     let mut rng = StdRng::seed_from_u64(seed);
     let mut r =
         |rows: usize, cols: usize| DMatrix::from_fn(rows, cols, |_, _| rng.gen_range(-1.0..1.0));
     let a0 = r(n, n);
     let b = r(n, m);
     let c = r(p, n);
-    let d = if with_d {
-        r(p, m)
-    } else {
-        DMatrix::zeros(p, m)
-    };
+    let d = r(p, m) * d_scale;
     let alpha = eigenvalues(&a0)
         .unwrap()
         .iter()
@@ -93,7 +89,7 @@ fn svd_max(g: &DMatrix<Complex64>) -> f64 {
 #[test]
 fn freqresp_matches_dense_solve_continuous_and_discrete() {
     for seed in 0..6 {
-        let sys = random_stable(seed, 3 + 2 * seed as usize, 2, 3, true, 0.1);
+        let sys = random_stable(seed, 3 + 2 * seed as usize, 2, 3, 1.0, 0.1);
         let w = logspace(-2.0, 2.0, 25);
         let grid = freqresp_grid(&sys, &w).unwrap();
         for (wk, g) in w.iter().zip(&grid) {
@@ -175,7 +171,7 @@ fn frequency_at_a_pole_is_singular_not_nan() {
 
 #[test]
 fn sigma_grid_is_the_largest_singular_value_of_the_response() {
-    let sys = random_stable(11, 8, 3, 2, true, 0.2);
+    let sys = random_stable(11, 8, 3, 2, 1.0, 0.2);
     let w = logspace(-1.0, 1.5, 30);
     let sig = sigma_grid(&sys, &w).unwrap();
     for (wk, s) in w.iter().zip(&sig) {
@@ -288,14 +284,62 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(40))]
 
     #[test]
-    fn hinf_norm_bounds_sigma_and_is_reached(seed in any::<u64>(), n in 1usize..12, m in 1usize..4, p in 1usize..4, with_d in any::<bool>()) {
-        check_hinf_against_sampling(&random_stable(seed, n, m, p, with_d, 0.3), seed)?;
+    fn hinf_norm_bounds_sigma_and_is_reached(seed in any::<u64>(), n in 1usize..12, m in 1usize..4, p in 1usize..4, d_scale in prop_oneof![Just(0.0), Just(1.0), Just(3.0)]) {
+        // d_scale = 3 makes σ̄(D) often the best starting candidate, the ill-conditioned case.
+        check_hinf_against_sampling(&random_stable(seed, n, m, p, d_scale, 0.3), seed)?;
     }
 
     #[test]
     fn hinf_norm_of_resonant_systems_bounds_sigma_and_is_reached(seed in any::<u64>(), n in 2usize..16, m in 1usize..4, p in 1usize..4, with_d in any::<bool>()) {
         check_hinf_against_sampling(&random_modal(seed, n, m, p, with_d), seed)?;
     }
+}
+
+#[test]
+fn hinf_norm_when_feedthrough_dominates_the_starting_candidates() {
+    // Found by the property test: real poles only, σ̄(D) = 0.8076 above σ̄(0) = 0.755, while the
+    // peak is 0.96 near ω = 0.7. At γ just above σ̄(D) the Hamiltonian is so ill-conditioned that
+    // the crossing near ω = 0.2 came out as a real pair ±0.35; the screening test at
+    // (1 + 10⁻³)·σ̄(D) must find it.
+    let sys = Ss::new(
+        DMatrix::from_column_slice(
+            2,
+            2,
+            &[
+                -0.6078757146487461,
+                0.42728681134188795,
+                0.5806106082146796,
+                -1.105803262847043,
+            ],
+        ),
+        DMatrix::from_column_slice(2, 1, &[0.6618372787883939, -0.7008171254303344]),
+        DMatrix::from_column_slice(
+            3,
+            2,
+            &[
+                -0.31682888491770855,
+                -0.023936369090348464,
+                -0.5458180233113459,
+                -0.3102986790046054,
+                0.7575275391174952,
+                -0.7531974984787415,
+            ],
+        ),
+        DMatrix::from_column_slice(
+            3,
+            1,
+            &[0.7650646047555965, -0.1440672566372454, 0.21496972367403044],
+        ),
+    )
+    .unwrap();
+    let r = hinf_norm(&sys, 1e-10).unwrap();
+    let grid = refined_grid_max(&sys);
+    assert!(
+        r.norm >= grid * (1.0 - 1e-10) && r.norm <= grid * (1.0 + 1e-8),
+        "{} vs {grid}",
+        r.norm
+    );
+    assert!(common::rel(sigma_max(&sys, r.peak_frequency_rad_s).unwrap(), r.norm) < 1e-12);
 }
 
 #[test]
@@ -330,9 +374,15 @@ fn hinf_norm_reached_at_infinity_and_of_zero_and_static_systems() {
         DMatrix::from_element(1, 1, 1.0),
     )
     .unwrap();
-    let r = hinf_norm(&sys, DEFAULT_REL_TOL).unwrap();
-    assert!(common::rel(r.norm, 1.0) < 2e-8);
-    assert_eq!(r.peak_frequency_rad_s, f64::INFINITY);
+    for tol in [DEFAULT_REL_TOL, 1e-12, 1e-15] {
+        let r = hinf_norm(&sys, tol).unwrap();
+        assert!(
+            common::rel(r.norm, 1.0) <= tol.max(1e-12),
+            "tol {tol}: {}",
+            r.norm
+        );
+        assert_eq!(r.peak_frequency_rad_s, f64::INFINITY);
+    }
 
     let zero = Ss::new(
         DMatrix::from_element(1, 1, -1.0),
@@ -348,7 +398,7 @@ fn hinf_norm_reached_at_infinity_and_of_zero_and_static_systems() {
         teleop_synth::Continuous,
     )
     .unwrap();
-    assert!(common::rel(hinf_norm(&gain, DEFAULT_REL_TOL).unwrap().norm, 5.0) < 2e-8);
+    assert!(common::rel(hinf_norm(&gain, DEFAULT_REL_TOL).unwrap().norm, 5.0) < 1e-15);
 }
 
 #[test]
@@ -406,7 +456,7 @@ fn discrete_hinf_norm_of_a_tustin_system_equals_the_continuous_norm() {
     // The bilinear transform maps the imaginary axis onto the unit circle, so the norm is
     // unchanged and the peak moves to ω_d = (2/Ts)·atan(ω_c·Ts/2).
     for seed in 0..8 {
-        let sys = random_stable(100 + seed, 6, 2, 2, seed % 2 == 0, 0.3);
+        let sys = random_stable(100 + seed, 6, 2, 2, (seed % 2) as f64, 0.3);
         let ts = 0.2;
         let sysd = tustin(&sys, ts, None).unwrap();
         let rc = hinf_norm(&sys, 1e-10).unwrap();

@@ -3,8 +3,8 @@
 //!
 //! **Coefficients.** The [n/n] Padé approximant of `e^{-x}` is `Q(−x)/Q(x)` with
 //! `Q(x) = Σₖ cₖ xᵏ`, `cₖ = (2n−k)! n! / ((2n)! k! (n−k)!)` (Golub & Van Loan, *Matrix
-//! Computations*, §11.3.1, the `D_pq`/`N_pq` of the Padé approximant of the exponential;
-//! Baker & Graves-Morris, *Padé Approximants*, §1.2). With `x = sT` and the denominator made
+//! Computations*, §11.3.1, the `D_pq`/`N_pq` of the Padé approximant of the exponential, with
+//! p = q = n; Baker & Graves-Morris, *Padé Approximants*). With `x = sT` and the denominator made
 //! monic, the coefficient of `sᵏ` in the denominator is `dₖ = (2n−k)! / (k! (n−k)!) · T^{k−n}`
 //! and in the numerator `(−1)ᵏ dₖ`. They are computed by the ratio
 //! `d_{k−1} = dₖ · k (2n−k+1) / ((n−k+1) T)` from `dₙ = 1`, so no factorial overflows. This is

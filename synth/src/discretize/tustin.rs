@@ -1,7 +1,7 @@
 //! Tustin (bilinear) discretization, optionally prewarped.
 //!
 //! The map `s = (1/α)(z − 1)/(z + 1)` with `α = T_w/2` (Franklin, Powell & Workman, *Digital
-//! Control of Dynamic Systems*, 3rd ed., §6.3.2, Tustin's method with prewarping). Without
+//! Control of Dynamic Systems*, 3rd ed., ch. 6, Tustin's method with prewarping). Without
 //! prewarp `T_w = Ts`; with a prewarp frequency ω₀ it is `T_w = 2 tan(ω₀Ts/2)/ω₀`, so that
 //! `G_d(e^{jω₀Ts}) = G_c(jω₀)` exactly. This is python-control's `c2d(method='tustin',
 //! prewarp_frequency=ω₀)`, which passes `T_w` to scipy's `cont2discrete(method='bilinear')`

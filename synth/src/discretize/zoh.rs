@@ -11,9 +11,10 @@
 //!
 //! The exponential is the scaling-and-squaring Padé method of Higham, N. J. (2005), "The
 //! scaling and squaring method for the matrix exponential revisited", SIAM J. Matrix Anal.
-//! Appl. 26(4), 1179–1193, Algorithm 2.3: the Padé degree m ∈ {3, 5, 7, 9, 13} is the smallest
-//! with ‖A‖₁ ≤ θ_m (Table 2.3); otherwise `A` is scaled by 2⁻ˢ so that ‖A/2ˢ‖₁ ≤ θ₁₃, `r₁₃` is
-//! evaluated with the even/odd split of eq. (2.5)-(2.6) and squared s times. Written here
+//! Appl. 26(4), 1179–1193, and Golub & Van Loan §11.3: the diagonal Padé degree
+//! m ∈ {3, 5, 7, 9, 13} is the smallest with ‖A‖₁ ≤ θ_m (Higham's θ values); otherwise `A` is
+//! scaled by 2⁻ˢ so that ‖A/2ˢ‖₁ ≤ θ₁₃, `r₁₃` is evaluated with Higham's split into odd part U
+//! and even part V (six matrix products) and squared s times. Written here
 //! rather than calling nalgebra's `exp` so that a singular Padé denominator or an overflow is
 //! an error, not a panic.
 
@@ -43,7 +44,7 @@ pub fn zoh(sys: &Ss, ts_s: f64) -> Result<DSs> {
     )
 }
 
-/// θ_m of Higham (2005), Table 2.3: the largest ‖A‖₁ for which the degree-m Padé approximant
+/// θ_m of Higham (2005): the largest ‖A‖₁ for which the degree-m Padé approximant
 /// is accurate to unit roundoff.
 const THETA: [(usize, f64); 5] = [
     (3, 1.495_585_217_958_292e-2),
@@ -165,7 +166,7 @@ fn pade_solve(a: &DMatrix<f64>, m: usize) -> Result<DMatrix<f64>> {
         .ok_or_else(|| SynthError::Singular(format!("Padé denominator of degree {m} in expm")))
 }
 
-/// U and V for m ≤ 9 from the even powers I, A², A⁴, … (Higham 2005, eq. (2.5)).
+/// U and V for m ≤ 9 from the even powers I, A², A⁴, … (Higham 2005).
 fn pade_parts(a: &DMatrix<f64>, m: usize) -> (DMatrix<f64>, DMatrix<f64>) {
     let b = pade_coefficients(m);
     let n = a.nrows();
@@ -183,7 +184,7 @@ fn pade_parts(a: &DMatrix<f64>, m: usize) -> (DMatrix<f64>, DMatrix<f64>) {
     (a * odd, v)
 }
 
-/// U and V for m = 13 with six products (Higham 2005, eq. (2.6) and Algorithm 2.3).
+/// U and V for m = 13 with six products (Higham 2005).
 fn pade13_parts(a: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
     let b = pade_coefficients(13);
     let n = a.nrows();

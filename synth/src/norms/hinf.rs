@@ -14,20 +14,39 @@
 //!  M_γ = ⎣ −γ Cᵀ S⁻¹ C      −(A + B R⁻¹DᵀC)ᵀ  ⎦     S = γ²I − DDᵀ,
 //! ```
 //!
-//! (B–S eq. (3), with R and S of the opposite sign so that both are positive definite, and the
-//! off-diagonal blocks scaled by γ as B–S do). The algorithm:
+//! (the Hamiltonian of B–S and Boyd–Balakrishnan, written with R and S positive definite and
+//! the off-diagonal blocks scaled by γ, a similarity `diag(I, γI)` that balances them). The
+//! algorithm, following B–S:
 //!
-//! 1. a lower bound γ_lb = max σ̄ over ω = 0, the pole-based candidates of B–S §3 (here σ̄ at
-//!    |λ| for every complex pole pair, which contains B–S's single choice) and ω = ∞ (σ̄(D));
-//! 2. γ = (1 + 2·tol)·γ_lb; the imaginary-axis eigenvalues jω₁ ≤ … ≤ jω_k of M_γ bound the
-//!    intervals where σ̄ > γ; γ_lb ← max σ̄ at their midpoints (B–S step 3, taken over every
-//!    consecutive pair, which tolerates spurious candidates). Each new lower bound is then climbed to its local peak by a golden-section search over
-//!    the interval (and the initial bound over [ω/2, 2ω]): σ̄ costs O(n²) against the
-//!    O((2n)³) of an eigenvalue problem, and a bound at a local peak usually lets the next
+//! 1. a lower bound γ_lb = max σ̄ over ω = 0, pole-based candidates (B–S evaluate σ̄ at |λ| of
+//!    the most lightly damped pole; here at |λ| of every complex pole pair, a superset), a
+//!    coarse sweep (4 points a decade over the poles' range widened tenfold, at most 48) and
+//!    ω = ∞ (σ̄(D));
+//! 2. γ = (1 + tol)·γ_lb; the imaginary-axis eigenvalues jω₁ ≤ … ≤ jω_k of M_γ bound the
+//!    intervals where σ̄ > γ; γ_lb ← max σ̄ at their midpoints (taken over every consecutive
+//!    pair rather than B–S's pairing, which tolerates spurious or missing candidates). Each new
+//!    lower bound is then climbed to its local peak by a golden-section search over its
+//!    interval (the initial bound over [ω/2, 2ω]), an addition to B–S: σ̄ costs O(n²) against
+//!    the O((2n)³) of an eigenvalue problem, and a bound at a local peak usually lets the next
 //!    Hamiltonian test certify the norm at once;
-//! 3. stop when M_γ has no imaginary-axis eigenvalue or no midpoint exceeds γ; the norm lies in
-//!    [γ_lb, γ] and the midpoint (1 + tol)·γ_lb is returned (B–S step 4), so the relative error
-//!    is at most `tol`. The peak frequency is where σ̄ = γ_lb was seen.
+//! 3. stop when M_γ has no imaginary-axis eigenvalue or no midpoint exceeds γ; the norm then
+//!    lies in [γ_lb, (1 + tol)·γ_lb] and γ_lb is returned: a value σ̄ actually takes (at the
+//!    returned peak frequency), within `tol` of the norm. (B–S test at (1 + 2·tol)·γ_lb and
+//!    return the midpoint (1 + tol)·γ_lb, which has the same guarantee but, once the refinement
+//!    has put γ_lb on the peak, is itself off by `tol`.)
+//!
+//! Near σ̄(D) the test loses its footing: R = γ²I − DᵀD is nearly singular, ‖M_γ‖ grows like
+//! 1/(γ − σ̄(D)), and eigenvalues of ordinary size carry errors of order ε‖M_γ‖ times their
+//! condition, enough to push a crossing jω off the axis (or to hide it among spurious ones).
+//! Two defences:
+//!
+//! * the test is run on whichever of `G(s)` and `G(1/s)` (same norm, ω ↔ 1/ω, feedthrough
+//!   `G(0)` instead of `D`) has its feedthrough farther below γ. The norm is approached at
+//!   ω = ∞ and at ω = 0 at once only when σ̄(D) = σ̄(G(0)), so one of the two is well posed;
+//! * when γ < (1 + 10⁻³)·σ̄(feedthrough) all the same, the test is first made once at
+//!   (1 + 10⁻³)·σ̄(feedthrough), where M_γ is well conditioned: either a crossing lifts γ_lb
+//!   clear of it, or ‖G‖∞ ≤ (1 + 10⁻³)·σ̄(feedthrough) is certified before the final,
+//!   ill-conditioned test.
 //!
 //! "On the imaginary axis" is decided loosely, |Re λ| ≤ 10⁻⁶·‖M_γ‖_F: a missed crossing could
 //! stop the iteration early, whereas a spurious one costs only a σ̄ evaluation at a midpoint
@@ -63,21 +82,30 @@ pub const DEFAULT_REL_TOL: f64 = 1e-8;
 /// Cap on Hamiltonian iterations (convergence is quadratic; B–S report 2–5).
 const MAX_ITERATIONS: usize = 60;
 
+/// Relative distance from σ̄(D) within which γ is first screened at (1 + this)·σ̄(D).
+const SCREEN_GAP: f64 = 1e-3;
+
+/// Grid points per decade, and at most this many, of the coarse sweep in the initial bound.
+const GRID_PER_DECADE: f64 = 4.0;
+const GRID_MAX_POINTS: usize = 48;
+
 /// |Re λ| ≤ this · ‖M_γ‖_F counts as an imaginary-axis eigenvalue.
 const IMAGINARY_AXIS_TOL: f64 = 1e-6;
 
-/// Smallest relative tolerance honoured; below it γ(1 + 2·tol) would not differ from γ.
-const MIN_REL_TOL: f64 = 16.0 * f64::EPSILON;
+/// Smallest relative tolerance honoured (tighter requests use it): below it γ²I − DᵀD, at
+/// γ = (1 + tol)·σ̄(D), would be lost to rounding.
+pub const MIN_REL_TOL: f64 = 1e-12;
 
 /// The H∞ norm of a stable continuous system, to relative accuracy `rel_tol`
-/// (e.g. [`DEFAULT_REL_TOL`]). Errors: [`SynthError::Unstable`] if a pole has Re λ ≥ 0 (to
+/// (e.g. [`DEFAULT_REL_TOL`]; values below [`MIN_REL_TOL`] are raised to it). Errors: [`SynthError::Unstable`] if a pole has Re λ ≥ 0 (to
 /// rounding), [`SynthError::InvalidArgument`] if `rel_tol` is not in (0, 1).
 pub fn hinf_norm(sys: &Ss, rel_tol: f64) -> Result<HinfNorm> {
     let tol = check_tolerance(rel_tol)?;
-    let poles = eigenvalues(sys.a())?;
+    let poles = robust_eigenvalues(sys.a())?;
     check_continuous_stable(sys.a(), &poles)?;
     let mut eval = ResponseEvaluator::new(sys)?;
-    let (mut gamma_lb, mut w_peak) = initial_lower_bound(sys, &poles, &mut eval)?;
+    let sigma_d = largest_singular_value(&sys.d().map(|v| Complex64::new(v, 0.0)))?;
+    let (mut gamma_lb, mut w_peak) = initial_lower_bound(sigma_d, &poles, &mut eval)?;
     if gamma_lb == 0.0 {
         // σ̄ vanished at n + 2 distinct frequencies: every entry of G, a rational function of
         // degree ≤ n, is identically zero.
@@ -90,24 +118,36 @@ pub fn hinf_norm(sys: &Ss, rel_tol: f64) -> Result<HinfNorm> {
         (gamma_lb, w_peak) =
             refine_peak(&mut eval, 0.5 * w_peak, 2.0 * w_peak, (gamma_lb, w_peak))?;
     }
+    let test = CrossingTest::new(sys, sigma_d, eval.sigma_max(0.0)?)?;
     let mut certified = false;
+    let mut screened = false;
     for _ in 0..MAX_ITERATIONS {
-        let gamma = (1.0 + 2.0 * tol) * gamma_lb;
-        let crossings = imaginary_axis_frequencies(&hamiltonian(sys, gamma)?)?;
-        let Some((sigma, w, lo, hi)) = best_midpoint(&crossings, &mut eval)? else {
-            certified = true;
-            break;
-        };
-        if sigma <= gamma {
-            // No midpoint confirms σ̄ > γ: the candidates were not crossings, ‖G‖∞ ≤ γ.
-            if sigma > gamma_lb {
-                (gamma_lb, w_peak) = (sigma, w);
-            }
-            certified = true;
-            break;
+        let mut gamma = (1.0 + tol) * gamma_lb;
+        // Close to σ̄(D) of the tested realization M_γ is too ill-conditioned to trust on its
+        // own; screen at a safer γ first.
+        let screening = !screened && gamma < (1.0 + SCREEN_GAP) * test.sigma_feedthrough;
+        if screening {
+            gamma = (1.0 + SCREEN_GAP) * test.sigma_feedthrough;
         }
-        // σ̄ > γ on [lo, hi]: climb to the local peak so that the next γ test is decisive.
-        (gamma_lb, w_peak) = refine_peak(&mut eval, lo, hi, (sigma, w))?;
+        let best = best_midpoint(&test.crossings(gamma)?, &mut eval)?;
+        match best {
+            Some((sigma, w, lo, hi)) if sigma > gamma => {
+                // σ̄ > γ on [lo, hi]: climb to the local peak so the next test is decisive.
+                (gamma_lb, w_peak) = refine_peak(&mut eval, lo, hi, (sigma, w))?;
+            }
+            _ => {
+                // No midpoint confirms σ̄ > γ: the candidates were not crossings, ‖G‖∞ ≤ γ.
+                if let Some((sigma, w, ..)) = best.filter(|b| b.0 > gamma_lb) {
+                    (gamma_lb, w_peak) = (sigma, w);
+                }
+                if screening {
+                    screened = true;
+                } else {
+                    certified = true;
+                    break;
+                }
+            }
+        }
     }
     if !certified {
         return Err(SynthError::NoConvergence {
@@ -116,7 +156,7 @@ pub fn hinf_norm(sys: &Ss, rel_tol: f64) -> Result<HinfNorm> {
         });
     }
     Ok(HinfNorm {
-        norm: (1.0 + tol) * gamma_lb,
+        norm: gamma_lb,
         peak_frequency_rad_s: w_peak,
     })
 }
@@ -126,7 +166,7 @@ pub fn hinf_norm(sys: &Ss, rel_tol: f64) -> Result<HinfNorm> {
 /// rounding).
 pub fn hinf_norm_discrete(sys: &DSs, rel_tol: f64) -> Result<HinfNorm> {
     check_tolerance(rel_tol)?;
-    let poles = eigenvalues(sys.a())?;
+    let poles = robust_eigenvalues(sys.a())?;
     check_discrete_stable(sys.a(), &poles)?;
     let continuous = bilinear_to_continuous(sys)?;
     let result = hinf_norm(&continuous, rel_tol)?;
@@ -176,33 +216,36 @@ fn check_discrete_stable(a: &DMatrix<f64>, poles: &[Complex64]) -> Result<()> {
     Ok(())
 }
 
-/// Step 1: the largest σ̄ among ω = 0, the pole magnitudes of complex pole pairs, and ω = ∞.
-/// If that is zero, σ̄ is also sampled at n + 1 further frequencies spread over the poles'
-/// range, so that a zero bound proves G ≡ 0.
+/// Step 1: the largest σ̄ among ω = 0, the pole magnitudes of complex pole pairs, a coarse
+/// logarithmic sweep over the poles' range, and ω = ∞ (`sigma_d` = σ̄(D)). If that is zero, σ̄
+/// is also sampled at n + 1 further frequencies, so that a zero bound proves G ≡ 0.
 fn initial_lower_bound(
-    sys: &Ss,
+    sigma_d: f64,
     poles: &[Complex64],
     eval: &mut ResponseEvaluator,
 ) -> Result<(f64, f64)> {
+    let (lo, hi) = pole_magnitude_range(poles);
     let mut frequencies = vec![0.0];
     frequencies.extend(poles.iter().filter(|p| p.im > 0.0).map(|p| p.norm()));
+    if !poles.is_empty() {
+        let decades = (hi / lo).log10();
+        let count = ((decades * GRID_PER_DECADE).ceil() as usize).clamp(2, GRID_MAX_POINTS);
+        frequencies.extend(geometric_points(lo, hi, count));
+    }
     let mut best = largest_over(&frequencies, eval)?;
-    let at_infinity = largest_singular_value(&sys.d().map(|v| Complex64::new(v, 0.0)))?;
-    if at_infinity > best.0 {
-        best = (at_infinity, f64::INFINITY);
+    if sigma_d > best.0 {
+        best = (sigma_d, f64::INFINITY);
     }
     if best.0 == 0.0 {
-        let (lo, hi) = pole_magnitude_range(poles);
-        let n = poles.len();
-        let extra: Vec<f64> = (0..=n)
-            .map(|k| {
-                let t = (k + 1) as f64 / (n + 2) as f64;
-                lo.powf(1.0 - t) * hi.powf(t)
-            })
-            .collect();
-        best = largest_over(&extra, eval)?;
+        best = largest_over(&geometric_points(lo, hi, poles.len() + 1), eval)?;
     }
     Ok(best)
+}
+
+/// `count` points spaced geometrically from `lo` to `hi`, both included.
+fn geometric_points(lo: f64, hi: f64, count: usize) -> Vec<f64> {
+    let ratio = (hi / lo).ln() / (count.max(2) - 1) as f64;
+    (0..count).map(|k| lo * (ratio * k as f64).exp()).collect()
 }
 
 /// The largest σ̄ over `frequencies` (the first wins ties), with its frequency.
@@ -227,6 +270,67 @@ fn pole_magnitude_range(poles: &[Complex64]) -> (f64, f64) {
     } else {
         (1e-2, 1e2)
     }
+}
+
+/// The Hamiltonian crossing test on whichever of `G(s)` and `G(1/s)` has its feedthrough
+/// (`D`, respectively `G(0)`) farther below γ, since ‖M_γ‖ grows like 1/(γ − σ̄(feedthrough)).
+/// Both have the same σ̄ curve, with ω ↔ 1/ω.
+struct CrossingTest<'a> {
+    sys: &'a Ss,
+    /// `G(1/s)`, when that is the better conditioned one to test.
+    inverted: Option<Ss>,
+    /// σ̄ of the feedthrough of the tested realization.
+    sigma_feedthrough: f64,
+}
+
+impl<'a> CrossingTest<'a> {
+    fn new(sys: &'a Ss, sigma_d: f64, sigma_0: f64) -> Result<Self> {
+        if sigma_0 < sigma_d {
+            if let Some(inverted) = invert_frequency(sys)? {
+                return Ok(Self {
+                    sys,
+                    inverted: Some(inverted),
+                    sigma_feedthrough: sigma_0,
+                });
+            }
+        }
+        Ok(Self {
+            sys,
+            inverted: None,
+            sigma_feedthrough: sigma_d,
+        })
+    }
+
+    /// Candidate crossing frequencies ω ≥ 0 (rad/s, sorted) of σ̄(G(jω)) with γ.
+    fn crossings(&self, gamma: f64) -> Result<Vec<f64>> {
+        let Some(inverted) = &self.inverted else {
+            return imaginary_axis_frequencies(&hamiltonian(self.sys, gamma)?);
+        };
+        // ν = 0 stands for ω = ∞, where σ̄ → σ̄(D) < γ: no interval ends there.
+        let mut w: Vec<f64> = imaginary_axis_frequencies(&hamiltonian(inverted, gamma)?)?
+            .into_iter()
+            .filter(|&nu| nu > 0.0)
+            .map(|nu| 1.0 / nu)
+            .collect();
+        w.sort_by(f64::total_cmp);
+        Ok(w)
+    }
+}
+
+/// `G(1/s) = G(0) − C A⁻¹ (sI − A⁻¹)⁻¹ A⁻¹ B`: the realization (A⁻¹, A⁻¹B, −CA⁻¹, D − CA⁻¹B),
+/// or `None` if A is numerically singular (then the original is tested).
+fn invert_frequency(sys: &Ss) -> Result<Option<Ss>> {
+    let n = sys.nstates();
+    let Some(k) = sys.a().clone().lu().try_inverse() else {
+        return Ok(None);
+    };
+    if k.iter().any(|v| !v.is_finite()) || n == 0 {
+        return Ok(None);
+    }
+    let kb = &k * sys.b();
+    let ck = sys.c() * &k;
+    let d = sys.d() - sys.c() * &kb;
+    Ok(Some(Ss::new(k, kb, -ck, d)?))
 }
 
 /// The Hamiltonian M_γ of the module notes; γ must exceed σ̄(D).
@@ -261,7 +365,7 @@ fn hamiltonian(sys: &Ss, gamma: f64) -> Result<DMatrix<f64>> {
 /// The frequencies ω ≥ 0 of the (numerically) imaginary-axis eigenvalues of M, sorted.
 fn imaginary_axis_frequencies(m: &DMatrix<f64>) -> Result<Vec<f64>> {
     let tol = IMAGINARY_AXIS_TOL * m.norm();
-    let mut w: Vec<f64> = eigenvalues(m)?
+    let mut w: Vec<f64> = robust_eigenvalues(m)?
         .iter()
         .filter(|l| l.re.abs() <= tol && l.im >= 0.0)
         .map(|l| l.im)
@@ -269,6 +373,30 @@ fn imaginary_axis_frequencies(m: &DMatrix<f64>) -> Result<Vec<f64>> {
     w.sort_by(f64::total_cmp);
     w.dedup();
     Ok(w)
+}
+
+/// Eigenvalues through [`eigenvalues`], with two retries. nalgebra's Francis iteration has no
+/// exceptional shifts and, rarely (about one certification step in a thousand on random
+/// systems), stalls on a Hamiltonian, whose spectrum is symmetric about the imaginary axis. The
+/// same spectrum is then computed from `P M P` (P a fixed Householder reflector, so the
+/// iteration starts from a different Hessenberg form), and last from `Mᵀ`.
+fn robust_eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex64>> {
+    let stalled = |r: &Result<Vec<Complex64>>| matches!(r, Err(SynthError::NoConvergence { .. }));
+    let first = eigenvalues(m);
+    if !stalled(&first) {
+        return first;
+    }
+    let n = m.nrows();
+    // Entries of v from the golden-ratio sequence: fixed, and far from any structure of M.
+    let v = DMatrix::from_fn(n, 1, |i, _| {
+        ((i as f64 + 1.0) * 0.618_033_988_749_895).fract() - 0.5
+    });
+    let p = DMatrix::identity(n, n) - &v * v.transpose() * (2.0 / v.norm_squared());
+    let second = eigenvalues(&(&p * m * &p));
+    if !stalled(&second) {
+        return second;
+    }
+    eigenvalues(&m.transpose())
 }
 
 /// The largest σ̄ at midpoints of consecutive candidate frequencies: (σ̄, ω, interval).
@@ -288,12 +416,13 @@ fn best_midpoint(
 }
 
 /// Golden-section steps of [`refine_peak`]; the bracket shrinks to 0.618^k of its width.
-const REFINE_STEPS: usize = 40;
+const REFINE_STEPS: usize = 60;
 
-/// Bracket width, relative to its upper end, below which refinement stops.
+/// Bracket width in ln ω (a relative width) below which refinement stops.
 const REFINE_REL_WIDTH: f64 = 1e-7;
 
-/// Climb σ̄ on `[lo, hi]` by golden-section search and return the best (σ̄, ω) seen, `start`
+/// Climb σ̄ on `[lo, hi]` by golden-section search in log ω (brackets may span decades; a
+/// zero lower end is replaced by `hi·10⁻⁹`) and return the best (σ̄, ω) seen, `start`
 /// included. Every value seen is σ̄ at some frequency, hence a valid lower bound: if σ̄ is not
 /// unimodal on the bracket the refinement helps less, it is never wrong. It only saves
 /// Hamiltonian iterations (each an O((2n)³) eigenvalue problem, against O(n²) per σ̄).
@@ -305,31 +434,34 @@ fn refine_peak(
 ) -> Result<(f64, f64)> {
     const G: f64 = 0.618_033_988_749_894_9;
     let mut best = start;
-    let (mut a, mut b) = (lo, hi);
+    if !(hi > 0.0 && hi.is_finite()) {
+        return Ok(best);
+    }
+    let (mut a, mut b) = (lo.max(hi * 1e-9).ln(), hi.ln());
     let (mut x1, mut x2) = (b - G * (b - a), a + G * (b - a));
-    let (mut f1, mut f2) = (eval.sigma_max(x1)?, eval.sigma_max(x2)?);
+    let (mut f1, mut f2) = (eval.sigma_max(x1.exp())?, eval.sigma_max(x2.exp())?);
     for _ in 0..REFINE_STEPS {
         for (f, x) in [(f1, x1), (f2, x2)] {
             if f > best.0 {
-                best = (f, x);
+                best = (f, x.exp());
             }
         }
-        if b - a <= REFINE_REL_WIDTH * b {
+        if b - a <= REFINE_REL_WIDTH {
             break;
         }
         if f1 >= f2 {
             (b, x2, f2) = (x2, x1, f1);
             x1 = b - G * (b - a);
-            f1 = eval.sigma_max(x1)?;
+            f1 = eval.sigma_max(x1.exp())?;
         } else {
             (a, x1, f1) = (x1, x2, f2);
             x2 = a + G * (b - a);
-            f2 = eval.sigma_max(x2)?;
+            f2 = eval.sigma_max(x2.exp())?;
         }
     }
     for (f, x) in [(f1, x1), (f2, x2)] {
         if f > best.0 {
-            best = (f, x);
+            best = (f, x.exp());
         }
     }
     Ok(best)
@@ -365,6 +497,22 @@ fn bilinear_to_continuous(sys: &DSs) -> Result<Ss> {
 mod tests {
     use super::*;
     use crate::norms::freqresp::freqresp;
+
+    /// Inverting the frequency: Ĝ(jν) = G(1/(jν)) = G(−j/ν), the conjugate of G(j/ν).
+    #[test]
+    fn frequency_inversion_maps_the_response() {
+        let a = DMatrix::from_row_slice(2, 2, &[-1.0, 2.0, -3.0, -0.5]);
+        let b = DMatrix::from_row_slice(2, 2, &[1.0, 0.5, -0.2, 1.0]);
+        let c = DMatrix::from_row_slice(1, 2, &[0.3, -1.0]);
+        let d = DMatrix::from_row_slice(1, 2, &[0.2, 0.7]);
+        let sys = Ss::new(a, b, c, d).unwrap();
+        let inv = invert_frequency(&sys).unwrap().unwrap();
+        for nu in [0.01, 0.5, 1.0, 3.0, 100.0] {
+            let g_inv = freqresp(&inv, nu).unwrap();
+            let g = freqresp(&sys, 1.0 / nu).unwrap().map(|z| z.conj());
+            assert!((g_inv - g).norm() < 1e-12);
+        }
+    }
 
     /// The bilinear map preserves the response: G_c(jν) = G_d(e^{jθ}), ν = tan(θ/2).
     #[test]
