@@ -415,56 +415,104 @@ fn best_midpoint(
     Ok(best)
 }
 
-/// Golden-section steps of [`refine_peak`]; the bracket shrinks to 0.618^k of its width.
+/// Iteration cap of [`refine_peak`] (Brent's method needs about ten on a smooth peak).
 const REFINE_STEPS: usize = 60;
 
-/// Bracket width in ln ω (a relative width) below which refinement stops.
-const REFINE_REL_WIDTH: f64 = 1e-7;
+/// Resolution in ln ω (a relative width) at which refinement stops: σ̄ is then within
+/// ~10⁻¹⁴·(curvature) of the local peak.
+const REFINE_TOL: f64 = 1e-7;
 
-/// Climb σ̄ on `[lo, hi]` by golden-section search in log ω (brackets may span decades; a
-/// zero lower end is replaced by `hi·10⁻⁹`) and return the best (σ̄, ω) seen, `start`
-/// included. Every value seen is σ̄ at some frequency, hence a valid lower bound: if σ̄ is not
-/// unimodal on the bracket the refinement helps less, it is never wrong. It only saves
-/// Hamiltonian iterations (each an O((2n)³) eigenvalue problem, against O(n²) per σ̄).
+/// Climb σ̄ on `[lo, hi]` by Brent's method (golden section with parabolic steps; Brent 1973,
+/// *Algorithms for Minimization without Derivatives*, ch. 5) in ln ω, since brackets may span
+/// decades (a zero lower end is replaced by `hi·10⁻⁹`), starting from `start` = (σ̄, ω).
+/// Returns the best (σ̄, ω) seen. Every value seen is σ̄ at some frequency, hence a valid lower
+/// bound: if σ̄ is not unimodal on the bracket the refinement helps less, it is never wrong.
+/// It only saves Hamiltonian iterations (each an O((2n)³) eigenvalue problem, against O(n²)
+/// per σ̄).
 fn refine_peak(
     eval: &mut ResponseEvaluator,
     lo: f64,
     hi: f64,
     start: (f64, f64),
 ) -> Result<(f64, f64)> {
-    const G: f64 = 0.618_033_988_749_894_9;
-    let mut best = start;
+    const CGOLD: f64 = 0.381_966_011_250_105_1;
     if !(hi > 0.0 && hi.is_finite()) {
-        return Ok(best);
+        return Ok(start);
     }
     let (mut a, mut b) = (lo.max(hi * 1e-9).ln(), hi.ln());
-    let (mut x1, mut x2) = (b - G * (b - a), a + G * (b - a));
-    let (mut f1, mut f2) = (eval.sigma_max(x1.exp())?, eval.sigma_max(x2.exp())?);
+    // Minimize f = −σ̄ in x = ln ω; x is the best point, w the second best, v the previous w.
+    let inside = start.1 > 0.0 && start.1.ln() > a && start.1.ln() < b;
+    let mut x = if inside {
+        start.1.ln()
+    } else {
+        a + CGOLD * (b - a)
+    };
+    let mut fx = if inside {
+        -start.0
+    } else {
+        -eval.sigma_max(x.exp())?
+    };
+    let (mut w, mut v, mut fw, mut fv) = (x, x, fx, fx);
+    let (mut d, mut e) = (0.0_f64, 0.0_f64);
     for _ in 0..REFINE_STEPS {
-        for (f, x) in [(f1, x1), (f2, x2)] {
-            if f > best.0 {
-                best = (f, x.exp());
-            }
-        }
-        if b - a <= REFINE_REL_WIDTH {
+        let xm = 0.5 * (a + b);
+        let tol1 = REFINE_TOL;
+        if (x - xm).abs() <= 2.0 * tol1 - 0.5 * (b - a) {
             break;
         }
-        if f1 >= f2 {
-            (b, x2, f2) = (x2, x1, f1);
-            x1 = b - G * (b - a);
-            f1 = eval.sigma_max(x1.exp())?;
+        let mut golden = true;
+        if e.abs() > tol1 {
+            // Parabola through (v, fv), (w, fw), (x, fx); accept its vertex if it lies inside
+            // and the step is less than half the one before last.
+            let r = (x - w) * (fx - fv);
+            let q = (x - v) * (fx - fw);
+            let mut p = (x - v) * q - (x - w) * r;
+            let mut q = 2.0 * (q - r);
+            if q > 0.0 {
+                p = -p;
+            }
+            q = q.abs();
+            if p.abs() < (0.5 * q * e).abs() && p > q * (a - x) && p < q * (b - x) {
+                e = d;
+                d = p / q;
+                let u = x + d;
+                if u - a < 2.0 * tol1 || b - u < 2.0 * tol1 {
+                    d = tol1.copysign(xm - x);
+                }
+                golden = false;
+            }
+        }
+        if golden {
+            e = if x >= xm { a - x } else { b - x };
+            d = CGOLD * e;
+        }
+        let u = if d.abs() >= tol1 {
+            x + d
         } else {
-            (a, x1, f1) = (x1, x2, f2);
-            x2 = a + G * (b - a);
-            f2 = eval.sigma_max(x2.exp())?;
+            x + tol1.copysign(d)
+        };
+        let fu = -eval.sigma_max(u.exp())?;
+        if fu <= fx {
+            if u >= x {
+                a = x;
+            } else {
+                b = x;
+            }
+            (v, fv, w, fw, x, fx) = (w, fw, x, fx, u, fu);
+        } else {
+            if u < x {
+                a = u;
+            } else {
+                b = u;
+            }
+            if fu <= fw || w == x {
+                (v, fv, w, fw) = (w, fw, u, fu);
+            } else if fu <= fv || v == x || v == w {
+                (v, fv) = (u, fu);
+            }
         }
     }
-    for (f, x) in [(f1, x1), (f2, x2)] {
-        if f > best.0 {
-            best = (f, x.exp());
-        }
-    }
-    Ok(best)
+    Ok(if -fx > start.0 { (-fx, x.exp()) } else { start })
 }
 
 /// The continuous system `G_c(s) = G_d((1 + s)/(1 − s))`:
