@@ -28,7 +28,12 @@ pub struct DesignOptions {
 
 impl Default for DesignOptions {
     fn default() -> Self {
-        Self { ts_s: 1e-3, delay_override: None, reduce_order: None, beta: BetaOptions::default() }
+        Self {
+            ts_s: 1e-3,
+            delay_override: None,
+            reduce_order: None,
+            beta: BetaOptions::default(),
+        }
     }
 }
 
@@ -69,12 +74,19 @@ pub struct DesignTimings {
 fn apply_delay_override(config: &mut PlantConfig, delay: Option<(f64, usize)>) -> Result<()> {
     if let Some((delay_s, pade_order)) = delay {
         if !(delay_s.is_finite() && delay_s >= 0.0) {
-            return Err(SynthError::InvalidArgument(format!("delay must be ≥ 0 s, got {delay_s}")));
+            return Err(SynthError::InvalidArgument(format!(
+                "delay must be ≥ 0 s, got {delay_s}"
+            )));
         }
         if delay_s > 0.0 && pade_order == 0 {
-            return Err(SynthError::InvalidArgument("a non-zero delay needs a Padé order ≥ 1".into()));
+            return Err(SynthError::InvalidArgument(
+                "a non-zero delay needs a Padé order ≥ 1".into(),
+            ));
         }
-        let d = Delay { delay_s, pade_order: if delay_s > 0.0 { pade_order } else { 0 } };
+        let d = Delay {
+            delay_s,
+            pade_order: if delay_s > 0.0 { pade_order } else { 0 },
+        };
         config.delay.master_to_slave = d;
         config.delay.slave_to_master = d;
     }
@@ -85,7 +97,10 @@ fn apply_delay_override(config: &mut PlantConfig, delay: Option<(f64, usize)>) -
 fn verify(plant: &TeleopPlant, beta: f64, k: &Ss) -> Result<f64> {
     let scaled = scale_outputs(&plant.plant, &plant.phi, beta)?;
     let cl = lft_lower(&scaled, k, plant.nmeas, plant.ncon)?;
-    let abscissa = poles(&cl)?.iter().map(|p| p.re).fold(f64::NEG_INFINITY, f64::max);
+    let abscissa = poles(&cl)?
+        .iter()
+        .map(|p| p.re)
+        .fold(f64::NEG_INFINITY, f64::max);
     if abscissa >= 0.0 {
         return Err(SynthError::Unstable(format!(
             "the controller of order {} does not stabilize the plant (closed-loop pole at Re = {abscissa:e}); \
@@ -103,12 +118,22 @@ pub fn design(config: &PlantConfig, opts: &DesignOptions) -> Result<Design> {
     let t0 = Instant::now();
     let plant = build(&config)?;
     let t1 = Instant::now();
-    let beta = beta_opt(&plant.plant, plant.nmeas, plant.ncon, &plant.phi, &opts.beta)?;
+    let beta = beta_opt(
+        &plant.plant,
+        plant.nmeas,
+        plant.ncon,
+        &plant.phi,
+        &opts.beta,
+    )?;
     let t2 = Instant::now();
     let (controller, hsv, bound) = match opts.reduce_order {
         Some(r) if r < beta.controller.nstates() => {
             let red = balanced_truncation(&beta.controller, r)?;
-            (red.system, Some(red.hankel_singular_values), Some(red.error_bound))
+            (
+                red.system,
+                Some(red.hankel_singular_values),
+                Some(red.error_bound),
+            )
         }
         _ => (beta.controller.clone(), None, None),
     };
@@ -119,5 +144,15 @@ pub fn design(config: &PlantConfig, opts: &DesignOptions) -> Result<Design> {
         beta_s: (t2 - t1).as_secs_f64(),
         finish_s: t2.elapsed().as_secs_f64(),
     };
-    Ok(Design { config, plant, beta, controller, discrete, gamma, hankel_singular_values: hsv, reduction_error_bound: bound, seconds })
+    Ok(Design {
+        config,
+        plant,
+        beta,
+        controller,
+        discrete,
+        gamma,
+        hankel_singular_values: hsv,
+        reduction_error_bound: bound,
+        seconds,
+    })
 }
