@@ -3,6 +3,8 @@
 //! is checked: the delivered (possibly reduced) continuous controller must stabilize the plant,
 //! and its scaled closed-loop norm is recomputed, not assumed.
 
+pub mod file;
 pub mod pipeline;
 
-pub use pipeline::{design, Design, DesignOptions};
+pub use file::{controller_file, controllers};
+pub use pipeline::{design, Design, DesignOptions, DesignTimings};
