@@ -1,11 +1,17 @@
 //! Encode and decode time per message at 6 axes (the largest messages; an event has no axes
 //! and a 50-byte reason). Decoding includes every validation and the finiteness check.
 //!
+//! Each is measured twice: wall-clock time (`wall/…`), and the CPU time of the benchmark thread
+//! (`cpu/…`, `CLOCK_THREAD_CPUTIME_ID` through the `cpu-time` crate), which a shared, loaded
+//! machine inflates far less than wall-clock time.
+//!
 //! `cargo bench -p teleop-protocol --bench codec`
 
 #![allow(clippy::unwrap_used)]
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use cpu_time::ThreadTime;
+use criterion::measurement::{Measurement, ValueFormatter, WallTime};
+use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use teleop_protocol::*;
 
 fn six(scale: f64) -> Axes {
@@ -55,27 +61,90 @@ fn messages() -> (SlaveCommand, SlaveState, MasterState, Event) {
     (cmd, state, master, event)
 }
 
-fn bench_one<M: CdrMessage>(c: &mut Criterion, name: &str, msg: &M) {
+/// Criterion measurement: CPU time of the benchmark thread, ns.
+struct CpuTime;
+
+struct Nanoseconds;
+
+impl ValueFormatter for Nanoseconds {
+    fn scale_values(&self, _typical: f64, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+    fn scale_throughputs(
+        &self,
+        _typical: f64,
+        _t: &Throughput,
+        _values: &mut [f64],
+    ) -> &'static str {
+        "ns"
+    }
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+
+impl Measurement for CpuTime {
+    type Intermediate = ThreadTime;
+    type Value = u64;
+    fn start(&self) -> ThreadTime {
+        ThreadTime::now()
+    }
+    fn end(&self, start: ThreadTime) -> u64 {
+        start.elapsed().as_nanos() as u64
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &Nanoseconds
+    }
+}
+
+fn bench_one<T: Measurement + 'static, M: CdrMessage>(
+    c: &mut Criterion<T>,
+    clock: &str,
+    name: &str,
+    msg: &M,
+) {
     let mut buf = Vec::with_capacity(MAX_ENCODED_LEN);
-    c.bench_function(&format!("encode_into {name}"), |b| {
+    c.bench_function(&format!("{clock}/encode_into {name}"), |b| {
         b.iter(|| {
             black_box(msg).encode_into(&mut buf);
             black_box(buf.len())
         })
     });
     let bytes = msg.encode();
-    c.bench_function(&format!("decode {name} ({} B)", bytes.len()), |b| {
+    c.bench_function(&format!("{clock}/decode {name} ({} B)", bytes.len()), |b| {
         b.iter(|| M::decode(black_box(&bytes)).unwrap())
     });
 }
 
-fn codec(c: &mut Criterion) {
+fn all<T: Measurement + 'static>(c: &mut Criterion<T>, clock: &str) {
     let (cmd, state, master, event) = messages();
-    bench_one(c, "SlaveCommand", &cmd);
-    bench_one(c, "SlaveState", &state);
-    bench_one(c, "MasterState", &master);
-    bench_one(c, "Event", &event);
+    bench_one(c, clock, "SlaveCommand", &cmd);
+    bench_one(c, clock, "SlaveState", &state);
+    bench_one(c, clock, "MasterState", &master);
+    bench_one(c, clock, "Event", &event);
 }
 
-criterion_group!(benches, codec);
-criterion_main!(benches);
+fn wall(c: &mut Criterion<WallTime>) {
+    all(c, "wall");
+}
+
+fn cpu(c: &mut Criterion<CpuTime>) {
+    all(c, "cpu");
+}
+
+criterion_group!(wall_clock, wall);
+criterion_group! {
+    name = cpu_time;
+    config = Criterion::default().with_measurement(CpuTime);
+    targets = cpu
+}
+criterion_main!(wall_clock, cpu_time);

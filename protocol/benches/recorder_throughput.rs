@@ -5,6 +5,9 @@
 //! 2. end to end: a producer thread pushing into the queue (retrying when full, so nothing is
 //!    dropped) and the writer thread draining it, until `finish` returns.
 //!
+//! Rates are given per wall-clock second and per CPU-second (thread or process CPU time): on a
+//! shared machine the second is the measure of what one core sustains.
+//!
 //! Records are a 1 kHz master's mix (command, slave state, master state with its slave state)
 //! at 6 axes with values that change every tick. Prints the median of 5 runs of 1,000,000.
 //!
@@ -71,12 +74,10 @@ fn record(session: SessionName, i: u64) -> Record {
     }
 }
 
-/// CPU time this thread has run, from `/proc/thread-self/schedstat` (ns on the CPU); the
-/// machine may be shared, so wall-clock rates understate what one core sustains.
-fn thread_cpu_s() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
-    Some(ns * 1e-9)
+/// CPU time this thread has run, s: the machine may be shared, so wall-clock rates understate
+/// what one core sustains.
+fn thread_cpu_s() -> f64 {
+    cpu_time::ThreadTime::now().as_duration().as_secs_f64()
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -114,23 +115,23 @@ fn main() {
         }
         w.finish(0).unwrap();
         direct.push(RECORDS as f64 / start.elapsed().as_secs_f64());
-        if let (Some(a), Some(b)) = (cpu0, thread_cpu_s()) {
-            per_cpu_s.push(RECORDS as f64 / (b - a));
-        }
+        per_cpu_s.push(RECORDS as f64 / (thread_cpu_s() - cpu0));
         size = std::fs::metadata(&path).unwrap().len();
     }
     println!(
         "writer alone, one thread, zstd level {level}: median {:.0} records/s wall clock, \
          {:.0} records per CPU-second, over {RUNS} runs of {RECORDS} ({:.1} MB file, {:.1} B/record)",
         median(direct),
-        if per_cpu_s.is_empty() { f64::NAN } else { median(per_cpu_s) },
+        median(per_cpu_s),
         size as f64 / 1e6,
         size as f64 / RECORDS as f64
     );
 
     let mut threaded = Vec::new();
+    let mut threaded_cpu = Vec::new();
     for _ in 0..RUNS {
         let start = Instant::now();
+        let cpu0 = cpu_time::ProcessTime::now();
         let rec = Recorder::create(&path, &session, &meta, config.clone()).unwrap();
         for r in &records {
             while !rec.try_push(*r) {
@@ -141,10 +142,13 @@ fn main() {
         let stats = rec.finish().unwrap();
         assert_eq!((stats.written, stats.dropped), (RECORDS, 0));
         threaded.push(RECORDS as f64 / start.elapsed().as_secs_f64());
+        threaded_cpu.push(RECORDS as f64 / cpu0.elapsed().as_secs_f64());
     }
     println!(
-        "recorder, producer + writer thread: median {:.0} records/s over {RUNS} runs",
-        median(threaded)
+        "recorder, producer + writer thread: median {:.0} records/s wall clock, {:.0} records \
+         per CPU-second of both threads together, over {RUNS} runs",
+        median(threaded),
+        median(threaded_cpu)
     );
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!("load average during the run: {}", load.trim());
