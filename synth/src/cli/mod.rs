@@ -4,7 +4,9 @@
 
 mod balred;
 mod c2d;
+mod design;
 mod hinfnorm;
+mod hinfsyn;
 mod output;
 mod pade;
 
@@ -35,6 +37,10 @@ enum Command {
     C2d(c2d::Args),
     /// Padé approximant of the delay e^{-sT}.
     Pade(pade::Args),
+    /// γ-optimal H∞ output-feedback synthesis on a plant file (u = K y).
+    Hinfsyn(hinfsyn::Args),
+    /// Design a teleoperation controller: plant → β iteration → reduction → Tustin → file.
+    Design(design::Args),
 }
 
 /// Parse the arguments, run the subcommand, map errors to exit codes.
@@ -45,6 +51,8 @@ pub fn run() -> ExitCode {
         Command::Balred(a) => balred::run(&a),
         Command::C2d(a) => c2d::run(&a),
         Command::Pade(a) => pade::run(&a),
+        Command::Hinfsyn(a) => hinfsyn::run(&a),
+        Command::Design(a) => design::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,7 +4,9 @@
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use nalgebra::DMatrix;
-use teleop_protocol::controller_file::{ControllerFile, Provenance, StateSpaceMatrices, FORMAT_VERSION};
+use teleop_protocol::controller_file::{
+    ControllerFile, Provenance, StateSpaceMatrices, FORMAT_VERSION,
+};
 
 use crate::error::{Result, SynthError};
 use crate::{DSs, Ss};
@@ -12,21 +14,35 @@ use crate::{DSs, Ss};
 use super::Design;
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect()).collect()
+    (0..m.nrows())
+        .map(|i| (0..m.ncols()).map(|j| m[(i, j)]).collect())
+        .collect()
 }
 
 fn matrices<T: crate::TimeDomain>(s: &crate::StateSpace<T>) -> StateSpaceMatrices {
-    StateSpaceMatrices { a: rows(s.a()), b: rows(s.b()), c: rows(s.c()), d: rows(s.d()) }
+    StateSpaceMatrices {
+        a: rows(s.a()),
+        b: rows(s.b()),
+        c: rows(s.c()),
+        d: rows(s.d()),
+    }
 }
 
 fn matrix(name: &str, r: &[Vec<f64>], nrows: usize, ncols: usize) -> Result<DMatrix<f64>> {
     if r.len() != nrows || r.iter().any(|row| row.len() != ncols) {
-        return Err(SynthError::Parse(format!("controller file: {name} must be {nrows}×{ncols}")));
+        return Err(SynthError::Parse(format!(
+            "controller file: {name} must be {nrows}×{ncols}"
+        )));
     }
     Ok(DMatrix::from_fn(nrows, ncols, |i, j| r[i][j]))
 }
 
-fn system_parts(name: &str, m: &StateSpaceMatrices, p: usize, q: usize) -> Result<[DMatrix<f64>; 4]> {
+fn system_parts(
+    name: &str,
+    m: &StateSpaceMatrices,
+    p: usize,
+    q: usize,
+) -> Result<[DMatrix<f64>; 4]> {
     let n = m.nstates();
     Ok([
         matrix(&format!("{name}.a"), &m.a, n, n)?,
@@ -44,7 +60,9 @@ fn signal_name(n: &str) -> String {
 /// The controller file of a design, sealed (validated and hashed). `source` is
 /// `preset:<name>` or `config:<path>`.
 pub fn controller_file(design: &Design, source: &str, axes: u32) -> Result<ControllerFile> {
-    let created_unix_s = SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let created_unix_s = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
     let delay = design.plant.delay_master_to_slave;
     let mut file = ControllerFile {
         format_version: FORMAT_VERSION,
@@ -57,7 +75,12 @@ pub fn controller_file(design: &Design, source: &str, axes: u32) -> Result<Contr
         n_p: design.plant.n_p,
         n_f: design.plant.n_f,
         axes,
-        inputs: design.plant.y_names.iter().map(|n| signal_name(n)).collect(),
+        inputs: design
+            .plant
+            .y_names
+            .iter()
+            .map(|n| signal_name(n))
+            .collect(),
         outputs: design.plant.u_names.clone(),
         provenance: Provenance {
             source: source.to_string(),
