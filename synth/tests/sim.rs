@@ -1,6 +1,8 @@
 //! The simulator against what can be known without it: the ideal law's exact scaling with
 //! undelayed force measurements, determinism, and divergence being caught rather than silent.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use teleop_synth::control::{IdealLaw, PositionPd};
 use teleop_synth::sim::{simulate, Environment, Operator, Scenario, SignalLayout, SimSetup};
 

@@ -1,0 +1,268 @@
+//! The `teleop-synth` binary as a user runs it: JSON outputs checked against the reference
+//! fixtures, bad input giving exit status 2 and a message naming the cause.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use common::{fixtures, reference_dir, rel, vector};
+use serde_json::Value;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_teleop-synth"))
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("run teleop-synth")
+}
+
+fn json_of(args: &[&str]) -> Value {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("teleop-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn fixture_path(sub: &str, name: &str) -> String {
+    reference_dir()
+        .join(sub)
+        .join(name)
+        .to_string_lossy()
+        .into_owned()
+}
+
+#[test]
+fn hinfnorm_json_matches_slicot() {
+    for (name, fx) in fixtures("hinfnorm") {
+        let out = json_of(&[
+            "hinfnorm",
+            "--system",
+            &fixture_path("hinfnorm", &name),
+            "--json",
+        ]);
+        let got = out["hinf_norm"].as_f64().unwrap();
+        let want = fx["hinf_norm"].as_f64().unwrap();
+        assert!(rel(got, want) < 1e-6, "{name}: {got} vs {want}");
+        assert!(out["peak_frequency_rad_s"].is_number(), "{name}");
+    }
+}
+
+#[test]
+fn balred_json_matches_slicot_hsv() {
+    for (name, fx) in fixtures("balred") {
+        let order = fx["order"].as_u64().unwrap().to_string();
+        let out = json_of(&[
+            "balred",
+            "--system",
+            &fixture_path("balred", &name),
+            "--order",
+            &order,
+            "--json",
+        ]);
+        let got = vector(&out["hankel_singular_values"]);
+        let want = vector(&fx["hankel_singular_values"]);
+        assert_eq!(got.len(), want.len(), "{name}");
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() <= 1e-6 * want[0], "{name}: {g} vs {w}");
+        }
+        let n = out["system"]["a"].as_array().unwrap().len();
+        assert!(
+            n <= fx["order"].as_u64().unwrap() as usize,
+            "{name}: order {n}"
+        );
+    }
+}
+
+#[test]
+fn pade_json_matches_python_control() {
+    for (name, fx) in fixtures("pade") {
+        let t = fx["delay_s"].as_f64().unwrap().to_string();
+        let n = fx["order"].as_u64().unwrap().to_string();
+        let out = json_of(&["pade", "--delay-s", &t, "--order", &n, "--json"]);
+        for key in ["num", "den"] {
+            let (g, w) = (vector(&out[key]), vector(&fx[key]));
+            assert_eq!(g.len(), w.len(), "{name} {key}");
+            for (a, b) in g.iter().zip(&w) {
+                assert!(
+                    (a - b).abs() <= 1e-10 * b.abs().max(1e-300),
+                    "{name} {key}: {a} vs {b}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn c2d_json_carries_ts_and_matches_through_the_frequency_response() {
+    use teleop_synth::io::system_file::{system_from_json, SystemFile};
+    use teleop_synth::norms::freqresp::freqresp;
+    for (name, fx) in fixtures("c2d") {
+        let ts = fx["ts"].as_f64().unwrap();
+        let mut args = vec![
+            "c2d".to_string(),
+            "--system".into(),
+            fixture_path("c2d", &name),
+            "--ts".into(),
+            ts.to_string(),
+            "--json".into(),
+        ];
+        if let Some(w) = fx["prewarp_rad_s"].as_f64() {
+            args.extend(["--prewarp".into(), w.to_string()]);
+        }
+        let out = json_of(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        assert_eq!(out["system"]["ts"].as_f64(), Some(ts), "{name}");
+        let SystemFile::Discrete(ours) = system_from_json(&out["system"]).unwrap() else {
+            panic!("{name}: not discrete")
+        };
+        let mut theirs_json = fx["discrete"].clone();
+        theirs_json["ts"] = ts.into();
+        let SystemFile::Discrete(theirs) = system_from_json(&theirs_json).unwrap() else {
+            panic!()
+        };
+        for k in 1..=20 {
+            let w = (std::f64::consts::PI / ts) * (k as f64 / 21.0);
+            let (a, b) = (freqresp(&ours, w).unwrap(), freqresp(&theirs, w).unwrap());
+            assert!(
+                (&a - &b).norm() <= 1e-9 * b.norm().max(1e-12),
+                "{name} at {w}"
+            );
+        }
+    }
+}
+
+#[test]
+fn design_presets_match_the_reference_beta_and_write_a_loadable_file() {
+    let table = common::load(&reference_dir().join("paper/table.json"));
+    for k in 1..=5 {
+        let preset = format!("kappa{k}");
+        let file = tmp(&format!("{preset}.toml"));
+        let out = json_of(&[
+            "design",
+            "--preset",
+            &preset,
+            "-o",
+            file.to_str().unwrap(),
+            "--json",
+        ]);
+        let beta = out["beta"].as_f64().unwrap();
+        let want = table["table"][&preset]["beta_opt"].as_f64().unwrap();
+        assert!(rel(beta, want) < 5e-3, "{preset}: β {beta} vs {want}");
+        let gamma = out["gamma"].as_f64().unwrap();
+        assert!(gamma <= 1.0 + 1e-6, "{preset}: delivered γ {gamma}");
+        assert!(out["controller"]["a"].is_array() && out["controller"]["d"].is_array());
+        let cf = teleop_protocol::controller_file::ControllerFile::load(&file).unwrap();
+        assert_eq!(cf.inputs, ["x_m", "x_s"]);
+        assert_eq!(cf.outputs, ["f_ma", "f_sa"]);
+        assert_eq!((cf.n_p, cf.n_f, cf.ts_s), (10.0, 40.0, 1e-3));
+        assert_eq!(
+            cf.provenance.source,
+            preset.replace("kappa", "preset:kappa")
+        );
+        let (c, d) = teleop_synth::design::controllers(&cf).unwrap();
+        assert_eq!(
+            c.nstates(),
+            out["controller_order"].as_u64().unwrap() as usize
+        );
+        assert_eq!(d.ts_s(), 1e-3);
+    }
+}
+
+#[test]
+fn hinfsyn_json_reports_gamma_and_time() {
+    let (name, fx) = fixtures("hinfsyn").into_iter().next().unwrap();
+    let nmeas = fx["nmeas"].as_u64().unwrap().to_string();
+    let ncon = fx["ncon"].as_u64().unwrap().to_string();
+    let out = json_of(&[
+        "hinfsyn",
+        "--plant",
+        &fixture_path("hinfsyn", &name),
+        "--nmeas",
+        &nmeas,
+        "--ncon",
+        &ncon,
+        "--json",
+    ]);
+    let g = out["gamma"].as_f64().unwrap();
+    assert!(
+        rel(g, fx["gamma_opt"].as_f64().unwrap()) < 1e-4,
+        "{name}: {g}"
+    );
+    assert!(out["solve_seconds"].as_f64().unwrap() > 0.0);
+    assert!(out["controller"]["a"].is_array());
+}
+
+fn expect_exit_2(args: &[&str], needle: &str) {
+    let out = run(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert!(
+        err.contains(needle),
+        "{args:?}: stderr {err:?} lacks {needle:?}"
+    );
+}
+
+#[test]
+fn bad_input_exits_2_naming_the_cause() {
+    let bad_shape = tmp("bad_shape.json");
+    std::fs::write(
+        &bad_shape,
+        r#"{"a": [[1, 2]], "b": [[1]], "c": [[1]], "d": [[0]]}"#,
+    )
+    .unwrap();
+    expect_exit_2(
+        &["hinfnorm", "--system", bad_shape.to_str().unwrap()],
+        "\"a\" must be 1×1",
+    );
+    let no_d = tmp("no_d.json");
+    std::fs::write(&no_d, r#"{"a": [[-1]], "b": [[1]], "c": [[1]]}"#).unwrap();
+    expect_exit_2(
+        &["balred", "--system", no_d.to_str().unwrap(), "--order", "1"],
+        "missing field \"d\"",
+    );
+    expect_exit_2(
+        &["hinfnorm", "--system", "/nonexistent/sys.json"],
+        "cannot read",
+    );
+    let unstable = tmp("unstable.json");
+    std::fs::write(
+        &unstable,
+        r#"{"a": [[1]], "b": [[1]], "c": [[1]], "d": [[0]]}"#,
+    )
+    .unwrap();
+    expect_exit_2(
+        &["hinfnorm", "--system", unstable.to_str().unwrap()],
+        "unstable",
+    );
+    expect_exit_2(&["pade", "--delay-s", "-1", "--order", "2"], "delay");
+    expect_exit_2(
+        &["c2d", "--system", unstable.to_str().unwrap(), "--ts", "0"],
+        "sample time",
+    );
+    expect_exit_2(&["design", "--preset", "kappa9"], "kappa9");
+    let bad_cfg = tmp("bad_plant.toml");
+    let text = teleop_synth::plant::preset_toml("kappa1")
+        .unwrap()
+        .replace("mass_kg = 0.8", "mass_kg = -0.8");
+    std::fs::write(&bad_cfg, text).unwrap();
+    expect_exit_2(
+        &["design", "--config", bad_cfg.to_str().unwrap()],
+        "master.mass_kg",
+    );
+    // clap's own usage errors use status 2 as well.
+    expect_exit_2(
+        &["design", "--preset", "kappa1", "--delay-ms", "20"],
+        "--pade-order",
+    );
+}
