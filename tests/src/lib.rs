@@ -1,1 +1,7 @@
 //! Cross-process integration tests and the link emulator (issue 6).
+//!
+//! [`linkem`] is the user-space link emulator placed between the two sites' Zenoh endpoints
+//! (DESIGN.md, "Delay emulation"): the kernel here has no `netem`, so delay, jitter, loss and
+//! outages are applied by a proxy that the traffic really crosses.
+
+pub mod linkem;

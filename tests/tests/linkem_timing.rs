@@ -1,0 +1,74 @@
+//! Added-delay accuracy of the UDP path, through real loopback sockets: a probe sends to an
+//! echo server behind linkem with a_to_b delayed 20 ms. The echo server stamps each arrival,
+//! so the one-way time probe → linkem → echo is read on one clock; added delay = that time −
+//! the median one-way time straight to the echo server (the emulator's own forwarding cost
+//! counts as error). Alone in its file so that no other test of this crate runs beside it.
+
+use std::time::Duration;
+
+use teleop_tests::linkem::probe::{probe_udp, quantile, ProbeSpec, UdpEcho};
+use teleop_tests::linkem::realtime::DEFAULT_PRIORITY;
+use teleop_tests::linkem::{Linkem, RawConfig};
+
+const DELAY_MS: f64 = 20.0;
+/// Bound on the median's offset and on the 99th percentile of the absolute error.
+const BOUND_MS: f64 = 0.5;
+
+fn spec(count: usize, interval_ms: u64) -> ProbeSpec {
+    ProbeSpec {
+        count,
+        interval: Duration::from_millis(interval_ms),
+        payload_bytes: 64,
+        linger: Duration::from_secs(1),
+        rt_priority: DEFAULT_PRIORITY,
+    }
+}
+
+#[test]
+fn udp_added_delay_is_accurate_at_20_ms() {
+    let echo = UdpEcho::start(DEFAULT_PRIORITY).unwrap();
+    let direct = probe_udp(echo.addr(), spec(400, 1)).unwrap();
+    let direct_ms = direct.one_way_ms(&echo.take_arrivals());
+    assert_eq!(direct_ms.len(), 400, "direct echo lost datagrams");
+    let base_ms = quantile(&direct_ms, 0.5);
+
+    let text = format!(
+        "listen = \"udp/127.0.0.1:0\"\ntarget = \"udp/{}\"\n[a_to_b]\ndelay_ms = {DELAY_MS}\n",
+        echo.addr()
+    );
+    let link = Linkem::start(
+        &RawConfig::from_toml("test", &text)
+            .unwrap()
+            .validate()
+            .unwrap(),
+    )
+    .unwrap();
+    // 8 s of traffic: the machine's own stalls (the whole VM not running for tens of ms now
+    // and then) then weigh less than 1 % of the samples.
+    let count = 4000;
+    let run = probe_udp(link.listen().addr, spec(count, 2)).unwrap();
+    let one_way_ms = run.one_way_ms(&echo.take_arrivals());
+    let stats = link.shutdown();
+    assert_eq!(one_way_ms.len(), count, "datagrams lost on a lossless link");
+    assert_eq!(run.received(), count, "replies lost on a lossless link");
+
+    let added: Vec<f64> = one_way_ms.iter().map(|t| t - base_ms).collect();
+    let errors: Vec<f64> = added.iter().map(|a| (a - DELAY_MS).abs()).collect();
+    let median = quantile(&added, 0.5);
+    let p99 = quantile(&errors, 0.99);
+    eprintln!(
+        "realtime {}; direct one-way {base_ms:.3} ms; added delay median {median:.3} ms; \
+         |error| p50 {:.3} p99 {p99:.3} max {:.3} ms; RTT p50 {:.3} ms; releaser late max {:.1} us, > 0.5 ms: {}",
+        stats.realtime,
+        quantile(&errors, 0.5),
+        quantile(&errors, 1.0),
+        quantile(&run.rtts_ms(), 0.5),
+        stats.a_to_b.release_late_max_us,
+        stats.a_to_b.release_late_over_500us
+    );
+    assert!(
+        (median - DELAY_MS).abs() < BOUND_MS,
+        "median added delay {median} ms"
+    );
+    assert!(p99 < BOUND_MS, "p99 |error| {p99} ms");
+}
