@@ -4,6 +4,9 @@
 //! the median one-way time straight to the echo server (the emulator's own forwarding cost
 //! counts as error). Alone in its file so that no other test of this crate runs beside it.
 
+// Test helpers fail the test on error, with a location.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 use std::time::Duration;
 
 use teleop_tests::linkem::probe::{probe_udp, quantile, ProbeSpec, UdpEcho};

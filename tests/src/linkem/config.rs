@@ -1,24 +1,16 @@
 //! The emulator's configuration: the TOML file format, its validation, and the typed result.
 //!
+//! `example.toml` beside this file shows every key with a comment (a test parses it):
+//!
 //! ```toml
 //! listen = "udp/127.0.0.1:17447"    # where the client (e.g. the master site) connects
 //! target = "udp/127.0.0.1:7447"     # where linkem forwards to (e.g. the slave site)
-//! control = "tcp/127.0.0.1:17500"   # optional line-command port, loopback only
-//! outage_mode = "stall"             # TCP only: "stall" (default) or "reset"
-//! seed = 1                          # optional; default from the clock
-//! queue_bytes = 16777216            # per direction (UDP) / per connection and direction (TCP)
-//! rt_priority = 10                  # SCHED_FIFO priority of the timing threads, 0 = normal
 //! outages = [{ start_s = 5, duration_s = 2 }]   # seconds since start, both directions
 //!
 //! [a_to_b]                          # client -> target
 //! delay_ms = 20
 //! jitter_ms = 5
-//! jitter = "uniform"                # or "normal" (sigma = jitter_ms); clipped at 0
-//! reorder = false                   # UDP: allow a packet to overtake its predecessor
-//! loss = 0.1                        # UDP: independent loss probability
-//! duplicate = 0.0                   # UDP: duplication probability
-//! # UDP: bursty loss instead of `loss`
-//! # gilbert_elliott = { p_good_to_bad = 0.01, p_bad_to_good = 0.25, loss_good = 0, loss_bad = 1 }
+//! loss = 0.1                        # UDP only
 //!
 //! [b_to_a]                          # target -> client
 //! delay_ms = 20

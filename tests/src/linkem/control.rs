@@ -231,6 +231,9 @@ fn serve(shared: &Shared, stream: TcpStream) -> Result<()> {
     stream.set_nonblocking(false).map_err(err)?;
     stream.set_read_timeout(Some(IDLE_POLL)).map_err(err)?;
     let mut out = stream.try_clone().map_err(err)?;
+    // A client that stops reading must not hold this thread (and shutdown) forever.
+    out.set_write_timeout(Some(Duration::from_secs(1)))
+        .map_err(err)?;
     let mut reader = BufReader::new(stream);
     let mut line = Vec::new();
     while !shared.stopped() {

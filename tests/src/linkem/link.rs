@@ -71,12 +71,20 @@ pub(crate) struct Shared {
 impl Shared {
     fn new(config: &LinkConfig, started: Instant) -> Self {
         let seed = config.seed.unwrap_or_else(clock_seed);
+        let realtime = realtime_granted(config.rt_priority);
+        if config.rt_priority > 0 && !realtime {
+            eprintln!(
+                "linkem: SCHED_FIFO priority {} not granted (needs CAP_SYS_NICE); timing \
+                 threads run at normal priority",
+                config.rt_priority
+            );
+        }
         Self {
             proto: config.listen.proto,
             outage_mode: config.outage_mode,
             queue_bytes: config.queue_bytes,
             rt_priority: config.rt_priority,
-            realtime: AtomicBool::new(config.rt_priority > 0),
+            realtime: AtomicBool::new(realtime),
             cpus: allowed_cpus(),
             a_to_b: Direction {
                 impairment: Mutex::new(Impairment::new(config.a_to_b.clone(), seed)),
@@ -133,10 +141,11 @@ impl Shared {
         let _ = pin_current_thread(cpu);
     }
 
-    /// Moves the calling (timing-critical) thread to real-time priority if configured; the
-    /// first refusal is reported on stderr and the emulator goes on at normal priority.
+    /// Moves the calling (timing-critical) thread to real-time priority if configured and
+    /// granted; a refusal is reported on stderr once and the emulator goes on at normal
+    /// priority.
     pub fn promote(&self) {
-        if self.rt_priority == 0 {
+        if !self.realtime.load(Ordering::Relaxed) {
             return;
         }
         if let Err(e) = promote_current_thread(self.rt_priority) {
@@ -189,6 +198,18 @@ impl Shared {
             }
         }
     }
+}
+
+/// Whether a thread of this process can be given SCHED_FIFO `priority` (tried on a throw-away
+/// thread, so that the answer is known before any timing thread starts).
+fn realtime_granted(priority: u8) -> bool {
+    priority > 0
+        && thread::Builder::new()
+            .name("linkem rt check".into())
+            .spawn(move || promote_current_thread(priority).is_ok())
+            .ok()
+            .and_then(|h| h.join().ok())
+            .unwrap_or(false)
 }
 
 fn clock_seed() -> u64 {

@@ -99,13 +99,15 @@ fn echo_datagrams(socket: &UdpSocket, stop: &AtomicBool, log: &Mutex<Arrivals>) 
         let Ok((n, from, at)) = rxstamp::recv_from(socket, &mut buf) else {
             continue;
         };
-        // An echo that cannot be sent is a lost reply, which the probe sees.
-        let _ = socket.send_to(&buf[..n], from);
+        // Logged before the reply goes out, so that a prober that has its reply finds the
+        // arrival in the log.
         if let (Some(seq), Ok(mut log)) = (sequence_number(&buf[..n]), log.lock()) {
             if log.len() < MAX_ARRIVALS {
                 log.push((seq, at));
             }
         }
+        // An echo that cannot be sent is a lost reply, which the probe sees.
+        let _ = socket.send_to(&buf[..n], from);
     }
 }
 

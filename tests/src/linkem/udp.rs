@@ -108,11 +108,20 @@ fn listen_ingress(
         };
         let upstream = match sessions.get(&client) {
             Some(up) => Arc::clone(up),
-            None => {
-                let up = open_session(shared, socket, client, target, b_to_a)?;
-                sessions.insert(client, Arc::clone(&up));
-                up
-            }
+            None => match open_session(shared, socket, client, target, b_to_a) {
+                Ok(up) => {
+                    sessions.insert(client, Arc::clone(&up));
+                    up
+                }
+                // No session, no forwarding: this datagram is lost; the next one from the
+                // client tries again.
+                Err(e) => {
+                    eprintln!("linkem: udp session for {client}: {e}");
+                    shared.a_to_b.stats.arrived(n);
+                    shared.a_to_b.stats.dropped(DropReason::Error);
+                    continue;
+                }
+            },
         };
         let packet = Packet {
             data: &buf[..n],
