@@ -248,7 +248,14 @@ fn control_port_switches_an_outage_and_parameters_at_run_time() {
         "delay 15 not applied: {min_rtt:?}"
     );
 
-    let stats = ask(&mut control, &mut reader, "stats");
+    // A reply can overtake the counter increment after its request's send: poll briefly.
+    let deadline = Instant::now() + Duration::from_secs(1);
+    let stats = loop {
+        let stats = ask(&mut control, &mut reader, "stats");
+        if stats["stats"]["a_to_b"]["packets_forwarded"] == 50 || Instant::now() > deadline {
+            break stats;
+        }
+    };
     assert_eq!(stats["ok"], true);
     assert_eq!(stats["stats"]["a_to_b"]["dropped_outage"], 50);
     assert_eq!(stats["stats"]["a_to_b"]["packets_forwarded"], 50);

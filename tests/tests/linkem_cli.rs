@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
-use teleop_tests::linkem::probe::{probe_udp, ProbeSpec, UdpEcho};
+use teleop_tests::linkem::probe::{probe_udp, ProbeSpec, TcpEcho, UdpEcho};
 use teleop_tests::linkem::LinkSnapshot;
 
 const BIN: &str = env!("CARGO_BIN_EXE_linkem");
@@ -241,4 +241,55 @@ fn binary_forwards_switches_an_outage_by_control_port_and_reports_on_sigterm() {
     assert_eq!(stats.a_to_b.dropped_outage, 20);
     assert_eq!(stats.b_to_a.packets_forwarded, 40);
     assert_eq!(stats.sessions, 3, "one session per probe socket");
+}
+
+#[test]
+fn binary_proxies_tcp_and_reports_on_sigint() {
+    let echo = TcpEcho::start().unwrap();
+    let target = format!("tcp/{}", echo.addr());
+    let mut child = Command::new(BIN)
+        .args([
+            "--listen",
+            "tcp/127.0.0.1:0",
+            "--target",
+            &target,
+            "--a-to-b-delay-ms",
+            "10",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let ready = ready_line(&mut child);
+    assert!(ready["control"].is_null());
+    let mut stream = TcpStream::connect(addr_of(&ready["listening"])).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(3)))
+        .unwrap();
+    let msg = b"across the emulated link";
+    let start = Instant::now();
+    stream.write_all(msg).unwrap();
+    let mut back = [0u8; 24];
+    stream.read_exact(&mut back).unwrap();
+    assert_eq!(&back, msg);
+    assert!(
+        start.elapsed() >= Duration::from_millis(10),
+        "a_to_b delay not applied"
+    );
+    drop(stream);
+
+    kill(Pid::from_raw(child.id() as i32), Signal::SIGINT).unwrap();
+    let status = wait_with_deadline(&mut child, Duration::from_secs(5));
+    assert_eq!(status.code(), Some(0));
+    let mut stdout = String::new();
+    child
+        .stdout
+        .take()
+        .unwrap()
+        .read_to_string(&mut stdout)
+        .unwrap();
+    let stats: LinkSnapshot = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!(stats.sessions, 1);
+    assert_eq!(stats.a_to_b.bytes_forwarded, msg.len() as u64);
+    assert_eq!(stats.b_to_a.bytes_forwarded, msg.len() as u64);
 }

@@ -7,9 +7,14 @@
 //! (Bernoulli or Gilbert–Elliott), duplication and optional reordering on UDP; outage windows
 //! (scheduled or switched at run time) on both, where TCP either stalls or is cut.
 //!
-//! Timing: every packet gets an absolute release instant; a releaser thread per direction
-//! sleeps on a deadline-ordered queue and spins the last 200 µs ([`clock`], [`queue`]). The
-//! emulator uses std threads and blocking sockets with timeouts, no async runtime.
+//! Timing: every packet gets an absolute release instant from its arrival instant (the
+//! kernel's receive stamp on UDP, [`rxstamp`]); per direction a releaser sleeps on a
+//! deadline-ordered queue and spins the last 200 µs ([`clock`], [`queue`]), with a backup
+//! releaser on the other CPU 150 µs behind it for when the first one's CPU stalls; the
+//! timing-critical threads run SCHED_FIFO ([`realtime`]). The emulator uses std threads and
+//! blocking sockets with timeouts, no async runtime. Measured on the 2-vCPU shared machine at
+//! load ≈ 8–14: added-delay |error| p50 ≈ 0.01–0.03 ms, p99 ≈ 0.04–0.06 ms at 5, 20 and 100 ms
+//! (`benches/linkem_bench.rs`, `tests/linkem_timing.rs`).
 //!
 //! Entry point: [`Linkem::start`] with a [`LinkConfig`] (from [`RawConfig`], the TOML schema,
 //! or the CLI in [`cli`]).

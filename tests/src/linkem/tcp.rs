@@ -11,6 +11,7 @@
 //! TCP is a byte stream, so only delay, jitter and outages apply: each chunk as read is
 //! released at `arrival + delay + jitter`, never before its predecessor (order preserved).
 //! End of stream travels the same way, so the half-close arrives after the delayed data.
+//! Chunks are stamped when the reader gets them (a stream has no per-datagram kernel stamp).
 //!
 //! Outages: `stall` (default) — writers hold their chunks while the link is down and deliver
 //! them when it comes up; readers keep reading until the queue is full (`queue_bytes`), then

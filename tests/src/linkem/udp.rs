@@ -1,5 +1,6 @@
 //! The UDP proxy: one listen socket facing the clients; per client address an upstream socket
-//! connected to the target; one release queue and releaser thread per direction.
+//! connected to the target; per direction one release queue and its releaser pair (see
+//! [`super::releaser`]). Arrival instants are the kernel's receive stamps ([`super::rxstamp`]).
 //!
 //! ```text
 //!  client ──► listen socket ──ingress a_to_b──► queue ──releaser──► upstream[client] ──► target
