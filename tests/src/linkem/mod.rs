@@ -33,7 +33,7 @@ pub mod outage;
 pub mod probe;
 pub mod queue;
 pub mod realtime;
-mod releaser;
+pub mod releaser;
 pub mod rxstamp;
 pub mod stats;
 mod tcp;
