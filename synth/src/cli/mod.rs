@@ -9,6 +9,7 @@ mod hinfnorm;
 mod hinfsyn;
 mod output;
 mod pade;
+mod simulate;
 
 use std::process::ExitCode;
 
@@ -41,6 +42,8 @@ enum Command {
     Hinfsyn(hinfsyn::Args),
     /// Design a teleoperation controller: plant → β iteration → reduction → Tustin → file.
     Design(design::Args),
+    /// Simulate a controller file in a scenario (deterministic, exact sample delays).
+    Simulate(simulate::Args),
 }
 
 /// Parse the arguments, run the subcommand, map errors to exit codes.
@@ -53,6 +56,7 @@ pub fn run() -> ExitCode {
         Command::Pade(a) => pade::run(&a),
         Command::Hinfsyn(a) => hinfsyn::run(&a),
         Command::Design(a) => design::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

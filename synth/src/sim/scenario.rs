@@ -217,7 +217,8 @@ impl Scenario {
         Ok(())
     }
 
-    /// The built-in scenario of the demo: free motion for 2 s, then a push into a stiff wall.
+    /// The built-in scenario of the demo: free motion for 2 s, then a push into a stiff wall
+/// (3000 N/m, 0.2 mm from the slave's rest: the κ designs move the slave a few tenths of a mm).
     pub fn free_then_wall() -> Self {
         Self {
             duration_s: 5.0,
@@ -235,7 +236,7 @@ impl Scenario {
                 ],
             },
             environment: Environment::Wall {
-                position_m: 0.002,
+                position_m: 0.0002,
                 stiffness_n_per_m: 3000.0,
                 damping_n_s_per_m: 2.0,
             },
