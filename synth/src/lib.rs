@@ -5,6 +5,7 @@
 //! lives in a file of its own under [`linalg`], [`lti`], [`norms`], [`reduce`], [`delay`] and
 //! [`discretize`], opening with the paper or report it follows.
 
+pub mod analysis;
 pub mod control;
 pub mod delay;
 pub mod discretize;
