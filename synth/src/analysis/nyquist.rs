@@ -127,7 +127,11 @@ fn open_loop_poles(g22: &Ss, k: &Ss) -> Result<(usize, Vec<Complex64>)> {
 
 /// The base grid: 0, a log grid around the poles, and the poles' frequencies.
 fn base_frequencies(poles: &[Complex64]) -> Vec<f64> {
-    let mags: Vec<f64> = poles.iter().map(|p| p.norm()).filter(|m| *m > 0.0).collect();
+    let mags: Vec<f64> = poles
+        .iter()
+        .map(|p| p.norm())
+        .filter(|m| *m > 0.0)
+        .collect();
     let fastest = mags.iter().copied().fold(1.0, f64::max);
     let slowest = mags.iter().copied().fold(1.0, f64::min);
     let (lo, hi) = (
@@ -248,7 +252,9 @@ impl NyquistLoop {
             // Where the loop gain is not small, the delay may turn det(I − L) around the
             // origin: limit the delay phase per step.
             let pieces = if gain >= DELAY_STEP_GAIN && rate > 0.0 {
-                (((w - prev.0) * rate) / MAX_DELAY_PHASE_STEP).ceil().max(1.0) as usize
+                (((w - prev.0) * rate) / MAX_DELAY_PHASE_STEP)
+                    .ceil()
+                    .max(1.0) as usize
             } else {
                 1
             };

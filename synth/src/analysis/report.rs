@@ -151,7 +151,9 @@ impl fmt::Display for AnalysisSummary {
         writeln!(
             f,
             "  loop stable at E = {} N/m: {}; in contact (E = {} N/m): {}",
-            self.environment_n_per_m, self.stable, self.contact_stiffness_n_per_m,
+            self.environment_n_per_m,
+            self.stable,
+            self.contact_stiffness_n_per_m,
             self.stable_in_contact
         )?;
         writeln!(
@@ -160,7 +162,11 @@ impl fmt::Display for AnalysisSummary {
             limit(&self.stiffness_continuous, "N/m", 1.0)
         )?;
         if let Some(b) = &self.stiffness_discrete {
-            writeln!(f, "  environment stiffness, discrete:   {}", limit(b, "N/m", 1.0))?;
+            writeln!(
+                f,
+                "  environment stiffness, discrete:   {}",
+                limit(b, "N/m", 1.0)
+            )?;
         }
         writeln!(
             f,
@@ -168,7 +174,11 @@ impl fmt::Display for AnalysisSummary {
             limit(&self.delay_continuous, "ms", ms)
         )?;
         if let Some(b) = &self.delay_discrete {
-            writeln!(f, "  one-way delay, discrete:           {}", limit(b, "ms", ms))?;
+            writeln!(
+                f,
+                "  one-way delay, discrete:           {}",
+                limit(b, "ms", ms)
+            )?;
         }
         match (self.static_force_scaling, self.low_frequency_force_scaling) {
             (Some(s), Some(l)) => writeln!(
@@ -177,7 +187,10 @@ impl fmt::Display for AnalysisSummary {
                  Bode frequency (asked: n_f = {})",
                 self.n_f
             ),
-            _ => writeln!(f, "  force scaling: not computable (loop unstable in contact?)"),
+            _ => writeln!(
+                f,
+                "  force scaling: not computable (loop unstable in contact?)"
+            ),
         }
     }
 }
@@ -410,8 +423,7 @@ pub fn write_analysis(
     // Sweeps.
     let mut s_opts = opts.stiffness.clone();
     s_opts.delays = delays;
-    let stiff: StiffnessSweep =
-        stiffness_sweep(sys, k, Some(kd), &layout, &s_opts, opts.progress)?;
+    let stiff: StiffnessSweep = stiffness_sweep(sys, k, Some(kd), &layout, &s_opts, opts.progress)?;
     files.push(write_json(&dir.join("stiffness_sweep.json"), &stiff)?);
     let mut e_sweeps = vec![("continuous", &stiff.continuous)];
     let e_label;
@@ -431,7 +443,10 @@ pub fn write_analysis(
 
     let del: DelaySweep = delay_sweep(sys, k, Some(kd), &layout, &opts.delay, opts.progress)?;
     files.push(write_json(&dir.join("delay_sweep.json"), &del)?);
-    let mut t_sweeps = vec![("continuous (exact delay; Padé growth rate)", &del.continuous)];
+    let mut t_sweeps = vec![(
+        "continuous (exact delay; Padé growth rate)",
+        &del.continuous,
+    )];
     let t_label;
     if let Some(d) = &del.discrete {
         t_label = format!("discrete, Ts = {} ms", kd.ts_s() * 1e3);

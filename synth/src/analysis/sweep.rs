@@ -86,7 +86,10 @@ impl Boundary {
     pub fn describe(&self, unit: &str, scale: f64) -> String {
         match self {
             Boundary::StableThroughout { up_to } => {
-                format!("stable over the whole range (up to {:.4} {unit})", up_to * scale)
+                format!(
+                    "stable over the whole range (up to {:.4} {unit})",
+                    up_to * scale
+                )
             }
             Boundary::UnstableAtStart { at } => {
                 format!("unstable already at {:.4} {unit}", at * scale)
@@ -225,7 +228,10 @@ pub fn run_sweep(
                 } else {
                     hi = mid;
                 }
-                points.push(SweepPoint { value: mid, verdict });
+                points.push(SweepPoint {
+                    value: mid,
+                    verdict,
+                });
                 bar.inc(1);
             }
             (

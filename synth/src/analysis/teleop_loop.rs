@@ -46,8 +46,9 @@ use crate::{Continuous, DSs, Ss};
 pub const EXOGENOUS: [&str; 2] = ["f_ha", "f_ea"];
 
 /// Outputs of the closed loop, in order: master actuator force, scaled environment force at the
-/// slave, master position, scaled slave position, slave command (as the controller sends it).
-/// Ideal teleoperation (eq. 5) makes the first two and the next two equal.
+/// slave, master position, scaled slave position, and the slave actuator force as applied at the
+/// slave (the controller's `f_sa` after the command delay). Ideal teleoperation (eq. 5) makes
+/// the first two and the next two equal.
 pub const OUTPUTS: [&str; 5] = ["f_ma", "n_f*f_e", "x_m", "n_p*x_s", "f_sa"];
 
 /// Index of `f_ma` in [`OUTPUTS`].
@@ -215,7 +216,7 @@ pub fn layout_from_names(y_names: &[String], u_names: &[String]) -> Result<Signa
 ///
 /// ```text
 ///            ┌──────────────┐
-///  f_ha ────▶│              │────▶ OUTPUTS = [f_ma, n_f f_e, x_m, n_p x_s, f_sa]
+///  f_ha ────▶│              │────▶ OUTPUTS = [f_ma, n_f f_e, x_m, n_p x_s, f_sa (applied)]
 ///  f_ea ────▶│  devices, H, │
 ///  u_0… ────▶│  E (no link) │────▶ y_0… (the controller's inputs, undelayed)
 ///            └──────────────┘
@@ -352,7 +353,10 @@ pub fn close_loop<T: TimeDomain>(
             k.noutputs()
         )));
     }
-    for (name, d) in [("command delay", cmd_delay), ("measurement delay", meas_delay)] {
+    for (name, d) in [
+        ("command delay", cmd_delay),
+        ("measurement delay", meas_delay),
+    ] {
         if d.ninputs() != 1 || d.noutputs() != 1 {
             return Err(SynthError::Dimension(format!(
                 "{name} must be SISO, got {}×{}",
