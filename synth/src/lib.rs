@@ -8,6 +8,7 @@
 pub mod analysis;
 pub mod control;
 pub mod delay;
+pub mod design;
 pub mod discretize;
 pub mod error;
 pub mod hinf;

@@ -2,7 +2,7 @@
 //! `A X Aᵀ − X + Q = 0`.
 //!
 //! Bartels & Stewart, "Solution of the matrix equation AX + XB = C", Comm. ACM 15(9), 1972,
-//! 820–826, §3 (the case B = Aᵀ). With `A = U S Uᵀ` (real Schur) the equation becomes
+//! 820–826 (the case B = Aᵀ). With `A = U S Uᵀ` (real Schur) the equation becomes
 //! `S Y + Y Sᵀ = −Uᵀ Q U`. `Sᵀ` is lower quasi-triangular; with the reversal permutation `P`,
 //! `P Sᵀ P` is upper quasi-triangular and `W = Y P` solves `S W + W (P Sᵀ P) = −Uᵀ Q U P`, so the
 //! quasi-triangular Sylvester solver of [`crate::linalg::sylvester`] serves both cases. The
@@ -15,7 +15,8 @@
 use nalgebra::DMatrix;
 
 use crate::error::{Result, SynthError};
-use crate::linalg::eig::{quasi_triangular_eigenvalues, real_schur, RealSchur};
+use crate::linalg::eig::{quasi_triangular_eigenvalues, RealSchur};
+use crate::linalg::schur_reorder::schur_with_retry;
 use crate::linalg::sylvester::{
     check_square, solve_quasi_triangular, solve_stein_quasi_triangular, SEPARATION_RTOL,
 };
@@ -87,7 +88,7 @@ pub fn lyap(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     if n == 0 {
         return Ok(DMatrix::zeros(0, 0));
     }
-    let rs = real_schur(a)?;
+    let rs = schur_with_retry(a)?;
     let ev = quasi_triangular_eigenvalues(&rs.t);
     let sep = ev
         .iter()
@@ -116,7 +117,7 @@ pub fn dlyap(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     if n == 0 {
         return Ok(DMatrix::zeros(0, 0));
     }
-    let rs = real_schur(a)?;
+    let rs = schur_with_retry(a)?;
     let ev = quasi_triangular_eigenvalues(&rs.t);
     let sep = ev
         .iter()
