@@ -667,6 +667,31 @@ fn force_reflection_loses_stability_against_stiffness_without_delay() {
 // ---------------------------------------------------------------------------------------------
 // 5. The report.
 
+/// Every file of the report exists, is not empty and is listed in the summary.
+fn check_report_files(dir: &std::path::Path, summary: &AnalysisSummary) {
+    for f in [
+        "bode.csv",
+        "bode.json",
+        "bode_force.png",
+        "bode_force.svg",
+        "bode_position.png",
+        "bode_position.svg",
+        "stiffness_sweep.json",
+        "stiffness_sweep.png",
+        "stiffness_sweep.svg",
+        "delay_sweep.json",
+        "delay_sweep.png",
+        "delay_sweep.svg",
+        "summary.json",
+        "summary.txt",
+    ] {
+        let path = dir.join(f);
+        let len = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 100, "{} missing or empty", path.display());
+        assert!(summary.files.contains(&path), "{f} not listed");
+    }
+}
+
 #[test]
 fn report_writes_data_plots_and_a_summary() {
     let dir = std::env::temp_dir().join(format!("teleop-analysis-{}", std::process::id()));
@@ -699,27 +724,7 @@ fn report_writes_data_plots_and_a_summary() {
         ..Default::default()
     };
     let summary = write_analysis(&dir, &input, &opts).unwrap();
-    for f in [
-        "bode.csv",
-        "bode.json",
-        "bode_force.png",
-        "bode_force.svg",
-        "bode_position.png",
-        "bode_position.svg",
-        "stiffness_sweep.json",
-        "stiffness_sweep.png",
-        "stiffness_sweep.svg",
-        "delay_sweep.json",
-        "delay_sweep.png",
-        "delay_sweep.svg",
-        "summary.json",
-        "summary.txt",
-    ] {
-        let path = dir.join(f);
-        let len = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-        assert!(len > 100, "{} missing or empty", path.display());
-        assert!(summary.files.contains(&path), "{f} not listed");
-    }
+    check_report_files(&dir, &summary);
     // The summary is what the sweeps give directly.
     let kd = tustin(&k, 1e-3, None).unwrap();
     let direct = delay_sweep(
@@ -812,4 +817,39 @@ fn bad_inputs_are_errors_not_panics() {
         ..Default::default()
     };
     assert!(stiffness_sweep(&sys, &pd(), None, &positions(), &bad, Progress::quiet()).is_err());
+}
+
+#[test]
+fn round_trip_gain_below_one_means_no_delay_destabilizes() {
+    let sys = kappa1_system();
+    let ol = OpenLoop::new(&sys, &positions()).unwrap();
+    let opts = DelaySweepOptions {
+        t_max_s: 0.2,
+        t_min_s: 1e-3,
+        points_per_decade: 6,
+        growth_curve: false,
+        ..Default::default()
+    };
+    // The soft coupling: below one, and indeed stable for every delay of the range.
+    let soft = round_trip_gain(&ol, &soft_pd()).unwrap();
+    assert!(soft.below_one, "{soft:?}");
+    let s = delay_sweep(
+        &sys,
+        &soft_pd(),
+        None,
+        &positions(),
+        &opts,
+        Progress::quiet(),
+    )
+    .unwrap();
+    assert!(s.continuous.boundary.is_stable_throughout());
+    // The stiff one: above one, and it has a finite delay margin, found where the round trip
+    // can turn −1: T·ω ≥ the phase still missing at a frequency where |ℓ| ≥ 1.
+    let stiff = round_trip_gain(&ol, &pd()).unwrap();
+    assert!(!stiff.below_one && stiff.peak_gain > 1.0, "{stiff:?}");
+    let s = delay_sweep(&sys, &pd(), None, &positions(), &opts, Progress::quiet()).unwrap();
+    assert!(s.continuous.boundary.largest_stable().is_some());
+    // Delay-independent: the soft coupling at 1 s of delay is still stable.
+    let mut nyq = NyquistLoop::new(&ol, &soft_pd()).unwrap();
+    assert!(nyq.verdict(&Delays::symmetric(1.0)).unwrap().stable);
 }

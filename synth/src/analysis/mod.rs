@@ -7,6 +7,7 @@
 //! * [`teleop_loop`]: the loop itself (devices, hand, environment, link delays, controller),
 //!   by named-signal interconnection; Padé, exact-frequency and sampled-data variants.
 //! * [`nyquist`]: the exact-delay generalized Nyquist test of the continuous loop.
+//! * [`round_trip`]: the loop through the network and delay-independent stability.
 //! * [`stability`]: verdicts (eigenvalues, Nyquist, sampled eigenvalues) and growth rates.
 //! * [`bode`]: closed-loop Bode data and the achieved force scaling.
 //! * [`sweep`]: grid plus bisection of the first loss of stability;
@@ -29,6 +30,7 @@ pub mod delay_sweep;
 pub mod nyquist;
 pub mod progress;
 pub mod report;
+pub mod round_trip;
 pub mod stability;
 pub mod stiffness_sweep;
 pub mod sweep;
@@ -39,6 +41,7 @@ pub use delay_sweep::{delay_sweep, DelaySweep, DelaySweepOptions};
 pub use nyquist::{NyquistLoop, NyquistVerdict};
 pub use progress::Progress;
 pub use report::{write_analysis, AnalysisInput, AnalysisOptions, AnalysisSummary};
+pub use round_trip::{round_trip_gain, RoundTrip};
 pub use stability::{ContinuousChecker, DiscreteChecker, Method, PadeOptions, Verdict};
 pub use stiffness_sweep::{stiffness_sweep, StiffnessSweep, StiffnessSweepOptions};
 pub use sweep::{Boundary, Sweep, SweepPoint};

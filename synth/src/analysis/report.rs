@@ -25,14 +25,16 @@ use serde::Serialize;
 use super::bode::{closed_loop_bode, force_scaling, BodeData};
 use super::delay_sweep::{delay_sweep, DelaySweep, DelaySweepOptions};
 use super::progress::Progress;
+use super::round_trip::{round_trip_gain, RoundTrip};
 use super::stability::ContinuousChecker;
 use super::stiffness_sweep::{stiffness_sweep, StiffnessSweep, StiffnessSweepOptions};
 use super::sweep::{Boundary, Sweep};
-use super::teleop_loop::{layout_from_names, Delays, TeleopSystem, EXOGENOUS, OUTPUTS};
+use super::teleop_loop::{layout_from_names, Delays, OpenLoop, TeleopSystem, EXOGENOUS, OUTPUTS};
 use crate::discretize::tustin::tustin;
 use crate::error::{Result, SynthError};
 use crate::norms::freqresp::logspace;
 use crate::plot::{line_plot, LinePlot, Series};
+use crate::sim::layout::SignalLayout;
 use crate::{DSs, Ss};
 
 /// What to analyse: plain data, so that a caller can come from a controller file or a design.
@@ -123,6 +125,9 @@ pub struct AnalysisSummary {
     pub largest_stable_delay_continuous_s: Option<f64>,
     /// Largest stable one-way delay of the sampled loop (s); `None`: see `delay_discrete`.
     pub largest_stable_delay_discrete_s: Option<f64>,
+    /// Peak round-trip loop gain through the link (`None` when not computable); below 1 with a
+    /// stable undelayed loop means stable for every delay (see [`super::round_trip`]).
+    pub round_trip: Option<RoundTrip>,
     /// `|f_ma|/|f_e|` at ω = 0 in contact (the design asks for `n_f`); `None` if not computable.
     pub static_force_scaling: Option<f64>,
     /// `|f_ma|/|f_e|` at the lowest Bode frequency in contact.
@@ -178,6 +183,19 @@ impl fmt::Display for AnalysisSummary {
                 f,
                 "  one-way delay, discrete:           {}",
                 limit(b, "ms", ms)
+            )?;
+        }
+        if let Some(r) = &self.round_trip {
+            writeln!(
+                f,
+                "  round-trip loop gain through the link: max |ℓ(jω)| = {:.4} at {:.3} rad/s{}",
+                r.peak_gain,
+                r.peak_w_rad_s,
+                if r.below_one && self.stable {
+                    " < 1: stable for every delay"
+                } else {
+                    ""
+                }
             )?;
         }
         match (self.static_force_scaling, self.low_frequency_force_scaling) {
@@ -358,6 +376,108 @@ fn sweep_plot(
     )
 }
 
+/// What the Bode part found.
+struct BodePart {
+    stable: bool,
+    stable_in_contact: bool,
+    static_force_scaling: Option<f64>,
+    low_frequency_force_scaling: Option<f64>,
+}
+
+/// Bode data free and in contact, their files and plots, stability and force scaling.
+fn bode_part(
+    dir: &Path,
+    input: &AnalysisInput,
+    layout: &SignalLayout,
+    opts: &AnalysisOptions,
+    files: &mut Vec<PathBuf>,
+) -> Result<BodePart> {
+    let (sys, k, delays) = (&input.system, input.controller, &input.design_delays);
+    if !(opts.w_min_rad_s > 0.0 && opts.w_max_rad_s > opts.w_min_rad_s) {
+        return Err(SynthError::InvalidArgument(format!(
+            "Bode grid: need 0 < w_min < w_max, got {} and {}",
+            opts.w_min_rad_s, opts.w_max_rad_s
+        )));
+    }
+    let n = opts.w_points.max(2);
+    let w = logspace(opts.w_min_rad_s.log10(), opts.w_max_rad_s.log10(), n);
+    let contact_sys = sys.with_environment_spring(opts.contact_stiffness_n_per_m)?;
+    let free = closed_loop_bode(sys, k, layout, delays, &w)?;
+    let contact = closed_loop_bode(&contact_sys, k, layout, delays, &w)?;
+    files.push(write_file(
+        &dir.join("bode.csv"),
+        &bode_csv(&[("free", &free), ("contact", &contact)]),
+    )?);
+    files.push(write_json(
+        &dir.join("bode.json"),
+        &serde_json::json!({ "free": free, "contact": contact }),
+    )?);
+    files.extend(bode_plots(dir, &input.name, &free, &contact)?);
+    let pade = opts.stiffness.pade.clone();
+    let stable = ContinuousChecker::new(sys, k, layout, pade.clone(), false)?
+        .check(delays)?
+        .stable;
+    let stable_in_contact = ContinuousChecker::new(&contact_sys, k, layout, pade, false)?
+        .check(delays)?
+        .stable;
+    let scaling = |w: f64| {
+        stable_in_contact
+            .then(|| force_scaling(&contact_sys, k, layout, delays, w).ok())
+            .flatten()
+    };
+    Ok(BodePart {
+        stable,
+        stable_in_contact,
+        static_force_scaling: scaling(0.0),
+        low_frequency_force_scaling: scaling(w[0]),
+    })
+}
+
+/// The sweeps over E and T, their files and plots.
+fn sweep_part(
+    dir: &Path,
+    input: &AnalysisInput,
+    kd: &DSs,
+    layout: &SignalLayout,
+    opts: &AnalysisOptions,
+    files: &mut Vec<PathBuf>,
+) -> Result<(StiffnessSweep, DelaySweep)> {
+    let (sys, k) = (&input.system, input.controller);
+    let discrete_label = format!("discrete, Ts = {} ms", kd.ts_s() * 1e3);
+    let mut s_opts = opts.stiffness.clone();
+    s_opts.delays = input.design_delays;
+    let stiff = stiffness_sweep(sys, k, Some(kd), layout, &s_opts, opts.progress)?;
+    files.push(write_json(&dir.join("stiffness_sweep.json"), &stiff)?);
+    let mut e_sweeps = vec![("continuous", &stiff.continuous)];
+    e_sweeps.extend(stiff.discrete.iter().map(|d| (discrete_label.as_str(), d)));
+    let title_e = format!("{}: stability against environment stiffness", input.name);
+    files.extend(sweep_plot(
+        &dir.join("stiffness_sweep"),
+        &title_e,
+        "E (N/m)",
+        true,
+        1.0,
+        &e_sweeps,
+    )?);
+    let del = delay_sweep(sys, k, Some(kd), layout, &opts.delay, opts.progress)?;
+    files.push(write_json(&dir.join("delay_sweep.json"), &del)?);
+    let mut t_sweeps = vec![(
+        "continuous (exact delay; Padé growth rate)",
+        &del.continuous,
+    )];
+    t_sweeps.extend(del.discrete.iter().map(|d| (discrete_label.as_str(), d)));
+    let title_t = format!("{}: stability against one-way delay", input.name);
+    files.extend(sweep_plot(
+        &dir.join("delay_sweep"),
+        &title_t,
+        "T (ms)",
+        false,
+        1e3,
+        &t_sweeps,
+    )?);
+    Ok((stiff, del))
+}
+
 /// Run the whole analysis of `input` and write it into `dir` (created if missing).
 pub fn write_analysis(
     dir: &Path,
@@ -379,119 +499,36 @@ pub fn write_analysis(
             &owned
         }
     };
-    let delays = input.design_delays;
     let mut files = Vec::new();
-
-    // Bode data, free and in contact.
-    let n = opts.w_points.max(2);
-    if !(opts.w_min_rad_s > 0.0 && opts.w_max_rad_s > opts.w_min_rad_s) {
-        return Err(SynthError::InvalidArgument(format!(
-            "Bode grid: need 0 < w_min < w_max, got {} and {}",
-            opts.w_min_rad_s, opts.w_max_rad_s
-        )));
-    }
-    let w = logspace(opts.w_min_rad_s.log10(), opts.w_max_rad_s.log10(), n);
-    let contact_sys = sys.with_environment_spring(opts.contact_stiffness_n_per_m)?;
-    let free = closed_loop_bode(sys, k, &layout, &delays, &w)?;
-    let contact = closed_loop_bode(&contact_sys, k, &layout, &delays, &w)?;
-    files.push(write_file(
-        &dir.join("bode.csv"),
-        &bode_csv(&[("free", &free), ("contact", &contact)]),
-    )?);
-    files.push(write_json(
-        &dir.join("bode.json"),
-        &serde_json::json!({ "free": free, "contact": contact }),
-    )?);
-    files.extend(bode_plots(dir, &input.name, &free, &contact)?);
-
-    let pade = opts.stiffness.pade.clone();
-    let stable = ContinuousChecker::new(sys, k, &layout, pade.clone(), false)?
-        .check(&delays)?
-        .stable;
-    let stable_in_contact = ContinuousChecker::new(&contact_sys, k, &layout, pade, false)?
-        .check(&delays)?
-        .stable;
-    let (static_force_scaling, low_frequency_force_scaling) = if stable_in_contact {
-        (
-            force_scaling(&contact_sys, k, &layout, &delays, 0.0).ok(),
-            force_scaling(&contact_sys, k, &layout, &delays, w[0]).ok(),
-        )
-    } else {
-        (None, None)
-    };
-
-    // Sweeps.
-    let mut s_opts = opts.stiffness.clone();
-    s_opts.delays = delays;
-    let stiff: StiffnessSweep = stiffness_sweep(sys, k, Some(kd), &layout, &s_opts, opts.progress)?;
-    files.push(write_json(&dir.join("stiffness_sweep.json"), &stiff)?);
-    let mut e_sweeps = vec![("continuous", &stiff.continuous)];
-    let e_label;
-    if let Some(d) = &stiff.discrete {
-        e_label = format!("discrete, Ts = {} ms", kd.ts_s() * 1e3);
-        e_sweeps.push((e_label.as_str(), d));
-    }
-    let title_e = format!("{}: stability against environment stiffness", input.name);
-    files.extend(sweep_plot(
-        &dir.join("stiffness_sweep"),
-        &title_e,
-        "E (N/m)",
-        true,
-        1.0,
-        &e_sweeps,
-    )?);
-
-    let del: DelaySweep = delay_sweep(sys, k, Some(kd), &layout, &opts.delay, opts.progress)?;
-    files.push(write_json(&dir.join("delay_sweep.json"), &del)?);
-    let mut t_sweeps = vec![(
-        "continuous (exact delay; Padé growth rate)",
-        &del.continuous,
-    )];
-    let t_label;
-    if let Some(d) = &del.discrete {
-        t_label = format!("discrete, Ts = {} ms", kd.ts_s() * 1e3);
-        t_sweeps.push((t_label.as_str(), d));
-    }
-    let title_t = format!("{}: stability against one-way delay", input.name);
-    files.extend(sweep_plot(
-        &dir.join("delay_sweep"),
-        &title_t,
-        "T (ms)",
-        false,
-        1e3,
-        &t_sweeps,
-    )?);
-
-    let mut summary = AnalysisSummary {
-        name: input.name.clone(),
-        ts_s: kd.ts_s(),
-        design_delays: delays,
-        environment_n_per_m: sys.environment.stiffness_n_per_m,
-        contact_stiffness_n_per_m: opts.contact_stiffness_n_per_m,
-        stable,
-        stable_in_contact,
-        stiffness_continuous: stiff.continuous.boundary,
-        stiffness_discrete: stiff.discrete.as_ref().map(|s| s.boundary),
-        largest_stable_e_continuous_n_per_m: stiff.continuous.boundary.largest_stable(),
-        largest_stable_e_discrete_n_per_m: stiff
-            .discrete
-            .as_ref()
-            .and_then(|s| s.boundary.largest_stable()),
-        delay_continuous: del.continuous.boundary,
-        delay_discrete: del.discrete.as_ref().map(|s| s.boundary),
-        largest_stable_delay_continuous_s: del.continuous.boundary.largest_stable(),
-        largest_stable_delay_discrete_s: del
-            .discrete
-            .as_ref()
-            .and_then(|s| s.boundary.largest_stable()),
-        static_force_scaling,
-        low_frequency_force_scaling,
-        n_f: sys.n_f,
-        files: Vec::new(),
-    };
+    let bode = bode_part(dir, input, &layout, opts, &mut files)?;
+    let (stiff, del) = sweep_part(dir, input, kd, &layout, opts, &mut files)?;
+    let round_trip = round_trip_gain(&OpenLoop::new(sys, &layout)?, k).ok();
+    let boundary = |s: &Option<Sweep>| s.as_ref().map(|s| s.boundary);
+    let largest = |s: &Option<Sweep>| s.as_ref().and_then(|s| s.boundary.largest_stable());
     files.push(dir.join("summary.json"));
     files.push(dir.join("summary.txt"));
-    summary.files = files;
+    let summary = AnalysisSummary {
+        name: input.name.clone(),
+        ts_s: kd.ts_s(),
+        design_delays: input.design_delays,
+        environment_n_per_m: sys.environment.stiffness_n_per_m,
+        contact_stiffness_n_per_m: opts.contact_stiffness_n_per_m,
+        stable: bode.stable,
+        stable_in_contact: bode.stable_in_contact,
+        stiffness_continuous: stiff.continuous.boundary,
+        stiffness_discrete: boundary(&stiff.discrete),
+        largest_stable_e_continuous_n_per_m: stiff.continuous.boundary.largest_stable(),
+        largest_stable_e_discrete_n_per_m: largest(&stiff.discrete),
+        delay_continuous: del.continuous.boundary,
+        delay_discrete: boundary(&del.discrete),
+        largest_stable_delay_continuous_s: del.continuous.boundary.largest_stable(),
+        largest_stable_delay_discrete_s: largest(&del.discrete),
+        round_trip,
+        static_force_scaling: bode.static_force_scaling,
+        low_frequency_force_scaling: bode.low_frequency_force_scaling,
+        n_f: sys.n_f,
+        files,
+    };
     write_json(&dir.join("summary.json"), &summary)?;
     write_file(&dir.join("summary.txt"), &summary.to_string())?;
     Ok(summary)

@@ -35,6 +35,7 @@ use crate::delay::pade::pade_ss;
 use crate::discretize::zoh::zoh;
 use crate::error::{Result, SynthError};
 use crate::lti::connect::Connection;
+use crate::lti::lft::lft_lower;
 use crate::norms::freqresp::ResponseEvaluator;
 use crate::plant::blocks::device_in_contact;
 use crate::plant::{Device, Impedance, PlantConfig};
@@ -325,13 +326,42 @@ impl OpenLoop {
 
 /// Close `plant` (an [`OpenLoop`]'s plant, or its discretization) with the controller `k`,
 /// inserting `cmd_delay` (SISO) on every remote command and `meas_delay` (SISO) on every remote
-/// measurement. The result maps [`EXOGENOUS`] to [`OUTPUTS`]; its states are the plant's, the
-/// controller's and those of every delay block.
+/// measurement. The result maps [`EXOGENOUS`] to [`OUTPUTS`]; its states are the plant's, those
+/// of every delay block, then the controller's.
+///
+/// The link is wired with [`Connection`] (a feedforward interconnection: plant and delay
+/// blocks); the controller is then closed by [`lft_lower`], whose loop matrix is only the small
+/// `I − D22 D_K`. (Closing the controller inside the connection too would put the controller's
+/// feedthrough into the connection's whole-diagram loop matrix, where a numerically-zero but
+/// non-zero `D_K` — 10⁻¹¹, as H∞ controllers come out — made its well-posedness test fail.)
 pub fn close_loop<T: TimeDomain>(
     plant: &StateSpace<T>,
     remote_u: &[bool],
     remote_y: &[bool],
     k: &StateSpace<T>,
+    cmd_delay: &StateSpace<T>,
+    meas_delay: &StateSpace<T>,
+) -> Result<StateSpace<T>> {
+    let linked = link(plant, remote_u, remote_y, cmd_delay, meas_delay)?;
+    if k.ninputs() != remote_y.len() || k.noutputs() != remote_u.len() {
+        return Err(SynthError::Dimension(format!(
+            "controller must have {} inputs and {} outputs, got {} and {}",
+            remote_y.len(),
+            remote_u.len(),
+            k.ninputs(),
+            k.noutputs()
+        )));
+    }
+    lft_lower(&linked, k, remote_y.len(), remote_u.len())
+}
+
+/// The open loop seen through the link: inputs `[f_ha, f_ea, u…]` (the commands as the
+/// controller sends them), outputs `[OUTPUTS…, y…]` (the measurements as the controller receives
+/// them), with `cmd_delay` on every remote command and `meas_delay` on every remote measurement.
+pub fn link<T: TimeDomain>(
+    plant: &StateSpace<T>,
+    remote_u: &[bool],
+    remote_y: &[bool],
     cmd_delay: &StateSpace<T>,
     meas_delay: &StateSpace<T>,
 ) -> Result<StateSpace<T>> {
@@ -344,13 +374,6 @@ pub fn close_loop<T: TimeDomain>(
             no + ny,
             plant.ninputs(),
             plant.noutputs()
-        )));
-    }
-    if k.ninputs() != ny || k.noutputs() != nu {
-        return Err(SynthError::Dimension(format!(
-            "controller must have {ny} inputs and {nu} outputs, got {} and {}",
-            k.ninputs(),
-            k.noutputs()
         )));
     }
     for (name, d) in [
@@ -389,10 +412,11 @@ pub fn close_loop<T: TimeDomain>(
         p_out.push(raw);
     }
     net.block("plant", plant, &refs(&p_in), &refs(&p_out))?;
-    let k_in: Vec<String> = (0..ny).map(y_name).collect();
-    let k_out: Vec<String> = (0..nu).map(u_name).collect();
-    net.block("controller", k, &refs(&k_in), &refs(&k_out))?;
-    net.build(&EXOGENOUS, &OUTPUTS)
+    let mut ext_in: Vec<String> = EXOGENOUS.iter().map(|s| s.to_string()).collect();
+    ext_in.extend((0..nu).map(u_name));
+    let mut ext_out: Vec<String> = OUTPUTS.iter().map(|s| s.to_string()).collect();
+    ext_out.extend((0..ny).map(y_name));
+    net.build(&refs(&ext_in), &refs(&ext_out))
 }
 
 /// The names as `&str`.
