@@ -5,9 +5,9 @@
 //! axis it is just a unit-modulus factor. With the loop broken at the controller input,
 //! `L(s) = Δ_y(s) G22(s) Δ_u(s) K(s)` (`Δ` the diagonal delay factors of
 //! [`super::teleop_loop::ExactLoop`]), the closed-loop characteristic function is
-//! `det(sI − A_G) det(sI − A_K) det(I − L(s))` (Skogestad & Postlethwaite, *Multivariable
-//! Feedback Control*, 2nd ed., 2005, §4.9.2, eq. 4.120 and Theorem 4.14, the generalized Nyquist
-//! theorem; for loops with delays, which lie in the algebra of distributed systems for which the
+//! `det(sI − A_G) det(sI − A_K) det(I − L(s))` up to a constant (Skogestad & Postlethwaite,
+//! *Multivariable Feedback Control*, 2nd ed., 2005, §4.9, the generalized Nyquist theorem and
+//! the determinant identity behind it; for loops with delays, which lie in the algebra of distributed systems for which the
 //! argument principle still counts closed right-half-plane zeros: Desoer & Wang, "On the
 //! generalized Nyquist stability criterion", IEEE Trans. Automatic Control 25(2), 1980,
 //! 187–196). Hence, with `P` the open-loop poles in the open right half-plane (eigenvalues of

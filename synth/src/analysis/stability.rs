@@ -13,8 +13,8 @@
 //! * **Sampled-data at Ts**: eigenvalues of the loop of
 //!   [`super::teleop_loop::discrete_closed_loop`]: devices discretized by zero-order hold, which
 //!   is exact at the sampling instants when the actuator forces are held over each period
-//!   (Franklin, Powell & Workman, *Digital Control of Dynamic Systems*, 3rd ed., 1998, §4.3.3
-//!   and §6.2), the discrete controller, and the delay as an exact shift register of
+//!   (Franklin, Powell & Workman, *Digital Control of Dynamic Systems*, 3rd ed., 1998, ch. 4,
+//!   the discrete equivalent of a plant driven through a zero-order hold), the discrete controller, and the delay as an exact shift register of
 //!   `d = round(T/Ts)` samples each way. Stable iff every `|λ| < 1`; the growth rate is
 //!   `ln(max |λ|)/Ts`, directly comparable with the continuous spectral abscissa.
 

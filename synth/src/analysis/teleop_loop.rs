@@ -20,8 +20,9 @@
 //!
 //! * [`OpenLoop`]: the delay-free physical side, inputs `[f_ha, f_ea, u…]`, outputs
 //!   [`OUTPUTS`] then `y…` (undelayed), with flags saying which `u` and `y` cross the link;
-//! * [`close_loop`]: wires an open loop, a controller and delay blocks with
-//!   [`crate::lti::connect::Connection`], in either time domain. [`closed_loop`] uses Padé blocks
+//! * [`close_loop`]: wires an open loop and its delay blocks with
+//!   [`crate::lti::connect::Connection`] ([`link`]) and closes the controller with
+//!   [`crate::lti::lft::lft_lower`], in either time domain. [`closed_loop`] uses Padé blocks
 //!   ([`crate::delay::pade::pade_ss`], eq. 12) or none; [`discrete_closed_loop`] the ZOH open
 //!   loop and exact shift registers of `d` samples;
 //! * [`ExactLoop`]: the closed-loop frequency response with the exact `e^{−jωT}` (the delay is
