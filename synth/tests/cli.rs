@@ -266,3 +266,81 @@ fn bad_input_exits_2_naming_the_cause() {
         "--pade-order",
     );
 }
+
+#[test]
+fn simulate_and_analyze_write_their_outputs() {
+    let file = tmp("k1-sim.toml");
+    json_of(&[
+        "design",
+        "--preset",
+        "kappa1",
+        "-o",
+        file.to_str().unwrap(),
+        "--json",
+    ]);
+    let sim_dir = tmp("sim");
+    let s = json_of(&[
+        "simulate",
+        "--controller",
+        file.to_str().unwrap(),
+        "--delay-ms",
+        "20",
+        "--out",
+        sim_dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(s["steps"], 5000);
+    assert_eq!(s["delay_samples"], 20);
+    assert!(s["diverged_at_s"].is_null(), "{s}");
+    // The built-in scenario pushes the slave into the wall: a force scale is measured.
+    let scale = s["force_scale_achieved"]
+        .as_f64()
+        .expect("contact happened");
+    assert!(scale > 0.0, "master pushes back against the wall: {scale}");
+    for f in [
+        "trace.csv",
+        "positions.png",
+        "positions.svg",
+        "forces.png",
+        "forces.svg",
+        "summary.json",
+    ] {
+        assert!(sim_dir.join(f).is_file(), "{f}");
+    }
+    let an_dir = tmp("an");
+    let a = json_of(&[
+        "analyze",
+        "--controller",
+        file.to_str().unwrap(),
+        "--out",
+        an_dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(a.is_object(), "{a}");
+    for f in [
+        "bode.csv",
+        "bode_force.png",
+        "bode_position.svg",
+        "stiffness_sweep.json",
+        "delay_sweep.png",
+        "summary.json",
+    ] {
+        assert!(an_dir.join(f).is_file(), "{f}");
+    }
+    expect_exit_2(
+        &["simulate", "--controller", "/nonexistent.toml"],
+        "nonexistent",
+    );
+    let bad_scn = tmp("bad_scenario.toml");
+    std::fs::write(&bad_scn, "duration_s = -1.0\n[operator]\nmode = \"force\"\nforce = [[0.0, 1.0]]\n[environment]\nkind = \"free\"\n").unwrap();
+    expect_exit_2(
+        &[
+            "simulate",
+            "--controller",
+            file.to_str().unwrap(),
+            "--scenario",
+            bad_scn.to_str().unwrap(),
+        ],
+        "duration_s",
+    );
+}

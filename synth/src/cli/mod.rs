@@ -2,6 +2,7 @@
 //! bad input (a malformed or missing file, an invalid argument) exits with status 2, any other
 //! failure with 1, as clap does for usage errors.
 
+mod analyze;
 mod balred;
 mod c2d;
 mod design;
@@ -44,6 +45,8 @@ enum Command {
     Design(design::Args),
     /// Simulate a controller file in a scenario (deterministic, exact sample delays).
     Simulate(simulate::Args),
+    /// Closed-loop Bode data, stiffness and delay stability sweeps, plots (PNG + SVG).
+    Analyze(analyze::Args),
 }
 
 /// Parse the arguments, run the subcommand, map errors to exit codes.
@@ -57,6 +60,7 @@ pub fn run() -> ExitCode {
         Command::Hinfsyn(a) => hinfsyn::run(&a),
         Command::Design(a) => design::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::Analyze(a) => analyze::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -218,7 +218,7 @@ impl Scenario {
     }
 
     /// The built-in scenario of the demo: free motion for 2 s, then a push into a stiff wall
-/// (3000 N/m, 0.2 mm from the slave's rest: the κ designs move the slave a few tenths of a mm).
+    /// (3000 N/m, 0.2 mm from the slave's rest: the κ designs move the slave a few tenths of a mm).
     pub fn free_then_wall() -> Self {
         Self {
             duration_s: 5.0,

@@ -87,7 +87,7 @@ impl Trace {
         rms(self.x_m_m.iter().zip(&self.x_s_m).map(|(m, s)| m - n_p * s))
     }
 
-    /// Least-squares slope of `f_ma` against `−f_e` over the samples in contact (|f_e| above
+    /// Least-squares slope of `f_ma` against `f_e` over the samples in contact (|f_e| above
     /// `min_contact_n`): the force scaling achieved (the design asks for n_f). `None` when the
     /// slave never touched anything.
     pub fn force_scale_achieved(&self, min_contact_n: f64) -> Option<f64> {
