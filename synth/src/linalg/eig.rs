@@ -1,16 +1,19 @@
-//! Real Schur form and eigenvalues through nalgebra, always with an iteration cap.
+//! Real Schur form and eigenvalues, always with an iteration cap.
 //!
-//! nalgebra's `Schur::new` iterates without bound and can loop forever on some inputs; every
-//! caller in this crate goes through [`real_schur`], which passes a cap and turns a miss into
-//! [`SynthError::NoConvergence`].
+//! [`real_schur`] is LAPACK's small-matrix path ported in [`crate::linalg::hqr`]: Householder
+//! Hessenberg reduction (`dgehd2`, `dorghr`) and the Francis double-shift QR iteration of
+//! `dlahqr` (Ahues–Tisseur deflation, exceptional shifts, `dlanv2`-standardized 2×2 blocks),
+//! capped at `30 · max(10, n)` iterations per deflation. nalgebra's `Schur::new` iterates
+//! without bound (and its capped variant has no exceptional shifts); nothing in this crate calls
+//! it on a general matrix.
 
-use nalgebra::{DMatrix, Schur};
+use nalgebra::DMatrix;
 use num_complex::Complex64;
 
-use crate::error::{Result, SynthError};
-
-/// QR sweeps allowed per eigenvalue before giving up (LAPACK's `dhseqr` uses 30 per eigenvalue).
-const SWEEPS_PER_EIGENVALUE: usize = 60;
+use crate::error::Result;
+#[cfg(doc)]
+use crate::error::SynthError;
+use crate::linalg::hqr::hqr_schur;
 
 /// A real Schur decomposition `A = Z T Zᵀ`, `Z` orthogonal, `T` quasi-upper-triangular.
 #[derive(Clone, Debug)]
@@ -21,34 +24,16 @@ pub struct RealSchur {
     pub z: DMatrix<f64>,
 }
 
-/// The real Schur form of a square matrix.
+/// The real Schur form `A = Z T Zᵀ` of a square matrix: `T` upper quasi-triangular with exact
+/// zeros below its block diagonal, each 2×2 diagonal block a complex-conjugate pair in LAPACK's
+/// standard form (equal diagonal entries, off-diagonal entries of opposite sign), real
+/// eigenvalues on 1×1 blocks. No balancing is applied.
+///
+/// Errors: [`SynthError::Dimension`] if `a` is not square, [`SynthError::NonFinite`] on a NaN
+/// or infinite entry, [`SynthError::NoConvergence`] if the QR iteration hits its cap
+/// (`30 · max(10, n)` iterations for one deflation).
 pub fn real_schur(a: &DMatrix<f64>) -> Result<RealSchur> {
-    let n = a.nrows();
-    if a.ncols() != n {
-        return Err(SynthError::Dimension(format!(
-            "Schur form needs a square matrix, got {}×{}",
-            n,
-            a.ncols()
-        )));
-    }
-    if n == 0 {
-        return Ok(RealSchur {
-            t: DMatrix::zeros(0, 0),
-            z: DMatrix::zeros(0, 0),
-        });
-    }
-    if a.iter().any(|v| !v.is_finite()) {
-        return Err(SynthError::NonFinite(
-            "matrix passed to the Schur form".into(),
-        ));
-    }
-    let cap = SWEEPS_PER_EIGENVALUE * n.max(10);
-    let schur = Schur::try_new(a.clone(), f64::EPSILON, cap).ok_or(SynthError::NoConvergence {
-        algorithm: "real Schur (nalgebra)",
-        iterations: cap,
-    })?;
-    let (z, t) = schur.unpack();
-    Ok(RealSchur { t, z })
+    hqr_schur(a)
 }
 
 /// Eigenvalues of a quasi-triangular `T`, read off its 1×1 and 2×2 diagonal blocks.

@@ -4,6 +4,7 @@
 pub mod care;
 pub mod eig;
 pub mod hammarling;
+pub mod hqr;
 pub mod lyapunov;
 pub mod schur_reorder;
 pub mod sylvester;

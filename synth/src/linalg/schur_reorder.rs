@@ -27,6 +27,7 @@ use num_complex::Complex64;
 
 use crate::error::{Result, SynthError};
 use crate::linalg::eig::{real_schur, RealSchur};
+use crate::linalg::hqr::lanv2;
 use crate::linalg::sylvester::{get_block, solve_block};
 
 /// LAPACK `dlamch('P')`.
@@ -66,132 +67,9 @@ pub(crate) fn schur_with_retry(a: &DMatrix<f64>) -> Result<RealSchur> {
     })
 }
 
-/// Result of [`lanv2`]: the standardized block and the rotation that produced it.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Lanv2 {
-    pub a: f64,
-    pub b: f64,
-    pub c: f64,
-    pub d: f64,
-    pub cs: f64,
-    pub sn: f64,
-}
-
 /// Fortran `SIGN(x, y)`: `|x|` with the sign of `y`.
 fn sign(x: f64, y: f64) -> f64 {
     x.abs().copysign(y)
-}
-
-/// LAPACK `dlanv2`: the Schur factorization of a real 2×2 matrix in standardized form,
-/// `[a b; c d] = [cs −sn; sn cs] [aa bb; cc dd] [cs sn; −sn cs]` with either `cc = 0` (real
-/// eigenvalues) or `aa = dd` and `bb cc < 0` (a complex pair).
-pub(crate) fn lanv2(a: f64, b: f64, c: f64, d: f64) -> Lanv2 {
-    const MULTPL: f64 = 4.0;
-    if c == 0.0 {
-        return Lanv2 {
-            a,
-            b,
-            c,
-            d,
-            cs: 1.0,
-            sn: 0.0,
-        };
-    }
-    if b == 0.0 {
-        // Swap rows and columns.
-        return Lanv2 {
-            a: d,
-            b: -c,
-            c: 0.0,
-            d: a,
-            cs: 0.0,
-            sn: 1.0,
-        };
-    }
-    if a - d == 0.0 && b.signum() != c.signum() {
-        return Lanv2 {
-            a,
-            b,
-            c,
-            d,
-            cs: 1.0,
-            sn: 0.0,
-        };
-    }
-    let p = 0.5 * (a - d);
-    let bcmax = b.abs().max(c.abs());
-    let bcmis = b.abs().min(c.abs()) * b.signum() * c.signum();
-    let scale = p.abs().max(bcmax);
-    let z = (p / scale) * p + (bcmax / scale) * bcmis;
-    if z >= MULTPL * EPS {
-        // Real eigenvalues: compute a and d, then b and the rotation.
-        let z = p + sign(scale.sqrt() * z.sqrt(), p);
-        let tau = c.hypot(z);
-        return Lanv2 {
-            a: d + z,
-            b: b - c,
-            c: 0.0,
-            d: d - (bcmax / z) * bcmis,
-            cs: z / tau,
-            sn: c / tau,
-        };
-    }
-    lanv2_equalize(a, b, c, d)
-}
-
-/// The branch of `dlanv2` for complex or (almost) equal real eigenvalues: a rotation making the
-/// diagonal equal, then, if the eigenvalues turn out real, a second one making it triangular.
-fn lanv2_equalize(a: f64, b: f64, c: f64, d: f64) -> Lanv2 {
-    // dlamch('B')^int(log(safmin/eps)/log(2)/2) = 2^−485.
-    let safmn2 = 2f64.powi(-485);
-    let safmx2 = 1.0 / safmn2;
-    let (mut temp, mut sigma) = (a - d, b + c);
-    for _ in 0..=20 {
-        let scale = temp.abs().max(sigma.abs());
-        if scale >= safmx2 {
-            sigma *= safmn2;
-            temp *= safmn2;
-        } else if scale <= safmn2 {
-            sigma *= safmx2;
-            temp *= safmx2;
-        } else {
-            break;
-        }
-    }
-    let p = 0.5 * temp;
-    let tau = sigma.hypot(temp);
-    let mut cs = (0.5 * (1.0 + sigma.abs() / tau)).sqrt();
-    let mut sn = -(p / (tau * cs)) * sign(1.0, sigma);
-    // [aa bb; cc dd] = [a b; c d] [cs −sn; sn cs], then [a b; c d] = [cs sn; −sn cs] [aa bb; cc dd].
-    let (aa, bb) = (a * cs + b * sn, -a * sn + b * cs);
-    let (cc, dd) = (c * cs + d * sn, -c * sn + d * cs);
-    let mut b = bb * cs + dd * sn;
-    let mut c = -aa * sn + cc * cs;
-    let mean = 0.5 * ((aa * cs + cc * sn) + (-bb * sn + dd * cs));
-    let (mut a, mut d) = (mean, mean);
-    if c != 0.0 {
-        if b == 0.0 {
-            b = -c;
-            c = 0.0;
-            let t = cs;
-            cs = -sn;
-            sn = t;
-        } else if b.signum() == c.signum() {
-            // Real eigenvalues: reduce to upper triangular form.
-            let (sab, sac) = (b.abs().sqrt(), c.abs().sqrt());
-            let p = sign(sab * sac, c);
-            let tau = 1.0 / (b + c).abs().sqrt();
-            a = mean + p;
-            d = mean - p;
-            b -= c;
-            c = 0.0;
-            let (cs1, sn1) = (sab * tau, sac * tau);
-            let t = cs * cs1 - sn * sn1;
-            sn = cs * sn1 + sn * cs1;
-            cs = t;
-        }
-    }
-    Lanv2 { a, b, c, d, cs, sn }
 }
 
 /// BLAS `drot` on rows `i`, `j` of `m`, columns `from..`: `(x, y) ← (c x + s y, c y − s x)`.
