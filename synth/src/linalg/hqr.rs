@@ -102,6 +102,30 @@ fn larfg(alpha: &mut f64, x: &mut [f64]) -> f64 {
     tau
 }
 
+/// [`larfg`] for the bulge chase's `[α; x]` of length `nr` ≤ 3 held in `v`, without the
+/// scaled norm when no square can overflow or underflow (entries of magnitude 1e±140).
+#[inline]
+fn larfg_small(v: &mut [f64; 3], nr: usize) -> f64 {
+    const LO: f64 = 1e-140;
+    const HI: f64 = 1e140;
+    let x2 = if nr == 3 { v[2] } else { 0.0 };
+    let (alpha, x1) = (v[0], v[1]);
+    if x1 == 0.0 && x2 == 0.0 {
+        return 0.0;
+    }
+    let big = alpha.abs().max(x1.abs()).max(x2.abs());
+    if !(LO..=HI).contains(&big) {
+        let (head, tail) = v.split_at_mut(1);
+        return larfg(&mut head[0], &mut tail[..nr - 1]);
+    }
+    let beta = -sign((alpha * alpha + x1 * x1 + x2 * x2).sqrt(), alpha);
+    let scal = 1.0 / (alpha - beta);
+    v[0] = beta;
+    v[1] = x1 * scal;
+    v[2] = x2 * scal;
+    (beta - alpha) / beta
+}
+
 /// Check that `a` is square and finite; returns its order.
 fn check_input(a: &DMatrix<f64>, what: &str) -> Result<usize> {
     let n = a.nrows();
@@ -113,7 +137,9 @@ fn check_input(a: &DMatrix<f64>, what: &str) -> Result<usize> {
         )));
     }
     if a.iter().any(|v| !v.is_finite()) {
-        return Err(SynthError::NonFinite(format!("matrix passed to the {what}")));
+        return Err(SynthError::NonFinite(format!(
+            "matrix passed to the {what}"
+        )));
     }
     Ok(n)
 }
@@ -348,30 +374,48 @@ fn two_cols(m: &mut [f64], n: usize, k: usize) -> (&mut [f64], &mut [f64]) {
 
 /// `(x, y) ← (x, y) − s (1, v2, v3)` with `s = τ (x₀ + v2 y + v3 z)` on the first `rows` rows of
 /// three columns: the 3×3 reflector of the bulge chase applied from the right.
+// Not inlined: as a function of its own the loop is vectorized (measured: inlined into the
+// sweep it stayed scalar).
+#[inline(never)]
 fn reflect3_cols(cols: (&mut [f64], &mut [f64], &mut [f64]), rows: usize, v: [f64; 3]) {
     let [t1, v2, v3] = v;
     let (t2, t3) = (t1 * v2, t1 * v3);
-    let (c0, c1, c2) = cols;
-    for ((x, y), z) in c0[..rows]
-        .iter_mut()
-        .zip(c1[..rows].iter_mut())
-        .zip(c2[..rows].iter_mut())
-    {
-        let sum = *x + v2 * *y + v3 * *z;
-        *x -= sum * t1;
-        *y -= sum * t2;
-        *z -= sum * t3;
+    // Re-sliced to `rows` so the indexed loop has no bounds checks and vectorizes.
+    let (c0, c1, c2) = (
+        &mut cols.0[..rows],
+        &mut cols.1[..rows],
+        &mut cols.2[..rows],
+    );
+    for r in 0..rows {
+        let sum = c0[r] + v2 * c1[r] + v3 * c2[r];
+        c0[r] -= sum * t1;
+        c1[r] -= sum * t2;
+        c2[r] -= sum * t3;
+    }
+}
+
+/// The 3×3 reflector of the bulge chase applied from the left to rows `k..k+3` of every column
+/// of `cols` (whole columns of `n` entries, column-major).
+fn reflect3_rows(cols: &mut [f64], n: usize, k: usize, v: [f64; 3]) {
+    let [t1, v2, v3] = v;
+    let (t2, t3) = (t1 * v2, t1 * v3);
+    for col in cols.chunks_exact_mut(n) {
+        let c = &mut col[k..k + 3];
+        let sum = c[0] + v2 * c[1] + v3 * c[2];
+        c[0] -= sum * t1;
+        c[1] -= sum * t2;
+        c[2] -= sum * t3;
     }
 }
 
 /// The 2×2 reflector `I − τ [1; v2][1 v2]` applied from the right to the first `rows` rows.
 fn reflect2_cols(cols: (&mut [f64], &mut [f64]), rows: usize, t1: f64, v2: f64) {
     let t2 = t1 * v2;
-    let (c0, c1) = cols;
-    for (x, y) in c0[..rows].iter_mut().zip(c1[..rows].iter_mut()) {
-        let sum = *x + v2 * *y;
-        *x -= sum * t1;
-        *y -= sum * t2;
+    let (c0, c1) = (&mut cols.0[..rows], &mut cols.1[..rows]);
+    for r in 0..rows {
+        let sum = c0[r] + v2 * c1[r];
+        c0[r] -= sum * t1;
+        c1[r] -= sum * t2;
     }
 }
 
@@ -505,8 +549,7 @@ fn qr_sweep(h: &mut [f64], z: &mut [f64], n: usize, l: usize, i: usize, m: usize
         if k > m {
             v[..nr].copy_from_slice(&h[k + (k - 1) * n..k + nr + (k - 1) * n]);
         }
-        let (alpha, tail) = v.split_at_mut(1);
-        let t1 = larfg(&mut alpha[0], &mut tail[..nr - 1]);
+        let t1 = larfg_small(&mut v, nr);
         if k > m {
             h[k + (k - 1) * n] = v[0];
             h[k + 1 + (k - 1) * n] = 0.0;
@@ -518,28 +561,20 @@ fn qr_sweep(h: &mut [f64], z: &mut [f64], n: usize, l: usize, i: usize, m: usize
             h[k + (k - 1) * n] *= 1.0 - t1;
         }
         let v2 = v[1];
-        let t2 = t1 * v2;
         if nr == 3 {
             let v3 = v[2];
-            let t3 = t1 * v3;
             // From the left on rows k..k+2, columns k..n.
-            for j in k..n {
-                let c = &mut h[k + j * n..k + 3 + j * n];
-                let sum = c[0] + v2 * c[1] + v3 * c[2];
-                c[0] -= sum * t1;
-                c[1] -= sum * t2;
-                c[2] -= sum * t3;
-            }
+            reflect3_rows(&mut h[k * n..], n, k, [t1, v2, v3]);
             // From the right on columns k..k+2, rows 0..=min(k+3, i).
             let rows = (k + 3).min(i) + 1;
             reflect3_cols(three_cols(h, n, k), rows, [t1, v2, v3]);
             reflect3_cols(three_cols(z, n, k), n, [t1, v2, v3]);
         } else {
-            for j in k..n {
-                let c = &mut h[k + j * n..k + 2 + j * n];
-                let sum = c[0] + v2 * c[1];
-                c[0] -= sum * t1;
-                c[1] -= sum * t2;
+            let t2 = t1 * v2;
+            for c in h[k * n..].chunks_exact_mut(n) {
+                let sum = c[k] + v2 * c[k + 1];
+                c[k] -= sum * t1;
+                c[k + 1] -= sum * t2;
             }
             reflect2_cols(two_cols(h, n, k), i + 1, t1, v2);
             reflect2_cols(two_cols(z, n, k), n, t1, v2);
@@ -551,12 +586,7 @@ fn qr_sweep(h: &mut [f64], z: &mut [f64], n: usize, l: usize, i: usize, m: usize
 /// its rotation to the rest of `h` and to `z`.
 fn standardize_pair(h: &mut [f64], z: &mut [f64], n: usize, i: usize) {
     let p = i - 1;
-    let s = lanv2(
-        h[p + p * n],
-        h[p + i * n],
-        h[i + p * n],
-        h[i + i * n],
-    );
+    let s = lanv2(h[p + p * n], h[p + i * n], h[i + p * n], h[i + i * n]);
     h[p + p * n] = s.a;
     h[p + i * n] = s.b;
     h[i + p * n] = s.c;
