@@ -513,6 +513,40 @@ fn many_random_hamiltonians_converge() {
     assert_eq!(count, 3000);
 }
 
+/// A balanced 4×4 Hamiltonian of a random CARE (balanced as `linalg::care` does) on which
+/// nalgebra's capped `Schur::try_new` stalls (found by search: about one such matrix in 500 of
+/// order 4 to 8). Column-major, bit-exact.
+#[test]
+fn hamiltonian_that_stalled_nalgebra() {
+    let bits: [u64; 16] = [
+        0x3ff2cca5dcd240d8,
+        0x3ff0c1d312372e70,
+        0xbfcd1c8e2343a2c3,
+        0x3fba513470d81fd5,
+        0x3ff6df26368acfec,
+        0xbff088fbff082c28,
+        0x3fba513470d81fd5,
+        0xbfa7ca84dcbb7bde,
+        0xbfca4e6cfc3cdc51,
+        0xbfc71dc26e2d4042,
+        0xbff2cca5dcd240d8,
+        0xbff6df26368acfec,
+        0xbfc71dc26e2d4042,
+        0xbfc45020d4b5221f,
+        0xbff0c1d312372e70,
+        0x3ff088fbff082c28,
+    ];
+    let h = DMatrix::from_column_slice(4, 4, &bits.map(f64::from_bits));
+    let rs = checked_schur(&h);
+    let ev = quasi_triangular_eigenvalues(&rs.t);
+    // A Hamiltonian spectrum is symmetric about the imaginary axis: −λ is an eigenvalue too.
+    let mirrored: Vec<Complex64> = ev.iter().map(|l| -l).collect();
+    assert_eigenvalues_match(&h, &ev, &mirrored);
+    let det: Complex64 = ev.iter().product();
+    let det_tol = RATIO * 4.0 * EPS * fro(&h).powi(4);
+    assert!((det.re - h.determinant()).abs() <= det_tol && det.im.abs() <= det_tol);
+}
+
 // ---------------------------------------------------------------- property tests
 
 /// Random matrices of the kinds met in this crate: dense uniform, sparse with integer entries
