@@ -12,7 +12,7 @@
 //!      only against `|h(k−1,k−1)| + |h(k,k)|`;
 //!    - the search for two consecutive small subdiagonals, to start the bulge lower;
 //!    - exceptional shifts after `KEXSH = 10` iterations without deflation (from the top of the
-//!      active block) and after 2·KEXSH (from its bottom), as in LAPACK ≥ 3.10;
+//!      active block) and after 2·KEXSH (from its bottom), as in current LAPACK (3.7 used 6);
 //!    - 3×3 (and, at the bottom, 2×2) reflectors chasing the bulge, applied inline to `H` and
 //!      accumulated into `Z`;
 //!    - every 2×2 block that splits off standardized by `dlanv2`: equal diagonal and
@@ -33,7 +33,7 @@ use crate::linalg::eig::RealSchur;
 const ULP: f64 = f64::EPSILON;
 /// LAPACK `dlamch('S')`.
 const SAFMIN: f64 = f64::MIN_POSITIVE;
-/// Iterations without deflation before an exceptional shift (LAPACK ≥ 3.10: 10).
+/// Iterations without deflation before an exceptional shift (current LAPACK `dlahqr`).
 const KEXSH: usize = 10;
 /// Exceptional-shift constants of `dlahqr`.
 const DAT1: f64 = 0.75;
