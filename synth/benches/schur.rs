@@ -63,7 +63,7 @@ fn schur_benches(c: &mut Criterion) {
 fn care_benches(c: &mut Criterion) {
     for (n, m) in [(12, 3), (40, 5)] {
         let [a, b, q, r] = &care_problem(n, m, 42);
-        c.bench_function(&format!("care/n{n}"), |bench| {
+        c.bench_function(&format!("care_with_hqr/n{n}"), |bench| {
             bench.iter(|| care(black_box(a), black_box(b), black_box(q), black_box(r)))
         });
     }
