@@ -23,7 +23,7 @@ pub enum SynthError {
     /// An iterative algorithm hit its iteration cap.
     #[error("{algorithm} did not converge within {iterations} iterations")]
     NoConvergence {
-        /// The algorithm that stopped (e.g. "real Schur (nalgebra)").
+        /// The algorithm that stopped (e.g. "real Schur (Francis QR)").
         algorithm: &'static str,
         /// The cap it hit.
         iterations: usize,
