@@ -1,5 +1,7 @@
-//! `slave-site`: not yet built (issue 5). It exits non-zero so nobody mistakes it for working.
+//! `slave-site`: see the library's documentation, or `slave-site --help`.
 
-fn main() -> anyhow::Result<()> {
-    anyhow::bail!("slave-site is not implemented yet (see issue 5)")
+use clap::Parser;
+
+fn main() -> std::process::ExitCode {
+    teleop_site::exit::main(|| slave_site::run(slave_site::Cli::parse()))
 }

@@ -1,0 +1,50 @@
+//! Ticker accuracy at 1 kHz and 4 kHz: period p50/p99/max, p99 period error and deadline
+//! misses over a few seconds each, with an empty tick body (the timer alone) and with a body
+//! that spins a fifth of the period (a loop doing work). A plain binary (`harness = false`):
+//! criterion measures throughput, not a timer's jitter.
+//!
+//! `cargo bench -p teleop-site --bench ticker [-- SECONDS]`
+
+use std::time::{Duration, Instant};
+
+use teleop_site::Ticker;
+
+fn run(rate_hz: u32, seconds: f64, work_fraction: f64) {
+    let period = Duration::from_secs(1) / rate_hz;
+    let ticks = (seconds * f64::from(rate_hz)) as u64;
+    let work = period.mul_f64(work_fraction);
+    let mut t = Ticker::new(period);
+    for _ in 0..ticks {
+        t.wait();
+        let end = Instant::now() + work;
+        while Instant::now() < end {
+            std::hint::spin_loop();
+        }
+    }
+    let s = t.stats();
+    println!(
+        "{rate_hz:>5} Hz  work {:>3.0}%  ticks {:>6}  period p50 {:>7.1} µs  p99 {:>7.1} µs  max {:>8.1} µs  p99|err| {:>6.1} µs  misses {} ({:.3} %)  skipped {}",
+        work_fraction * 100.0,
+        s.ticks,
+        s.p50_us,
+        s.p99_us,
+        s.max_us,
+        s.p99_error_us,
+        s.missed,
+        100.0 * s.missed as f64 / (s.ticks + s.skipped).max(1) as f64,
+        s.skipped,
+    );
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; a number among the arguments is the seconds per case.
+    let seconds = std::env::args()
+        .skip(1)
+        .find_map(|a| a.parse::<f64>().ok())
+        .unwrap_or(5.0);
+    for rate in [1000, 4000] {
+        for work in [0.0, 0.2] {
+            run(rate, seconds, work);
+        }
+    }
+}

@@ -1,0 +1,115 @@
+//! The common flags of both sites, flattened into each binary's clap command line
+//! (STYLE.md "One place for the wire": one set of session arguments for every program).
+//!
+//! Values are checked as they are parsed, so a bad value is a clap error that names the flag
+//! (exit status 2); [`CommonArgs::validate`] repeats the checks for arguments built in code
+//! (the demo builds the slave's).
+
+use std::path::PathBuf;
+
+use clap::Args;
+use teleop_protocol::{SessionName, MAX_AXES};
+
+use crate::error::{Result, SiteError};
+
+/// Longest control period accepted, in seconds.
+pub const MAX_TS_S: f64 = 1.0;
+/// Shortest control period accepted, in seconds (10 kHz).
+pub const MIN_TS_S: f64 = 1e-4;
+
+/// Flags shared by `master-site` and `slave-site`.
+#[derive(Args, Clone, Debug, PartialEq)]
+pub struct CommonArgs {
+    /// Zenoh configuration file (json5). Default: the embedded deploy/peer-loopback.json5
+    /// (peer mode, multicast scouting off, no endpoint beyond --listen/--connect).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
+
+    /// Endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable; replaces the config's list).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+
+    /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable; replaces the config's list).
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+
+    /// Turn multicast scouting off even if the config file enables it (the embedded default
+    /// already has it off).
+    #[arg(long)]
+    pub no_multicast_scouting: bool,
+
+    /// Session name: the second chunk of every key expression (1-64 of [A-Za-z0-9_-]).
+    #[arg(long, value_name = "NAME", default_value = "default")]
+    pub session: SessionName,
+
+    /// Number of axes, 1 to 6.
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = parse_axes)]
+    pub axes: usize,
+
+    /// Control period in seconds (1e-4 to 1).
+    #[arg(long = "ts", value_name = "SECS", default_value_t = 0.001, value_parser = parse_ts,
+          allow_negative_numbers = true)]
+    pub ts_s: f64,
+
+    /// Record every message sent and received, and events, to this MCAP file.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+}
+
+impl CommonArgs {
+    /// Defaults for `session`, as the command line would give them with no flag.
+    pub fn new(session: SessionName) -> Self {
+        Self {
+            config: None,
+            connect: Vec::new(),
+            listen: Vec::new(),
+            no_multicast_scouting: false,
+            session,
+            axes: 1,
+            ts_s: 0.001,
+            record: None,
+        }
+    }
+
+    /// Checks the values (for arguments built in code); errors name the flag.
+    pub fn validate(&self) -> Result<()> {
+        parse_axes(&self.axes.to_string()).map_err(|m| SiteError::config("--axes", m))?;
+        check_ts(self.ts_s).map_err(|m| SiteError::config("--ts", m))?;
+        Ok(())
+    }
+
+    /// The control period.
+    pub fn period(&self) -> std::time::Duration {
+        std::time::Duration::from_secs_f64(self.ts_s)
+    }
+}
+
+fn parse_axes(s: &str) -> std::result::Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a whole number"))?;
+    if (1..=MAX_AXES).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!("{n} axes: must be 1 to {MAX_AXES}"))
+    }
+}
+
+fn check_ts(ts: f64) -> std::result::Result<f64, String> {
+    if ts.is_finite() && (MIN_TS_S..=MAX_TS_S).contains(&ts) {
+        Ok(ts)
+    } else {
+        Err(format!(
+            "{ts} s: the period must be finite, > 0 and within {MIN_TS_S} to {MAX_TS_S} s"
+        ))
+    }
+}
+
+fn parse_ts(s: &str) -> std::result::Result<f64, String> {
+    let ts: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number of seconds"))?;
+    check_ts(ts)
+}

@@ -1,0 +1,40 @@
+//! `teleop-site`: what the master and slave sites share (issue 5, DESIGN.md "Runtime").
+//!
+//! - [`args::CommonArgs`]: the flattened common flags of both sites' command lines;
+//! - [`session::open`]: the one Zenoh session of a site, from a json5 config (default: the
+//!   embedded `deploy/peer-loopback.json5`: peer mode, multicast scouting off, explicit endpoints);
+//! - [`qos`]: the only place Zenoh's QoS types appear (declares publishers and subscribers);
+//! - [`slot::LatestSlot`]: latest-value slot written by a Zenoh callback, read by the loop;
+//! - [`ticker::Ticker`]: absolute-deadline periodic timer with miss counting and period stats;
+//! - [`peer::PeerWatch`]: this site's liveliness token and a watch on the peer's;
+//! - [`clock`]: the site clock ([`clock::now_ns`]) and wall time;
+//! - [`exit`]: exit codes, Ctrl-C/SIGTERM handling, the error report of `main`;
+//! - [`ratelog::RateLimitedLog`]: at most one log line per interval and reason.
+//!
+//! The loops of both sites follow one rule: after start-up they never allocate, lock or block
+//! on I/O. Zenoh callbacks run on Zenoh's threads and write into [`slot::LatestSlot`]s; the loop
+//! reads them, and records through the protocol crate's lock-free recorder.
+
+pub mod args;
+pub mod clock;
+pub mod error;
+pub mod events;
+pub mod exit;
+pub mod histogram;
+pub mod peer;
+pub mod qos;
+pub mod ratelog;
+pub mod session;
+pub mod slot;
+pub mod ticker;
+
+pub use args::CommonArgs;
+pub use error::{Result, SiteError};
+pub use exit::Shutdown;
+pub use peer::PeerWatch;
+pub use slot::LatestSlot;
+pub use ticker::{PeriodStats, Tick, Ticker};
+
+/// Re-export of the Zenoh crate the sites are built against, so binaries need no direct
+/// dependency (and cannot drift to another version).
+pub use zenoh;

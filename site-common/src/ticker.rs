@@ -1,0 +1,242 @@
+//! A periodic timer on absolute deadlines, with deadline-miss counting and period statistics.
+//!
+//! Deadline `k` is `start + k·period` (the start is the first `wait`), computed from the start, never from the previous wake-up,
+//! so lateness does not accumulate (no drift). [`Ticker::wait`] sleeps until shortly before the
+//! deadline, then spins the rest (the operating system's sleep overshoots by tens of
+//! microseconds; the spin margin buys accuracy with CPU).
+//!
+//! A **deadline miss** is a job that finished after its deadline: when `wait` is called after
+//! the deadline it was to wait for has already passed (the previous tick's work overran). Then
+//! the tick runs at once; if whole periods were lost, their deadlines are skipped (the ticker
+//! keeps its grid and does not burst to catch up) and each lost deadline counts as missed.
+//! Waking up late from a sleep is not a miss; it shows in [`Tick::woke_late_by`] and in the
+//! period statistics.
+//!
+//! The period statistics are a [`Histogram`] with 1 µs bins over `0..10·period` (allocated once
+//! in [`Ticker::new`]; `wait` allocates nothing), plus the exact maximum.
+
+use std::time::{Duration, Instant};
+
+use crate::histogram::Histogram;
+
+/// One tick, as returned by [`Ticker::wait`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Tick {
+    /// Number of this tick's deadline on the grid (0 for the start; gaps when deadlines were
+    /// skipped).
+    pub index: u64,
+    /// The absolute deadline of this tick.
+    pub deadline: Instant,
+    /// When `wait` returned.
+    pub woke_at: Instant,
+    /// How long after the deadline `wait` returned.
+    pub woke_late_by: Duration,
+    /// Deadlines missed since the previous tick (0 normally; see the module documentation).
+    pub missed: u64,
+}
+
+/// Period statistics since the start (see [`Ticker::stats`]).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct PeriodStats {
+    /// Nominal period, µs.
+    pub nominal_us: f64,
+    /// Number of periods measured (ticks − 1).
+    pub periods: u64,
+    /// Median period, µs (upper edge of its 1 µs bin).
+    pub p50_us: f64,
+    /// 99th percentile of the period, µs.
+    pub p99_us: f64,
+    /// Longest period, µs (exact).
+    pub max_us: f64,
+    /// Shortest period, µs (exact).
+    pub min_us: f64,
+    /// Mean period, µs.
+    pub mean_us: f64,
+    /// 99th percentile of |period − nominal|, µs.
+    pub p99_error_us: f64,
+    /// Ticks returned.
+    pub ticks: u64,
+    /// Deadlines missed (see the module documentation).
+    pub missed: u64,
+    /// Deadlines skipped (missed and never ticked).
+    pub skipped: u64,
+}
+
+/// Absolute-deadline periodic timer. See the module documentation.
+#[derive(Debug)]
+pub struct Ticker {
+    period: Duration,
+    spin: Duration,
+    start: Instant,
+    next_index: u64,
+    last_woke: Option<Instant>,
+    periods: Histogram,
+    ticks: u64,
+    missed: u64,
+    skipped: u64,
+}
+
+/// Default spin margin: a quarter period, at most 200 µs.
+fn default_spin(period: Duration) -> Duration {
+    (period / 4).min(Duration::from_micros(200))
+}
+
+/// Ticks of `period` elapsed in `d`, floored.
+fn whole_periods(d: Duration, period: Duration) -> u64 {
+    let p = period.as_nanos().max(1);
+    u64::try_from(d.as_nanos() / p).unwrap_or(u64::MAX)
+}
+
+impl Ticker {
+    /// A ticker of `period` (a zero period is raised to 1 µs). The grid starts at the first
+    /// [`Ticker::wait`], which returns at once as tick 0. Spins the last quarter period, at most
+    /// 200 µs.
+    pub fn new(period: Duration) -> Self {
+        let period = period.max(Duration::from_micros(1));
+        Self::with_spin(period, default_spin(period))
+    }
+
+    /// Like [`Ticker::new`] with a chosen spin margin (`Duration::ZERO`: sleep only).
+    pub fn with_spin(period: Duration, spin: Duration) -> Self {
+        let period = period.max(Duration::from_micros(1));
+        let bins = usize::try_from((period.as_micros() * 10).clamp(1000, 100_000)).unwrap_or(1000);
+        Self {
+            period,
+            spin: spin.min(period),
+            start: Instant::now(),
+            next_index: 0,
+            last_woke: None,
+            periods: Histogram::new(bins),
+            ticks: 0,
+            missed: 0,
+            skipped: 0,
+        }
+    }
+
+    /// Restarts the grid: the next `wait` returns at once as tick 0. Statistics are kept.
+    pub fn restart(&mut self) {
+        self.start = Instant::now();
+        self.next_index = 0;
+        self.last_woke = None;
+    }
+
+    /// The nominal period.
+    pub fn period(&self) -> Duration {
+        self.period
+    }
+
+    /// The absolute deadline of grid index `k`.
+    pub fn deadline_of(&self, k: u64) -> Instant {
+        let k32 = u32::try_from(k).unwrap_or(u32::MAX);
+        // Duration * u32 keeps ns precision; beyond 2^32 ticks fall back to float seconds.
+        let offset = if u64::from(k32) == k {
+            self.period * k32
+        } else {
+            Duration::from_secs_f64(self.period.as_secs_f64() * k as f64)
+        };
+        self.start + offset
+    }
+
+    /// Waits for the next deadline and returns the tick. Never allocates.
+    pub fn wait(&mut self) -> Tick {
+        if self.next_index == 0 && self.last_woke.is_none() {
+            return self.first_tick();
+        }
+        let mut index = self.next_index;
+        let mut deadline = self.deadline_of(index);
+        let entered = Instant::now();
+        let mut missed = 0;
+        if entered > deadline {
+            // The previous tick overran: this deadline is missed, and so is each later one
+            // already passed; run now, on the latest passed grid point.
+            let behind = whole_periods(entered - deadline, self.period);
+            missed = behind + 1;
+            self.skipped += behind;
+            index += behind;
+            deadline = self.deadline_of(index);
+        } else {
+            self.sleep_until(deadline);
+        }
+        let woke_at = Instant::now();
+        self.next_index = index + 1;
+        self.missed += missed;
+        self.record(woke_at);
+        Tick {
+            index,
+            deadline,
+            woke_at,
+            woke_late_by: woke_at.saturating_duration_since(deadline),
+            missed,
+        }
+    }
+
+    /// The first tick after `new` or `restart`: the grid starts now.
+    fn first_tick(&mut self) -> Tick {
+        let now = Instant::now();
+        self.start = now;
+        self.next_index = 1;
+        self.record(now);
+        Tick {
+            index: 0,
+            deadline: now,
+            woke_at: now,
+            woke_late_by: Duration::ZERO,
+            missed: 0,
+        }
+    }
+
+    /// Sleeps until `spin` before `deadline`, then spins.
+    fn sleep_until(&self, deadline: Instant) {
+        let now = Instant::now();
+        if let Some(left) = deadline.checked_duration_since(now) {
+            if left > self.spin {
+                std::thread::sleep(left - self.spin);
+            }
+        }
+        while Instant::now() < deadline {
+            std::hint::spin_loop();
+        }
+    }
+
+    fn record(&mut self, woke_at: Instant) {
+        self.ticks += 1;
+        if let Some(prev) = self.last_woke {
+            self.periods.record(woke_at.saturating_duration_since(prev));
+        }
+        self.last_woke = Some(woke_at);
+    }
+
+    /// Deadlines missed so far.
+    pub fn missed(&self) -> u64 {
+        self.missed
+    }
+
+    /// Ticks returned so far.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// The period statistics so far (allocation-free; cheap enough to call at the end).
+    pub fn stats(&self) -> PeriodStats {
+        let nominal_us = self.period.as_secs_f64() * 1e6;
+        let q = self.periods.quantiles();
+        PeriodStats {
+            nominal_us,
+            periods: q.count,
+            p50_us: q.p50,
+            p99_us: q.p99,
+            max_us: q.max,
+            min_us: q.min,
+            mean_us: q.mean,
+            p99_error_us: self.periods.quantile_abs_error_us(0.99, nominal_us),
+            ticks: self.ticks,
+            missed: self.missed,
+            skipped: self.skipped,
+        }
+    }
+
+    /// The histogram of measured periods.
+    pub fn period_histogram(&self) -> &Histogram {
+        &self.periods
+    }
+}

@@ -1,0 +1,99 @@
+//! Ticker: deadlines stay on the absolute grid however long each tick's work takes (no drift),
+//! overruns are counted as misses and skipped deadlines keep the grid.
+
+// Helpers outside #[test] functions may unwrap too: a failure there is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::time::{Duration, Instant};
+
+use teleop_site::Ticker;
+
+fn busy_for(d: Duration) {
+    let end = Instant::now() + d;
+    while Instant::now() < end {
+        std::hint::spin_loop();
+    }
+}
+
+#[test]
+fn deadlines_stay_on_the_grid_despite_uneven_work() {
+    let period = Duration::from_millis(2);
+    let n = 300u64;
+    let mut t = Ticker::new(period);
+    let first = t.wait();
+    let mut last = first;
+    for k in 1..n {
+        // Uneven work, up to 60 % of a period: a relative sleep would drift by all of it.
+        busy_for(period * (k % 7) as u32 / 10);
+        let tick = t.wait();
+        assert!(tick.woke_at >= tick.deadline);
+        assert_eq!(tick.deadline, first.deadline + period * tick.index as u32);
+        last = tick;
+    }
+    let s = t.stats();
+    // Work never exceeded the period, so on an idle machine nothing is missed; on a loaded one
+    // a preempted tick may be (and is skipped). Either way the grid holds: the index counts
+    // the periods elapsed since the start, and the only lateness is the last tick's own.
+    assert_eq!(
+        last.index + 1,
+        n + s.skipped,
+        "ticks + skipped = grid index"
+    );
+    let elapsed = last.woke_at - first.deadline;
+    let expected = period * last.index as u32;
+    assert!(elapsed >= expected);
+    assert_eq!(
+        elapsed - expected,
+        last.woke_late_by,
+        "no accumulated lateness"
+    );
+    assert_eq!(s.ticks, n);
+    assert_eq!(s.periods, n - 1);
+    eprintln!("uneven work: {s:?}");
+}
+
+#[test]
+fn an_overrun_counts_its_missed_deadlines_and_skips_to_the_grid() {
+    // 20 ms periods leave room for scheduler noise; what noise can still change (a tick
+    // preempted past a further deadline) is checked as an invariant, not a number.
+    let period = Duration::from_millis(20);
+    let mut t = Ticker::new(period);
+    let a = t.wait();
+    // 2.5 periods of work: deadlines a+1 and a+2 pass; the next tick runs at once, as the
+    // latest passed grid point.
+    busy_for(period * 5 / 2);
+    let b = t.wait();
+    assert!(b.missed >= 2, "{b:?}");
+    assert_eq!(
+        b.index,
+        a.index + b.missed,
+        "missed a+1 ..= a+missed, runs as the last"
+    );
+    assert_eq!(b.deadline, a.deadline + period * b.missed as u32);
+    assert!(b.woke_at >= b.deadline);
+    // Back on the grid: the next tick is the next grid point (or later ones, if preempted).
+    let c = t.wait();
+    assert_eq!(c.deadline, a.deadline + period * c.index as u32);
+    assert_eq!(c.index, b.index + c.missed.max(1));
+    let s = t.stats();
+    assert_eq!(s.missed, b.missed + c.missed);
+    assert_eq!(s.skipped, (b.missed - 1) + c.missed.saturating_sub(1));
+    assert_eq!(s.ticks, 3);
+    if (b.missed, c.missed) != (2, 0) {
+        eprintln!("scheduler noise: b {b:?}, c {c:?}");
+    }
+}
+
+#[test]
+fn period_statistics_centre_on_the_nominal_period() {
+    let period = Duration::from_millis(1);
+    let mut t = Ticker::new(period);
+    for _ in 0..500 {
+        t.wait();
+    }
+    let s = t.stats();
+    assert_eq!(s.periods, 499);
+    assert!(s.min_us <= s.p50_us && s.p50_us <= s.p99_us && s.p99_us <= s.max_us + 1.0);
+    // The median period is the nominal one to within scheduler noise.
+    assert!((s.p50_us - 1000.0).abs() <= 50.0, "{s:?}");
+}

@@ -1,0 +1,285 @@
+//! The slave site's run: start-up, the real-time loop, a clean stop and the summary.
+//!
+//! Threads: the loop (this thread); Zenoh's threads, on which the command callback validates
+//! and stores into the inbox's slots and the liveliness callback flips the peer flag; the
+//! recorder's writer; the event logger. After start-up the loop never allocates, locks or
+//! blocks on I/O with one exception it cannot avoid: publishing the state is a Zenoh `put`
+//! (`CongestionControl::Drop`, so it never waits for queue room), whose internals copy the
+//! payload and hand it to Zenoh's transmission pipeline; the time it takes is measured and
+//! reported (`state_put_us` in the summary).
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::Context as _;
+use teleop_protocol::{
+    EventKind, FaultCode, Recorder, RecorderConfig, RecordingMetadata, SiteName, Topic,
+};
+use teleop_site::events::{EventLogger, EventSink};
+use teleop_site::histogram::Histogram;
+use teleop_site::qos::TopicPublisher;
+use teleop_site::zenoh::pubsub::Subscriber;
+use teleop_site::zenoh::{Session, Wait};
+use teleop_site::{clock, session, PeerWatch, Shutdown, Ticker};
+
+use crate::cli::{Cli, SlaveConfig};
+use crate::device::SimSlave;
+use crate::inbox::{self, Inbox};
+use crate::safety::{Safety, SafetyConfig};
+use crate::summary::{RecorderSummary, Summary};
+use crate::tick::{mode_name, LoopParams, SlaveLoop};
+use crate::validate::{CommandValidator, Limits, Rejection};
+
+/// Runs `slave-site` to the end: the whole program behind `main`.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    let config = SlaveConfig::from_cli(cli)?;
+    let shutdown = Shutdown::install()?;
+    if config.cli.stop_on_stdin_eof {
+        shutdown.stop_on_stdin_eof()?;
+    }
+    clock::init();
+    let site = Site::start(&config)?;
+    let summary = site.run(&config, &shutdown)?;
+    let json = serde_json::to_string_pretty(&summary).context("formatting the summary")?;
+    if let Some(path) = &config.cli.summary {
+        std::fs::write(path, &json)
+            .with_context(|| format!("writing the summary to {}", path.display()))?;
+    }
+    println!("{json}");
+    Ok(())
+}
+
+fn site_name(name: &str) -> anyhow::Result<SiteName> {
+    Ok(name.parse()?)
+}
+
+fn metadata(config: &SlaveConfig) -> RecordingMetadata {
+    let mut extra = std::collections::BTreeMap::new();
+    extra.insert("site".into(), "slave".into());
+    extra.insert(
+        "scenario".into(),
+        toml::to_string(&config.scenario).unwrap_or_default(),
+    );
+    RecordingMetadata {
+        controller_hash: String::new(),
+        configuration: std::env::args().collect::<Vec<_>>().join(" "),
+        host: std::fs::read_to_string("/etc/hostname")
+            .map(|h| h.trim().to_owned())
+            .unwrap_or_default(),
+        versions: format!("slave-site {}", env!("CARGO_PKG_VERSION")),
+        extra,
+    }
+}
+
+/// Everything the site opened, in the order it is closed.
+struct Site {
+    subscriber: Subscriber<()>,
+    inbox: Arc<Inbox>,
+    state_pub: TopicPublisher,
+    peer: PeerWatch,
+    events: EventSink,
+    logger: EventLogger,
+    recorder: Option<Recorder>,
+    session: Session,
+}
+
+impl Site {
+    fn start(config: &SlaveConfig) -> anyhow::Result<Self> {
+        let common = &config.cli.common;
+        let name = common.session;
+        let session = session::open(common)?;
+        let recorder = match &common.record {
+            None => None,
+            Some(path) => Some(
+                Recorder::create(path, &name, &metadata(config), RecorderConfig::default())
+                    .with_context(|| format!("--record {}", path.display()))?,
+            ),
+        };
+        let handle = recorder.as_ref().map(Recorder::handle);
+        let (me, master) = (site_name("slave")?, site_name("master")?);
+        let peer = PeerWatch::start(&session, &name, &me, &master)?;
+        let events = EventSink::new(name, me, handle.clone());
+        let logger = EventLogger::start(
+            &events,
+            Some(TopicPublisher::declare(&session, &name, Topic::Events)?),
+        )?;
+        let state_pub = TopicPublisher::declare(&session, &name, Topic::State)?;
+        let inbox = Arc::new(Inbox::default());
+        let validator = CommandValidator::new(Limits {
+            session: name,
+            axes: common.axes,
+            force_limit_n: config.cli.force_limit_n,
+            sequence_reset_ns: config.watchdog_ns,
+        });
+        let subscriber = inbox::subscribe(
+            &session,
+            &name,
+            validator,
+            Arc::clone(&inbox),
+            handle,
+            events.clone(),
+        )?;
+        Ok(Self {
+            subscriber,
+            inbox,
+            state_pub,
+            peer,
+            events,
+            logger,
+            recorder,
+            session,
+        })
+    }
+
+    fn run(mut self, config: &SlaveConfig, shutdown: &Shutdown) -> anyhow::Result<Summary> {
+        let common = &config.cli.common;
+        let s = &config.scenario;
+        let device = SimSlave::new(
+            s.slave,
+            s.environment.clone(),
+            s.force_limit_n,
+            common.axes,
+            common.ts_s,
+            config.cli.substeps as usize,
+        );
+        let params = LoopParams {
+            session: common.session,
+            axes: common.axes,
+            ts_s: common.ts_s,
+            max_age_ns: config.max_age_ns,
+            safety: SafetyConfig {
+                watchdog_ns: config.watchdog_ns,
+                ramp_ns: config.ramp_ns,
+            },
+        };
+        let mut lp = SlaveLoop::new(params, device, &self.inbox, &self.events, Some(&self.peer))?;
+        let recorder = self.recorder.as_ref().map(Recorder::handle);
+        let mut stats = LoopStats::new(common.ts_s);
+        self.events.emit(
+            clock::now_ns(),
+            EventKind::Transition,
+            FaultCode::None,
+            format_args!("started: idle, waiting for an engage command"),
+        );
+        let mut ticker = Ticker::new(common.period());
+        let started = Instant::now();
+        let ended_by = loop {
+            let tick = ticker.wait();
+            if shutdown.requested() {
+                break "stopped";
+            }
+            if config.duration.is_some_and(|d| tick.woke_at - started >= d) {
+                break "duration";
+            }
+            // The tick's time is its deadline (see `tick`); the recording logs the send time.
+            let state = lp.step(tick.index, clock::instant_ns(tick.deadline));
+            let before = Instant::now();
+            let sent = self.state_pub.put(&state);
+            let after = Instant::now();
+            stats.put.record(after - before);
+            match sent {
+                Ok(()) => stats.states_sent += 1,
+                Err(_) => stats.put_failures += 1,
+            }
+            if let Some(r) = &recorder {
+                r.push(clock::instant_ns(after), state);
+            }
+            stats.work.record(tick.woke_at.elapsed());
+        };
+        let duration_s = started.elapsed().as_secs_f64();
+        lp.stop();
+        let safety = lp.safety().clone();
+        drop(lp);
+        let name = common.session.to_string();
+        self.finish(&name, ended_by, duration_s, &ticker, &safety, stats)
+    }
+
+    fn finish(
+        self,
+        session: &str,
+        ended_by: &'static str,
+        duration_s: f64,
+        ticker: &Ticker,
+        safety: &Safety,
+        stats: LoopStats,
+    ) -> anyhow::Result<Summary> {
+        // No more commands: then drain the events, then close the recording.
+        drop(self.subscriber);
+        self.events.emit(
+            clock::now_ns(),
+            EventKind::Transition,
+            FaultCode::None,
+            format_args!("stopping ({ended_by}) in mode {}", mode_name(safety.mode())),
+        );
+        self.logger.finish();
+        let recorder = match self.recorder {
+            None => None,
+            Some(r) => {
+                let s = r.finish().context("finishing the recording")?;
+                Some(RecorderSummary {
+                    written: s.written,
+                    dropped: s.dropped,
+                })
+            }
+        };
+        let rejected: std::collections::BTreeMap<_, _> = Rejection::ALL
+            .iter()
+            .map(|&r| (r.name(), self.inbox.rejected_of(r)))
+            .collect();
+        let summary = Summary {
+            site: "slave",
+            session: session.to_owned(),
+            ended_by,
+            duration_s,
+            commands_received: load(&self.inbox.received),
+            commands_accepted: load(&self.inbox.accepted),
+            commands_applied: safety.commands_applied(),
+            rejected_total: rejected.values().sum(),
+            rejected,
+            watchdog_trips: safety.watchdog_trips(),
+            safe_entries: safety.safe_entries(),
+            deadline_misses: ticker.missed(),
+            states_sent: stats.states_sent,
+            state_publish_failures: stats.put_failures,
+            loop_period_us: ticker.stats(),
+            state_put_us: stats.put.quantiles(),
+            tick_work_us: stats.work.quantiles(),
+            recorder,
+            events_not_logged: self.events.dropped(),
+            peer_appearances: self.peer.appearances(),
+            peer_disappearances: self.peer.disappearances(),
+            final_mode: mode_name(safety.mode()),
+        };
+        drop(self.peer);
+        drop(self.state_pub);
+        self.session
+            .close()
+            .wait()
+            .map_err(|e| anyhow::anyhow!("closing the Zenoh session: {e}"))?;
+        Ok(summary)
+    }
+}
+
+fn load(a: &std::sync::atomic::AtomicU64) -> u64 {
+    a.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Counters and histograms the loop keeps (allocated before it starts).
+struct LoopStats {
+    states_sent: u64,
+    put_failures: u64,
+    put: Histogram,
+    work: Histogram,
+}
+
+impl LoopStats {
+    fn new(ts_s: f64) -> Self {
+        let range_us = ((ts_s * 1e6 * 10.0) as usize).max(1000);
+        Self {
+            states_sent: 0,
+            put_failures: 0,
+            put: Histogram::new(range_us),
+            work: Histogram::new(range_us),
+        }
+    }
+}

@@ -1,0 +1,65 @@
+//! The JSON summary `slave-site` prints on exit.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+use teleop_site::histogram::Quantiles;
+use teleop_site::PeriodStats;
+
+/// Counts and timing of a run. `rejected` has one entry per reason (see `validate`).
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    /// `"slave"`.
+    pub site: &'static str,
+    /// Session name.
+    pub session: String,
+    /// Why the run ended: `duration`, `stopped` (signal or stdin) or `device`.
+    pub ended_by: &'static str,
+    /// Loop run time, s.
+    pub duration_s: f64,
+    /// Payloads received on the command topic.
+    pub commands_received: u64,
+    /// Commands that passed validation.
+    pub commands_accepted: u64,
+    /// Engage commands applied to the actuator.
+    pub commands_applied: u64,
+    /// Rejections per reason.
+    pub rejected: BTreeMap<&'static str, u64>,
+    /// Sum of `rejected`.
+    pub rejected_total: u64,
+    /// Watchdog trips.
+    pub watchdog_trips: u64,
+    /// Entries into safe mode (any cause).
+    pub safe_entries: u64,
+    /// Deadline misses of the loop (see `teleop_site::ticker`).
+    pub deadline_misses: u64,
+    /// States published.
+    pub states_sent: u64,
+    /// States whose publication failed.
+    pub state_publish_failures: u64,
+    /// Loop period statistics, µs.
+    pub loop_period_us: PeriodStats,
+    /// Time spent in Zenoh's `put` of the state, µs.
+    pub state_put_us: Quantiles,
+    /// Time from wake-up to the end of the tick's work, µs.
+    pub tick_work_us: Quantiles,
+    /// Records written and dropped by the recorder (absent without `--record`).
+    pub recorder: Option<RecorderSummary>,
+    /// Events that did not fit the log queue (still recorded).
+    pub events_not_logged: u64,
+    /// Times the master's liveliness token appeared.
+    pub peer_appearances: u64,
+    /// Times the master's liveliness token disappeared.
+    pub peer_disappearances: u64,
+    /// Mode at the end: `idle`, `engaged` or `safe`.
+    pub final_mode: &'static str,
+}
+
+/// The recorder's counts.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct RecorderSummary {
+    /// Records written.
+    pub written: u64,
+    /// Records dropped (queue full).
+    pub dropped: u64,
+}
