@@ -144,7 +144,16 @@ fn drain(
             } else {
                 String::new()
             };
-            eprintln!("{} {:?} {:?}: {}{more}", e.site, e.kind, e.fault, e.reason);
+            let kind = match e.kind {
+                EventKind::Transition => "transition",
+                EventKind::Warning => "warning",
+                EventKind::Fault => "fault",
+            };
+            if e.fault == FaultCode::None {
+                eprintln!("[{}] {kind}: {}{more}", e.site, e.reason);
+            } else {
+                eprintln!("[{}] {kind} ({:?}): {}{more}", e.site, e.fault, e.reason);
+            }
             if let Some(p) = publisher.as_mut() {
                 if p.put(&e).is_err() {
                     publish_failures += 1;

@@ -12,8 +12,9 @@
 //! Waking up late from a sleep is not a miss; it shows in [`Tick::woke_late_by`] and in the
 //! period statistics.
 //!
-//! The period statistics are a [`Histogram`] with 1 µs bins over `0..10·period` (allocated once
-//! in [`Ticker::new`]; `wait` allocates nothing), plus the exact maximum.
+//! The period statistics are a [`Histogram`] with 1 µs bins over `0..max(10·period, 50 ms)`
+//! (allocated once in [`Ticker::new`]; `wait` allocates nothing), plus the exact maximum; a
+//! quantile beyond the range reports the maximum.
 
 use std::time::{Duration, Instant};
 
@@ -99,7 +100,9 @@ impl Ticker {
     /// Like [`Ticker::new`] with a chosen spin margin (`Duration::ZERO`: sleep only).
     pub fn with_spin(period: Duration, spin: Duration) -> Self {
         let period = period.max(Duration::from_micros(1));
-        let bins = usize::try_from((period.as_micros() * 10).clamp(1000, 100_000)).unwrap_or(1000);
+        // At least 50 ms of range, so that stalls on a loaded machine stay in the histogram.
+        let bins =
+            usize::try_from((period.as_micros() * 10).clamp(50_000, 200_000)).unwrap_or(50_000);
         Self {
             period,
             spin: spin.min(period),

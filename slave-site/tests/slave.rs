@@ -438,6 +438,22 @@ fn bad_input_exits_2_naming_the_field_and_a_busy_endpoint_is_named() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--watchdog-ms"));
 
+    let bad_config = dir.join("zenoh.json5");
+    std::fs::write(&bad_config, "{ mode: \"peer\", listen: { endpoints: 7 } }").unwrap();
+    let out = slave_command()
+        .arg("--scenario")
+        .arg(&good)
+        .arg("--config")
+        .arg(&bad_config)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--config") && err.contains("zenoh.json5"),
+        "{err}"
+    );
+
     let held = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let endpoint = format!("tcp/127.0.0.1:{}", held.local_addr().unwrap().port());
     let out = slave_command()
