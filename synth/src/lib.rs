@@ -5,8 +5,10 @@
 //! lives in a file of its own under [`linalg`], [`lti`], [`norms`], [`reduce`], [`delay`] and
 //! [`discretize`], opening with the paper or report it follows.
 
+pub mod analysis;
 pub mod control;
 pub mod delay;
+pub mod design;
 pub mod discretize;
 pub mod error;
 pub mod hinf;
