@@ -384,6 +384,40 @@ fn the_watchdog_ramps_the_force_to_zero_in_time_and_reengaging_works() {
 }
 
 #[test]
+fn the_master_vanishing_puts_the_slave_in_safe_mode_before_the_watchdog() {
+    let dir = test_dir("lost");
+    let mut master = Master::start("lost", 1);
+    // A long watchdog: what trips here must be the liveliness token going, not silence.
+    let slave = Slave::start(
+        &master,
+        &dir,
+        FREE_SCENARIO,
+        &["--watchdog-ms", "5000", "--max-command-age-ms", "5000"],
+    );
+    master.set(Some(CommandMode::Engage), 2.0);
+    master
+        .wait_state(2 * S, |s| s.mode == SlaveMode::Engaged)
+        .expect("never engaged");
+    let killed = std::time::Instant::now();
+    master.kill();
+    let safe = master
+        .wait_state(2 * S, |s| s.mode == SlaveMode::Safe)
+        .expect("the slave did not notice the master leaving");
+    assert_eq!(safe.state.fault, FaultCode::PeerLost);
+    let ms = safe.at.saturating_duration_since(killed).as_secs_f64() * 1e3;
+    eprintln!("master gone: safe state received {ms:.2} ms after its session closed");
+    master
+        .wait_state(2 * S, |s| s.f_sa_applied.as_slice() == [0.0])
+        .expect("the force did not ramp to zero");
+    let ended = slave.stop();
+    assert!(ended.status.success(), "{}", ended.stderr);
+    let summary = ended.summary();
+    assert_eq!(summary["watchdog_trips"], 0);
+    assert_eq!(summary["peer_disappearances"], 1);
+    assert_eq!(summary["final_mode"], "safe");
+}
+
+#[test]
 fn bad_input_exits_2_naming_the_field_and_a_busy_endpoint_is_named() {
     let dir = test_dir("bad");
     let bad = FREE_SCENARIO.replace(

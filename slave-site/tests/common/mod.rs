@@ -77,12 +77,17 @@ pub struct Plan {
     pub inject: VecDeque<Vec<u8>>,
 }
 
-/// The test process's Zenoh side: a listening session, the slave's states, a fake master.
+/// The test process's Zenoh side: a master session (liveliness token `master`, the fake
+/// master's commands) and an observer session (the slave's states), each listening on its own
+/// port; the slave connects to both, so the observer keeps seeing states after the master is
+/// gone. Peers do not route for each other: each talks to the slave directly.
 pub struct Master {
     pub name: SessionName,
     pub port: u16,
+    pub observer_port: u16,
     pub axes: usize,
     pub session: Arc<Session>,
+    pub observer: Session,
     pub states: Arc<Mutex<Vec<Got>>>,
     pub plan: Arc<Mutex<Plan>>,
     /// Last regular sequence number sent.
@@ -90,25 +95,31 @@ pub struct Master {
     /// Test-clock instant (ns since `t0`) of the last regular command.
     pub last_sent_ns: Arc<AtomicU64>,
     pub t0: Instant,
-    pub peer: PeerWatch,
+    pub peer: Option<PeerWatch>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
     _sub: Subscriber<()>,
 }
 
+fn listening_session(name: SessionName) -> (Session, u16) {
+    let port = free_port();
+    let mut args = CommonArgs::new(name);
+    args.listen = vec![format!("tcp/127.0.0.1:{port}")];
+    (session::open(&args).unwrap(), port)
+}
+
 impl Master {
     pub fn start(tag: &str, axes: usize) -> Master {
         clock::init();
-        let port = free_port();
-        let name: SessionName = format!("{tag}-{}-{port}", std::process::id())
+        let name: SessionName = format!("{tag}-{}-{}", std::process::id(), free_port())
             .parse()
             .unwrap();
-        let mut args = CommonArgs::new(name);
-        args.listen = vec![format!("tcp/127.0.0.1:{port}")];
-        let session = Arc::new(session::open(&args).unwrap());
+        let (session, port) = listening_session(name);
+        let session = Arc::new(session);
+        let (observer, observer_port) = listening_session(name);
         let states = Arc::new(Mutex::new(Vec::new()));
         let sink = Arc::clone(&states);
-        let sub = subscribe(&session, &name, Topic::State, move |bytes| {
+        let sub = subscribe(&observer, &name, Topic::State, move |bytes| {
             let at = Instant::now();
             if let Ok(state) = SlaveState::decode(bytes) {
                 sink.lock().unwrap().push(Got { at, state });
@@ -121,8 +132,10 @@ impl Master {
         let mut m = Master {
             name,
             port,
+            observer_port,
             axes,
             session,
+            observer,
             states,
             plan: Arc::new(Mutex::new(Plan {
                 mode: None,
@@ -132,13 +145,27 @@ impl Master {
             seq: Arc::new(AtomicU64::new(0)),
             last_sent_ns: Arc::new(AtomicU64::new(0)),
             t0: Instant::now(),
-            peer,
+            peer: Some(peer),
             stop: Arc::new(AtomicBool::new(false)),
             thread: None,
             _sub: sub,
         };
         m.thread = Some(m.spawn_sender());
         m
+    }
+
+    /// The master dies: its sender stops and its session closes (its token goes with it).
+    pub fn kill(&mut self) {
+        self.stop_sender();
+        self.peer = None;
+        self.session.close().wait().unwrap();
+    }
+
+    fn stop_sender(&mut self) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
 
     fn spawn_sender(&self) -> JoinHandle<()> {
@@ -217,10 +244,7 @@ impl Master {
 
 impl Drop for Master {
     fn drop(&mut self) {
-        self.stop.store(true, Ordering::Release);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
+        self.stop_sender();
     }
 }
 
@@ -274,6 +298,10 @@ impl Slave {
         let scenario = write_scenario(dir, scenario);
         let child = slave_command()
             .args(["--connect", &format!("tcp/127.0.0.1:{}", master.port)])
+            .args([
+                "--connect",
+                &format!("tcp/127.0.0.1:{}", master.observer_port),
+            ])
             .args(["--session", master.name.as_str()])
             .args(["--axes", &master.axes.to_string()])
             .arg("--scenario")
