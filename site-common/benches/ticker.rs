@@ -1,6 +1,7 @@
 //! Ticker accuracy at 1 kHz and 4 kHz: period p50/p99/max, p99 period error and deadline
 //! misses over a few seconds each, with an empty tick body (the timer alone) and with a body
-//! that spins a fifth of the period (a loop doing work). A plain binary (`harness = false`):
+//! that spins a fifth of the period (a loop doing work), and at 1 kHz with smaller spin margins.
+//! A plain binary (`harness = false`):
 //! criterion measures throughput, not a timer's jitter.
 //!
 //! `cargo bench -p teleop-site --bench ticker [-- SECONDS]`
@@ -9,11 +10,14 @@ use std::time::{Duration, Instant};
 
 use teleop_site::Ticker;
 
-fn run(rate_hz: u32, seconds: f64, work_fraction: f64) {
+fn run(rate_hz: u32, seconds: f64, work_fraction: f64, spin: Option<Duration>) {
     let period = Duration::from_secs(1) / rate_hz;
     let ticks = (seconds * f64::from(rate_hz)) as u64;
     let work = period.mul_f64(work_fraction);
-    let mut t = Ticker::new(period);
+    let mut t = match spin {
+        None => Ticker::new(period),
+        Some(s) => Ticker::with_spin(period, s),
+    };
     for _ in 0..ticks {
         t.wait();
         let end = Instant::now() + work;
@@ -22,8 +26,9 @@ fn run(rate_hz: u32, seconds: f64, work_fraction: f64) {
         }
     }
     let s = t.stats();
+    let spin_text = spin.map_or("default".to_owned(), |s| format!("{} µs", s.as_micros()));
     println!(
-        "{rate_hz:>5} Hz  work {:>3.0}%  ticks {:>6}  period p50 {:>7.1} µs  p99 {:>7.1} µs  max {:>8.1} µs  p99|err| {:>6.1} µs  misses {} ({:.3} %)  skipped {}",
+        "{rate_hz:>5} Hz  spin {spin_text:>7}  work {:>3.0}%  ticks {:>6}  period p50 {:>7.1} µs  p99 {:>7.1} µs  max {:>8.1} µs  p99|err| {:>6.1} µs  misses {} ({:.3} %)  skipped {}",
         work_fraction * 100.0,
         s.ticks,
         s.p50_us,
@@ -44,7 +49,11 @@ fn main() {
         .unwrap_or(5.0);
     for rate in [1000, 4000] {
         for work in [0.0, 0.2] {
-            run(rate, seconds, work);
+            run(rate, seconds, work, None);
         }
+    }
+    // The spin margin's effect at 1 kHz (default: a quarter period, at most 200 µs).
+    for spin_us in [0, 50] {
+        run(1000, seconds, 0.2, Some(Duration::from_micros(spin_us)));
     }
 }
