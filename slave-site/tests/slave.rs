@@ -76,9 +76,12 @@ fn states_flow_echo_the_applied_sequence_and_sigint_finishes_the_recording() {
     assert_eq!(summary["watchdog_trips"], 0);
     let states_sent = summary["states_sent"].as_u64().unwrap();
     let applied = summary["commands_applied"].as_u64().unwrap();
+    // The test's publisher keeps going while the slave runs: compare with everything it had
+    // sent by the time the slave stopped, not with the count taken before the checks above.
+    let sent_by_stop = master.seq.load(std::sync::atomic::Ordering::Acquire);
     assert!(
-        applied > 300 && applied <= sent,
-        "applied {applied}, sent {sent}"
+        applied > 300 && applied <= sent_by_stop,
+        "applied {applied}, sent by the stop {sent_by_stop}"
     );
     // Every state published was received (loopback, TCP).
     let received = master.states().len() as u64;
