@@ -1,5 +1,5 @@
-//! `master-site`: not yet built (issue 5). It exits non-zero so nobody mistakes it for working.
+//! `master-site`: see the library ([`master_site`]) and `master-site --help`.
 
-fn main() -> anyhow::Result<()> {
-    anyhow::bail!("master-site is not implemented yet (see issue 5)")
+fn main() -> std::process::ExitCode {
+    master_site::cli::main()
 }

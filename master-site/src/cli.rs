@@ -1,0 +1,55 @@
+//! The command line: `master-site run | demo | report` (and the hidden `bench` and `pong` the
+//! benchmarks use). Exit status: 0 done, 1 run-time failure, 2 bad flag, config or scenario
+//! (the message names the field) — see `teleop_site::exit`.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use crate::cmd;
+
+/// The master site of a teleop session: runs the controller beside the master device and
+/// closes the force-reflecting loop with `slave-site` over Zenoh.
+#[derive(Parser, Debug)]
+#[command(name = "master-site", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run the master site: controller, simulated master device and operator, Zenoh loop.
+    Run(Box<cmd::run::RunArgs>),
+    /// Design (or load a cached) controller, start slave-site (and the link emulator for a
+    /// delay), run a scenario, stop everything, write recordings, report and plots.
+    Demo(cmd::demo::DemoArgs),
+    /// Recompute the report and plots of a run from its recordings.
+    Report(cmd::report::ReportArgs),
+    /// Benchmarks of the runtime (loop period, round trip against a plain Zenoh ping/pong).
+    #[command(hide = true)]
+    Bench(cmd::bench::BenchArgs),
+    /// Echo ping payloads back (the far end of the bench's plain Zenoh ping/pong).
+    #[command(hide = true)]
+    Pong(cmd::bench::PongArgs),
+}
+
+/// Parses the command line and runs it; the whole of `main`.
+pub fn main() -> ExitCode {
+    // clap prints help and version (status 0) and flag errors (status 2) itself.
+    let cli = Cli::parse();
+    teleop_site::exit::main(|| run(cli))
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Run(args) => cmd::run::main(&args),
+        Command::Demo(args) => cmd::demo::main(&args),
+        Command::Report(args) => cmd::report::main(&args),
+        Command::Bench(args) => cmd::bench::main(&args),
+        Command::Pong(args) => cmd::bench::pong(&args),
+    }
+}

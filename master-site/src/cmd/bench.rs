@@ -1,0 +1,217 @@
+//! The hidden `bench` and `pong` subcommands: the runtime benchmarks of issue 5, side by side
+//! in one run (`cargo build --release -p master-site -p slave-site` first, then
+//! `target/release/master-site bench`).
+//!
+//! 1. The networked loop (H∞ kappa1, free-then-wall, both sites on loopback) at 1 kHz with
+//!    recording on, at 1 kHz with recording off (both sites), and at 4 kHz with recording on:
+//!    loop period p50/p99/max, |period − Ts| p99, deadline misses, round-trip time.
+//! 2. A plain Zenoh ping/pong over the same configuration and transport (TCP loopback, the
+//!    control QoS profile, a payload the size of a one-axis `SlaveCommand`), paced at 1 kHz,
+//!    against the loop's round trip less the slave's dwell (command receipt to the state
+//!    echoing it, from the slave's recording) — the dwell waits for the slave's tick and is
+//!    no transport cost.
+//!
+//! Prints a JSON object of the numbers and a Markdown table.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use clap::Args;
+use serde_json::json;
+use teleop_protocol::{qos, CdrMessage, SessionName, SlaveCommand, Axes, CommandMode};
+use teleop_site::zenoh::Wait;
+use teleop_site::{session, CommonArgs, Shutdown};
+
+use crate::controller::ControllerKind;
+use crate::demo::children::{free_port, Running};
+use crate::demo::pair::{run_pair, PairConfig};
+use crate::report;
+use crate::stats::exact_quantiles;
+
+/// Flags of `master-site bench`.
+#[derive(Args, Clone, Debug)]
+pub struct BenchArgs {
+    /// Scenario seconds per loop run.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    pub seconds: f64,
+    /// Pings of the plain Zenoh ping/pong.
+    #[arg(long, value_name = "N", default_value_t = 5000)]
+    pub pings: usize,
+    /// Working directory (recordings, controller cache).
+    #[arg(long, value_name = "DIR", default_value = "target/bench-out")]
+    pub out: PathBuf,
+}
+
+/// Flags of `master-site pong`.
+#[derive(Args, Clone, Debug)]
+pub struct PongArgs {
+    /// Session, endpoints.
+    #[command(flatten)]
+    pub common: CommonArgs,
+}
+
+fn ping_key(s: &SessionName) -> String {
+    format!("teleop/{s}/bench/ping")
+}
+
+fn pong_key(s: &SessionName) -> String {
+    format!("teleop/{s}/bench/pong")
+}
+
+/// `master-site pong`: republishes every ping payload on the pong key until stopped.
+pub fn pong(args: &PongArgs) -> Result<()> {
+    let shutdown = Shutdown::install()?;
+    let z = session::open(&args.common)?;
+    let publisher = teleop_site::qos::apply(z.declare_publisher(pong_key(&args.common.session)), qos::CONTROL)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the pong publisher: {e}"))?;
+    let _sub = z
+        .declare_subscriber(ping_key(&args.common.session))
+        .callback(move |sample| {
+            let _ = publisher.put(sample.payload().clone()).wait();
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the ping subscriber: {e}"))?;
+    while !shutdown.requested() {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    Ok(())
+}
+
+/// Plain ping/pong: `n` pings paced at 1 kHz, each waiting (spinning) for its pong; RTT µs.
+fn ping_pong(n: usize, out: &std::path::Path) -> Result<Vec<f64>> {
+    let session = SessionName::new(&format!("bench-pp-{}", std::process::id()))?;
+    let port = free_port()?;
+    let exe = std::env::current_exe()?;
+    let pong_args = vec![
+        "pong".to_owned(),
+        "--session".to_owned(),
+        session.to_string(),
+        "--listen".to_owned(),
+        format!("tcp/127.0.0.1:{port}"),
+    ];
+    let _ = out;
+    let pong = Running::spawn("pong", &exe, &pong_args)?;
+    let mut common = CommonArgs::new(session);
+    common.connect = vec![format!("tcp/127.0.0.1:{port}")];
+    let z = session::open(&common)?;
+    let last = Arc::new(AtomicU64::new(0));
+    let seen = Arc::clone(&last);
+    let _sub = z
+        .declare_subscriber(pong_key(&session))
+        .callback(move |sample| {
+            let b = sample.payload().to_bytes();
+            if let Ok(cmd) = SlaveCommand::decode(&b) {
+                seen.store(cmd.seq, Ordering::Release);
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the pong subscriber: {e}"))?;
+    let publisher = teleop_site::qos::apply(z.declare_publisher(ping_key(&session)), qos::CONTROL)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring the ping publisher: {e}"))?;
+    let mut buf = Vec::with_capacity(teleop_protocol::MAX_ENCODED_LEN);
+    let mut rtts = Vec::with_capacity(n);
+    let warmup = 200;
+    let start = Instant::now();
+    for k in 0..(n + warmup) as u64 {
+        let seq = k + 1;
+        let cmd = SlaveCommand { session, seq, send_time_ns: 0, mode: CommandMode::Engage, f_sa: Axes::zeros(1)? };
+        cmd.encode_into(&mut buf);
+        let t0 = Instant::now();
+        publisher.put(buf.as_slice()).wait().map_err(|e| anyhow::anyhow!("ping: {e}"))?;
+        let deadline = t0 + Duration::from_millis(100);
+        while last.load(Ordering::Acquire) < seq && Instant::now() < deadline {
+            std::hint::spin_loop();
+        }
+        if last.load(Ordering::Acquire) >= seq && k >= warmup as u64 {
+            rtts.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+        // Pace at 1 kHz like the loop (the first pongs wait for the link to come up).
+        let next = start + Duration::from_millis(k + 1);
+        if let Some(d) = next.checked_duration_since(Instant::now()) {
+            std::thread::sleep(d);
+        }
+    }
+    drop(pong.stop(Duration::from_secs(2))?);
+    Ok(rtts)
+}
+
+fn loop_run(args: &BenchArgs, name: &str, ts_s: f64, record: bool, shutdown: &Shutdown) -> Result<serde_json::Value> {
+    eprintln!("bench: loop {name} ({} s)…", args.seconds);
+    let c = PairConfig {
+        out: args.out.clone(),
+        stem: format!("{name}-"),
+        session: format!("bench-{name}-{}", std::process::id()),
+        ts_s,
+        duration_s: args.seconds,
+        delay_ms: 0.0,
+        scenario: teleop_synth::sim::Scenario::free_then_wall(),
+        controller_kind: ControllerKind::Hinf,
+        preset: ("kappa1".into(), 0),
+        record,
+        quiet: true,
+    };
+    let r = run_pair(&c, shutdown)?;
+    let m = &r.master.run;
+    let ts_us = ts_s * 1e6;
+    let mut v = json!({
+        "ts_us": ts_us,
+        "recording": record,
+        "ticks": m.ticks,
+        "loop_period_us": m.loop_period_us,
+        "deadline_misses": m.deadline_misses,
+        "deadline_miss_fraction": m.deadline_misses as f64 / m.ticks.max(1) as f64,
+        "rtt_ms": m.rtt_ms,
+    });
+    if let (Some(mm), Some(sm)) = (&r.master_mcap, &r.slave_mcap) {
+        let (rep, _) = report::write_report(mm, Some(sm), &args.out.join(format!("{name}-report")))?;
+        v["period_error_p99_us"] = json!(period_error_p99_us(mm, ts_us)?);
+        v["transport_rtt_ms"] = json!(rep.transport_rtt_ms);
+        v["slave_dwell_us"] = json!(rep.slave.map(|s| s.dwell_us));
+    }
+    Ok(v)
+}
+
+/// p99 of |period − Ts| from the master's recorded tick times, µs.
+fn period_error_p99_us(master: &std::path::Path, ts_us: f64) -> Result<f64> {
+    let m = report::MasterData::from_recording(&report::read_recording(master)?);
+    let err: Vec<f64> = m
+        .ticks
+        .windows(2)
+        .map(|w| (w[1].msg.master_time_ns.saturating_sub(w[0].msg.master_time_ns) as f64 * 1e-3 - ts_us).abs())
+        .collect();
+    Ok(exact_quantiles(&err).p99)
+}
+
+/// `master-site bench`.
+pub fn main(args: &BenchArgs) -> Result<()> {
+    let shutdown = Shutdown::install()?;
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let on_1k = loop_run(args, "1khz-rec", 1e-3, true, &shutdown)?;
+    let off_1k = loop_run(args, "1khz-norec", 1e-3, false, &shutdown)?;
+    let on_4k = loop_run(args, "4khz-rec", 2.5e-4, true, &shutdown)?;
+    eprintln!("bench: plain Zenoh ping/pong ({} pings)…", args.pings);
+    let pp = exact_quantiles(&ping_pong(args.pings, &args.out)?);
+    let p = |v: &serde_json::Value, k: &str, q: &str| v[k][q].as_f64().unwrap_or(f64::NAN);
+    let transport_p50_us = p(&on_1k, "transport_rtt_ms", "p50") * 1e3;
+    let loop_p50_us = p(&on_1k, "rtt_ms", "p50") * 1e3;
+    let jitter_on = p(&on_1k, "period_error_p99_us", "");
+    let result = json!({
+        "loop_1khz_recording": on_1k,
+        "loop_1khz_no_recording": off_1k,
+        "loop_4khz_recording": on_4k,
+        "ping_pong_us": pp,
+        "ratios": {
+            "transport_rtt_p50_over_ping_pong_p50": transport_p50_us / pp.p50,
+            "loop_rtt_p50_over_ping_pong_p50": loop_p50_us / pp.p50,
+            "period_p99_recording_on_over_off": p(&on_1k, "loop_period_us", "p99") / p(&off_1k, "loop_period_us", "p99"),
+        },
+    });
+    let _ = jitter_on;
+    println!("{}", serde_json::to_string_pretty(&result)?);
+    Ok(())
+}

@@ -1,0 +1,101 @@
+//! `master-site demo`: the README's first command. Designs (or loads the cached) controller
+//! for the delay, starts `slave-site` — and the link emulator `linkem` between the two sites'
+//! Zenoh endpoints when a delay is asked for — runs the scenario with the master loop in this
+//! process, stops every child cleanly, then writes `report.json` and the plots from the two
+//! recordings and prints a short summary.
+//!
+//! Topology (loopback): the slave listens on one port; without delay the master connects to
+//! it, with delay `linkem` listens on a second port, forwards to the slave's with the delay
+//! each way, and the master connects to `linkem`.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use teleop_site::{Shutdown, SiteError};
+
+use crate::controller::ControllerKind;
+use crate::demo::pair::{run_pair, PairConfig};
+use crate::demo::{preset_for_delay, scenario};
+use crate::report;
+
+/// Flags of `master-site demo`.
+#[derive(Args, Clone, Debug)]
+pub struct DemoArgs {
+    /// Scenario time to run, s.
+    #[arg(long, value_name = "S", default_value_t = 6.0)]
+    pub duration_s: f64,
+
+    /// One-way delay to emulate between the sites (and design for), ms.
+    #[arg(long, value_name = "D", default_value_t = 0.0)]
+    pub delay_ms: f64,
+
+    /// Scenario: free-then-wall (free motion, then a push into a stiff wall), free, or a
+    /// scenario TOML file.
+    #[arg(long, value_name = "NAME", default_value = "free-then-wall")]
+    pub scenario: String,
+
+    /// Output directory (recordings, report, plots, the controller cache).
+    #[arg(long, value_name = "DIR", default_value = "demo-out")]
+    pub out: PathBuf,
+
+    /// Control law (the baselines run on the same runtime).
+    #[arg(long, value_enum, default_value_t = ControllerKind::Hinf)]
+    pub controller_kind: ControllerKind,
+
+    /// Control period, s.
+    #[arg(long = "ts", value_name = "SECS", default_value_t = 0.001)]
+    pub ts_s: f64,
+
+    /// No status line once a second.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// `master-site demo`.
+pub fn main(args: &DemoArgs) -> Result<()> {
+    for (flag, v) in [("--duration-s", args.duration_s), ("--delay-ms", args.delay_ms)] {
+        if !v.is_finite() || v < 0.0 || (flag == "--duration-s" && v == 0.0) {
+            return Err(SiteError::config(flag, format!("must be finite and {}, got {v}", if flag == "--delay-ms" { "≥ 0" } else { "> 0" })).into());
+        }
+    }
+    let shutdown = Shutdown::install()?;
+    let (preset, pade) = preset_for_delay(args.delay_ms);
+    let config = PairConfig {
+        out: args.out.clone(),
+        stem: String::new(),
+        session: format!("demo-{}", std::process::id()),
+        ts_s: args.ts_s,
+        duration_s: args.duration_s,
+        delay_ms: args.delay_ms,
+        scenario: scenario(&args.scenario)?,
+        controller_kind: args.controller_kind,
+        preset: (preset.to_owned(), pade),
+        record: true,
+        quiet: args.quiet,
+    };
+    eprintln!(
+        "demo: {} s of {} with {:?}, {} ms one-way delay, output in {}",
+        args.duration_s,
+        args.scenario,
+        args.controller_kind,
+        args.delay_ms,
+        args.out.display()
+    );
+    let run = run_pair(&config, &shutdown)?;
+    let (Some(master_mcap), Some(slave_mcap)) = (&run.master_mcap, &run.slave_mcap) else {
+        anyhow::bail!("internal: the demo records both sites");
+    };
+    let (rep, files) = report::write_report(master_mcap, Some(slave_mcap), &args.out)?;
+    let summaries = serde_json::json!({
+        "master": run.master,
+        "slave": run.slave,
+        "slave_exit_status": run.slave_status,
+        "slave_killed": run.slave_killed,
+    });
+    let path = args.out.join("run-summaries.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&summaries)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    println!("{}", report::human(&rep, &args.out, &files));
+    Ok(())
+}

@@ -1,0 +1,350 @@
+//! `master-site run`: the master site of a session.
+//!
+//! Loads the scenario (operator, master device; default the built-in free-then-wall) and the
+//! controller (a file, or a design from a preset), opens the Zenoh session, starts recording,
+//! runs [`MasterLoop`] until the scenario's end or Ctrl-C, finishes the recording and prints a
+//! JSON summary on stdout.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use serde::Serialize;
+use teleop_protocol::controller_file::ControllerFile;
+use teleop_protocol::recorder::{Recorder, RecorderConfig, RecorderStats, RecordingMetadata};
+use teleop_site::{session, CommonArgs, Shutdown, SiteError};
+use teleop_synth::sim::Scenario;
+
+use crate::controller::{self, ControllerInfo, ControllerKind, PdGains};
+use crate::design_source::{self, DesignRequest};
+use crate::device::SimMaster;
+use crate::io::MasterIo;
+use crate::master_loop::{LoopConfig, LoopSummary, MasterLoop};
+use crate::safety::SafetyConfig;
+
+/// Flags of `master-site run`.
+#[derive(Args, Clone, Debug)]
+pub struct RunArgs {
+    /// Session, endpoints, axes, period and recording.
+    #[command(flatten)]
+    pub common: CommonArgs,
+
+    /// Controller file (TOML, as written by teleop-synth).
+    #[arg(long, value_name = "FILE", conflicts_with = "preset")]
+    pub controller: Option<PathBuf>,
+
+    /// Design the controller at start-up from this plant preset (kappa1 … kappa5).
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
+
+    /// One-way network delay the preset design accounts for, ms (0: none).
+    #[arg(long, value_name = "D", default_value_t = 0.0, requires = "preset")]
+    pub delay_ms: f64,
+
+    /// Padé order of that delay in the design.
+    #[arg(long, value_name = "N", default_value_t = 2)]
+    pub pade_order: usize,
+
+    /// Keep preset designs in this directory, keyed by content (default: design every time).
+    #[arg(long, value_name = "DIR")]
+    pub cache_dir: Option<PathBuf>,
+
+    /// Control law: the H∞ controller, or a baseline on the same runtime (the ideal law of
+    /// eq. 5, or position-position PD).
+    #[arg(long, value_enum, default_value_t = ControllerKind::Hinf)]
+    pub controller_kind: ControllerKind,
+
+    /// Scenario TOML (operator and master device; see teleop_synth::sim::scenario). Default:
+    /// the built-in free motion then stiff wall.
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+
+    /// A slave state older than this is stale: force feedback fades out, ms.
+    #[arg(long, value_name = "MS", default_value_t = 50.0)]
+    pub stale_ms: f64,
+
+    /// Force feedback fades to zero over this long, ms.
+    #[arg(long, value_name = "MS", default_value_t = 100.0)]
+    pub fade_ms: f64,
+
+    /// Fresh states needed before (re-)engaging, ms.
+    #[arg(long, value_name = "MS", default_value_t = 20.0)]
+    pub rearm_ms: f64,
+
+    /// Magnitude limit of both actuator forces, N (the scenario's force_limit_n if lower).
+    #[arg(long, value_name = "N", default_value_t = 50.0)]
+    pub force_limit_n: f64,
+
+    /// Rate limit of both actuator forces, N/s.
+    #[arg(long, value_name = "N_PER_S", default_value_t = 20_000.0)]
+    pub rate_limit_n_per_s: f64,
+
+    /// Scenario time to run after the first engage, s ("inf": until Ctrl-C). Default: the
+    /// scenario's duration_s.
+    #[arg(long, value_name = "S")]
+    pub duration_s: Option<f64>,
+
+    /// Give up if the slave has not engaged within this long, s.
+    #[arg(long, value_name = "S", default_value_t = 15.0)]
+    pub engage_wait_s: f64,
+
+    /// PD baseline: stiffness on the slave-side position error, N/m.
+    #[arg(long, value_name = "N_PER_M", default_value_t = PdGains::default().kp_n_per_m)]
+    pub pd_kp: f64,
+
+    /// PD baseline: damping, N·s/m.
+    #[arg(long, value_name = "N_S_PER_M", default_value_t = PdGains::default().kd_n_s_per_m)]
+    pub pd_kd: f64,
+
+    /// No status line once a second on stderr.
+    #[arg(long)]
+    pub quiet: bool,
+
+    /// Extra KEY=VALUE for the recording's metadata (repeatable; the demo notes the link).
+    #[arg(long, value_name = "KEY=VALUE", hide = true)]
+    pub meta: Vec<String>,
+
+    /// Also write the JSON summary to this file.
+    #[arg(long, value_name = "FILE")]
+    pub summary: Option<PathBuf>,
+}
+
+/// The JSON summary printed at exit.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunSummary {
+    /// `master`.
+    pub site: String,
+    /// Session name.
+    pub session: String,
+    /// The controller.
+    pub controller: ControllerInfo,
+    /// The loop's counts.
+    #[serde(flatten)]
+    pub run: LoopSummary,
+    /// Records written and dropped by the recorder (`None` without `--record`).
+    pub recorder: Option<RecorderCounts>,
+}
+
+/// Recorder counts, for the summary.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct RecorderCounts {
+    /// Records written.
+    pub written: u64,
+    /// Records dropped (queue full).
+    pub dropped: u64,
+}
+
+impl From<RecorderStats> for RecorderCounts {
+    fn from(s: RecorderStats) -> Self {
+        Self {
+            written: s.written,
+            dropped: s.dropped,
+        }
+    }
+}
+
+fn config_err(field: &str, message: impl Into<String>) -> anyhow::Error {
+    SiteError::config(field, message).into()
+}
+
+fn positive(field: &str, v: f64) -> Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(config_err(field, format!("must be finite and > 0, got {v}")))
+    }
+}
+
+/// Reads and validates the scenario; errors are usage errors naming the field.
+pub fn load_scenario(path: Option<&PathBuf>) -> Result<Scenario> {
+    let Some(path) = path else {
+        return Ok(Scenario::free_then_wall());
+    };
+    let flag = format!("--scenario {}", path.display());
+    let text = std::fs::read_to_string(path).map_err(|e| config_err(&flag, e.to_string()))?;
+    Scenario::from_toml_str(&text).map_err(|e| config_err(&flag, e.to_string()))
+}
+
+fn controller_file(args: &RunArgs) -> Result<Option<ControllerFile>> {
+    if let Some(path) = &args.controller {
+        return design_source::load(path).map(Some);
+    }
+    let Some(preset) = &args.preset else {
+        return Ok(None);
+    };
+    if !(args.delay_ms.is_finite() && args.delay_ms >= 0.0) {
+        return Err(config_err("--delay-ms", format!("must be ≥ 0, got {}", args.delay_ms)));
+    }
+    if args.delay_ms > 0.0 && args.pade_order == 0 {
+        return Err(config_err("--pade-order", "a delay needs a Padé order ≥ 1"));
+    }
+    let req = DesignRequest {
+        preset: preset.clone(),
+        ts_s: args.common.ts_s,
+        delay_s: args.delay_ms * 1e-3,
+        pade_order: args.pade_order,
+    };
+    design_source::cached_design(&req, args.cache_dir.as_deref()).map(Some)
+}
+
+fn host_name() -> String {
+    std::fs::read_to_string("/etc/hostname")
+        .map(|s| s.trim().to_owned())
+        .ok()
+        .filter(|s| !s.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+fn metadata(args: &RunArgs, info: &ControllerInfo, scenario: &Scenario) -> RecordingMetadata {
+    let mut extra = BTreeMap::new();
+    extra.insert("site".into(), MasterIo::SITE.into());
+    extra.insert("n_p".into(), info.n_p.to_string());
+    extra.insert("n_f".into(), info.n_f.to_string());
+    extra.insert("controller".into(), info.name.clone());
+    extra.insert("controller_kind".into(), format!("{:?}", info.kind).to_lowercase());
+    extra.insert("ts_s".into(), args.common.ts_s.to_string());
+    extra.insert("axes".into(), args.common.axes.to_string());
+    extra.insert("scenario".into(), toml::to_string(scenario).unwrap_or_default());
+    for kv in &args.meta {
+        let (k, v) = kv.split_once('=').unwrap_or((kv.as_str(), ""));
+        extra.insert(k.to_owned(), v.to_owned());
+    }
+    RecordingMetadata {
+        controller_hash: info.content_hash.clone(),
+        configuration: std::env::args().collect::<Vec<_>>().join(" "),
+        host: host_name(),
+        versions: concat!("master-site ", env!("CARGO_PKG_VERSION")).into(),
+        extra,
+    }
+}
+
+/// A validated loop configuration from the flags.
+fn loop_config(args: &RunArgs, scenario: &Scenario) -> Result<LoopConfig> {
+    let ms = |field: &str, v: f64| positive(field, v).map(|v| (v * 1e6) as u64);
+    let ts_s = args.common.ts_s;
+    let stale_ns = ms("--stale-ms", args.stale_ms)?;
+    let fade_ns = ms("--fade-ms", args.fade_ms)?;
+    let rearm_ns = ms("--rearm-ms", args.rearm_ms)?;
+    let mut force_limit_n = positive("--force-limit-n", args.force_limit_n)?;
+    if let Some(l) = scenario.force_limit_n {
+        force_limit_n = force_limit_n.min(l);
+    }
+    let duration_s = match args.duration_s {
+        None => Some(scenario.duration_s),
+        Some(d) if d == f64::INFINITY => None,
+        Some(d) => Some(positive("--duration-s", d)?),
+    };
+    Ok(LoopConfig {
+        session: args.common.session,
+        period: args.common.period(),
+        safety: SafetyConfig {
+            stale_ns,
+            fade_ns,
+            rearm_ticks: (rearm_ns as f64 / (ts_s * 1e9)).ceil() as u32,
+            // The engage travels one way and the state back: twice the stale limit is ample.
+            engage_timeout_ns: 2 * stale_ns,
+        },
+        force_limit_n,
+        rate_limit_n_per_s: positive("--rate-limit-n-per-s", args.rate_limit_n_per_s)?,
+        duration_s,
+        engage_wait: Duration::from_secs_f64(positive("--engage-wait-s", args.engage_wait_s)?),
+        status_every: (!args.quiet).then_some(Duration::from_secs(1)),
+        stop_ticks: 20,
+    })
+}
+
+/// Runs the master site until the scenario ends or `shutdown` is requested.
+pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
+    args.common.validate()?;
+    let scenario = load_scenario(args.scenario.as_ref())?;
+    let cfg = loop_config(args, &scenario)?;
+    let file = controller_file(args)?;
+    let pd = PdGains {
+        kp_n_per_m: positive("--pd-kp", args.pd_kp)?,
+        kd_n_s_per_m: args.pd_kd.max(0.0),
+        ..PdGains::default()
+    };
+    let axes = args.common.axes;
+    let (mut bank, note) = controller::build(
+        args.controller_kind,
+        file.as_ref(),
+        &scenario,
+        axes,
+        args.common.ts_s,
+        pd,
+    )
+    .map_err(|e| config_err("--controller", format!("{e:#}")))?;
+    if let Some(n) = note {
+        eprintln!("master: {n}");
+    }
+    let info = bank.info().clone();
+    eprintln!(
+        "master: {} (order {}), session {}, {} axis(es), Ts = {} ms",
+        info.name,
+        info.order,
+        args.common.session,
+        axes,
+        args.common.ts_s * 1e3
+    );
+    let zsession = session::open(&args.common)?;
+    let recorder = match &args.common.record {
+        Some(path) => Some(
+            Recorder::create(
+                path,
+                &args.common.session,
+                &metadata(args, &info, &scenario),
+                RecorderConfig::default(),
+            )
+            .with_context(|| format!("--record {}", path.display()))?,
+        ),
+        None => None,
+    };
+    let mut io = MasterIo::declare(
+        &zsession,
+        &args.common.session,
+        axes,
+        recorder.as_ref().map(Recorder::handle),
+    )?;
+    let mut device = SimMaster::new(&scenario, axes, args.common.ts_s)?;
+    let result = MasterLoop::new(cfg, &mut io, &mut device, &mut bank, recorder.as_ref().map(Recorder::handle))
+        .and_then(|l| l.run(shutdown));
+    // Undeclare (the slave sees the token go) before finishing the file, whatever happened.
+    drop(io);
+    let rec_stats = recorder.map(Recorder::finish).transpose();
+    let _ = zsession.close().wait_close();
+    let run = result?;
+    let rec_stats = rec_stats.context("finishing the recording")?;
+    Ok(RunSummary {
+        site: MasterIo::SITE.into(),
+        session: args.common.session.to_string(),
+        controller: info,
+        run,
+        recorder: rec_stats.map(RecorderCounts::from),
+    })
+}
+
+/// `master-site run`.
+pub fn main(args: &RunArgs) -> Result<()> {
+    let shutdown = Shutdown::install()?;
+    let summary = execute(args, &shutdown)?;
+    let json = serde_json::to_string_pretty(&summary)?;
+    if let Some(path) = &args.summary {
+        std::fs::write(path, &json).with_context(|| format!("writing {}", path.display()))?;
+    }
+    println!("{json}");
+    Ok(())
+}
+
+/// Closing a Zenoh session with the sync API.
+trait WaitClose {
+    fn wait_close(self) -> Result<()>;
+}
+
+impl<T: teleop_site::zenoh::Wait<To = teleop_site::zenoh::Result<()>>> WaitClose for T {
+    fn wait_close(self) -> Result<()> {
+        self.wait().map_err(|e| anyhow::anyhow!("closing the Zenoh session: {e}"))
+    }
+}

@@ -1,0 +1,46 @@
+//! The demo's orchestration: child processes, built-in scenarios, the controller choice.
+
+pub mod children;
+pub mod pair;
+
+use anyhow::Result;
+use teleop_site::SiteError;
+use teleop_synth::sim::{Environment, Scenario};
+
+/// Built-in scenario names.
+pub const SCENARIOS: [&str; 2] = ["free-then-wall", "free"];
+
+/// A built-in scenario by name, or a scenario TOML file (a name ending in `.toml`).
+pub fn scenario(name: &str) -> Result<Scenario> {
+    if name.ends_with(".toml") {
+        return crate::cmd::run::load_scenario(Some(&name.into()));
+    }
+    match name {
+        "free-then-wall" => Ok(Scenario::free_then_wall()),
+        "free" => Ok(Scenario {
+            environment: Environment::Free,
+            ..Scenario::free_then_wall()
+        }),
+        _ => Err(SiteError::config(
+            "--scenario",
+            format!(
+                "unknown scenario \"{name}\" (built in: {}; or a path ending in .toml)",
+                SCENARIOS.join(", ")
+            ),
+        )
+        .into()),
+    }
+}
+
+/// The preset and Padé order the demo designs for a one-way delay of `delay_ms`.
+///
+/// Without delay: `kappa1`, the paper's design example. With delay: `kappa1` again with the
+/// delay in the plant through a second-order Padé approximant (see the report for the choice
+/// against `kappa5`).
+pub fn preset_for_delay(delay_ms: f64) -> (&'static str, usize) {
+    if delay_ms > 0.0 {
+        ("kappa1", 2)
+    } else {
+        ("kappa1", 0)
+    }
+}

@@ -1,0 +1,184 @@
+//! One networked run of both sites on loopback: `slave-site` as a child process (with the link
+//! emulator in between for a delay), the master loop in this process. Used by the demo and by
+//! the benchmarks.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use teleop_site::Shutdown;
+
+use super::children::{free_port, sibling_binary, Running};
+use crate::cmd::run::{execute, RunSummary};
+use crate::controller::ControllerKind;
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct PairConfig {
+    /// Directory for the scenario file, recordings and the controller cache.
+    pub out: PathBuf,
+    /// File name stem of this run's files (`<stem>master.mcap`, …; empty for the demo).
+    pub stem: String,
+    /// Session name.
+    pub session: String,
+    /// Control period of both sites, s.
+    pub ts_s: f64,
+    /// Scenario time to run, s.
+    pub duration_s: f64,
+    /// One-way delay to emulate and design for, ms.
+    pub delay_ms: f64,
+    /// The scenario (the slave reads its environment, the master its operator).
+    pub scenario: teleop_synth::sim::Scenario,
+    /// Control law.
+    pub controller_kind: ControllerKind,
+    /// Plant preset and Padé order of the H∞ design.
+    pub preset: (String, usize),
+    /// Record both sites.
+    pub record: bool,
+    /// No status lines.
+    pub quiet: bool,
+}
+
+/// What a run gave.
+#[derive(Debug)]
+pub struct PairOutcome {
+    /// The master's summary.
+    pub master: RunSummary,
+    /// The slave's JSON summary (its stdout), if it parsed.
+    pub slave: Option<serde_json::Value>,
+    /// The slave's exit status.
+    pub slave_status: Option<i32>,
+    /// Whether the slave had to be killed.
+    pub slave_killed: bool,
+    /// The master's recording, if recorded.
+    pub master_mcap: Option<PathBuf>,
+    /// The slave's recording, if recorded.
+    pub slave_mcap: Option<PathBuf>,
+    /// How the sites were linked.
+    pub link: String,
+}
+
+fn s(v: impl ToString) -> String {
+    v.to_string()
+}
+
+/// Starts the link emulator, or says clearly why the link is direct.
+fn start_link(delay_ms: f64, slave_port: u16) -> Result<(Option<Running>, u16, String)> {
+    if delay_ms <= 0.0 {
+        return Ok((None, slave_port, "direct".into()));
+    }
+    match sibling_binary("linkem", "cargo build --release -p teleop-tests --bin linkem") {
+        Ok(bin) => {
+            let port = free_port()?;
+            let a = vec![
+                s("--listen"),
+                format!("tcp/127.0.0.1:{port}"),
+                s("--target"),
+                format!("tcp/127.0.0.1:{slave_port}"),
+                s("--delay-ms"),
+                s(delay_ms),
+            ];
+            eprintln!("demo: link emulator on port {port} → slave port {slave_port}, {delay_ms} ms each way");
+            let link = format!("linkem, {delay_ms} ms each way");
+            Ok((Some(Running::spawn("linkem", &bin, &a)?), port, link))
+        }
+        Err(e) => {
+            eprintln!(
+                "demo: WARNING: the delay is NOT emulated: {e:#}. Running a direct link; the \
+                 controller is still designed for {delay_ms} ms."
+            );
+            Ok((None, slave_port, "direct (delay NOT emulated: linkem missing)".into()))
+        }
+    }
+}
+
+fn master_argv(c: &PairConfig, port: u16, scenario: &std::path::Path, mcap: Option<&PathBuf>, link: &str) -> Vec<String> {
+    let mut v = vec![
+        s("master-site"),
+        s("run"),
+        s("--session"),
+        c.session.clone(),
+        s("--connect"),
+        format!("tcp/127.0.0.1:{port}"),
+        s("--ts"),
+        s(c.ts_s),
+        s("--scenario"),
+        s(scenario.display()),
+        s("--duration-s"),
+        s(c.duration_s),
+        s("--controller-kind"),
+        s(format!("{:?}", c.controller_kind).to_lowercase()),
+        s("--meta"),
+        format!("link={link}"),
+    ];
+    if c.controller_kind == ControllerKind::Hinf {
+        v.extend([s("--preset"), c.preset.0.clone(), s("--cache-dir"), s(c.out.join("cache").display())]);
+        if c.delay_ms > 0.0 {
+            v.extend([s("--delay-ms"), s(c.delay_ms), s("--pade-order"), s(c.preset.1)]);
+        }
+    }
+    if let Some(m) = mcap {
+        v.extend([s("--record"), s(m.display())]);
+    }
+    if c.quiet {
+        v.push(s("--quiet"));
+    }
+    v
+}
+
+/// Runs both sites once; stops every child whatever happens.
+pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
+    std::fs::create_dir_all(&c.out).with_context(|| format!("creating {}", c.out.display()))?;
+    let mut slave_scenario = c.scenario.clone();
+    slave_scenario.duration_s = c.duration_s.max(c.scenario.duration_s);
+    let scenario_path = c.out.join(format!("{}scenario.toml", c.stem));
+    std::fs::write(&scenario_path, toml::to_string(&slave_scenario)?)
+        .with_context(|| format!("writing {}", scenario_path.display()))?;
+    let slave_bin = sibling_binary("slave-site", "cargo build --release -p slave-site")?;
+    let master_mcap = c.record.then(|| c.out.join(format!("{}master.mcap", c.stem)));
+    let slave_mcap = c.record.then(|| c.out.join(format!("{}slave.mcap", c.stem)));
+
+    let slave_port = free_port()?;
+    let mut slave_args = vec![
+        s("--session"),
+        c.session.clone(),
+        s("--listen"),
+        format!("tcp/127.0.0.1:{slave_port}"),
+        s("--ts"),
+        s(c.ts_s),
+        s("--scenario"),
+        s(scenario_path.display()),
+    ];
+    if let Some(m) = &slave_mcap {
+        slave_args.extend([s("--record"), s(m.display())]);
+    }
+    let slave = Running::spawn("slave-site", &slave_bin, &slave_args)?;
+    let (link, master_port, link_note) = start_link(c.delay_ms, slave_port)?;
+    let argv = master_argv(c, master_port, &scenario_path, master_mcap.as_ref(), &link_note);
+    let outcome = <crate::cli::Cli as clap::Parser>::try_parse_from(&argv)
+        .map_err(anyhow::Error::from)
+        .and_then(|cli| match cli.command {
+            crate::cli::Command::Run(a) => execute(&a, shutdown),
+            _ => anyhow::bail!("internal: the master's command line did not parse as `run`"),
+        });
+    // Stop the children whatever the master's outcome; the link last (the slave's final
+    // states still cross it).
+    let slave_end = slave.stop(Duration::from_secs(5));
+    if let Some(l) = link {
+        let _ = l.stop(Duration::from_secs(2));
+    }
+    let master = outcome?;
+    let slave_end = slave_end?;
+    if slave_end.killed {
+        eprintln!("demo: slave-site did not stop within 5 s of SIGINT and was killed");
+    }
+    Ok(PairOutcome {
+        master,
+        slave: serde_json::from_str(slave_end.stdout.trim()).ok(),
+        slave_status: slave_end.status.code(),
+        slave_killed: slave_end.killed,
+        master_mcap,
+        slave_mcap,
+        link: link_note,
+    })
+}

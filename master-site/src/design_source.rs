@@ -1,0 +1,165 @@
+//! Where the H∞ controller comes from: a controller file (`--controller FILE`), or a design
+//! from a plant preset at start-up (`--preset NAME`, optionally for a one-way delay with a Padé
+//! approximant), through `teleop_synth::design::design`. Designs are cached by content: the key
+//! hashes the preset's TOML text, the period, the delay and Padé order and the synth version,
+//! so a changed preset or option never loads a stale controller.
+
+use std::path::{Path, PathBuf};
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, Result};
+use sha2::{Digest, Sha256};
+use teleop_protocol::controller_file::{ControllerFile, Provenance, StateSpaceMatrices, FORMAT_VERSION};
+use teleop_site::SiteError;
+use teleop_synth::design::{design, Design, DesignOptions};
+use teleop_synth::plant::{preset_toml, PlantConfig};
+use teleop_synth::StateSpace;
+
+/// What to design.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DesignRequest {
+    /// Plant preset name (`kappa1` … `kappa5`).
+    pub preset: String,
+    /// Control period, s.
+    pub ts_s: f64,
+    /// One-way delay designed for, s (0: none).
+    pub delay_s: f64,
+    /// Padé order of the delay (ignored without delay).
+    pub pade_order: usize,
+}
+
+/// Loads a controller file; its errors name the field and are usage errors (exit status 2).
+pub fn load(path: &Path) -> Result<ControllerFile> {
+    ControllerFile::load(path).map_err(|e| {
+        SiteError::config(format!("--controller {}", path.display()), e.to_string()).into()
+    })
+}
+
+fn rows<T: teleop_synth::TimeDomain>(sys: &StateSpace<T>) -> StateSpaceMatrices {
+    let m = |x: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
+        (0..x.nrows()).map(|i| x.row(i).iter().copied().collect()).collect()
+    };
+    StateSpaceMatrices {
+        a: m(sys.a()),
+        b: m(sys.b()),
+        c: m(sys.c()),
+        d: m(sys.d()),
+    }
+}
+
+/// The controller file of a design (sealed with its content hash).
+pub fn controller_file(d: &Design, req: &DesignRequest) -> Result<ControllerFile> {
+    let created_unix_s = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |t| t.as_secs());
+    let delay = req.delay_s > 0.0;
+    let mut file = ControllerFile {
+        format_version: FORMAT_VERSION,
+        content_hash: String::new(),
+        ts_s: req.ts_s,
+        gamma: d.gamma,
+        beta: d.beta.beta,
+        design_delay_s: if delay { req.delay_s } else { 0.0 },
+        pade_order: if delay { u32::try_from(req.pade_order)? } else { 0 },
+        n_p: d.plant.n_p,
+        n_f: d.plant.n_f,
+        axes: 1,
+        inputs: d.plant.y_names.clone(),
+        outputs: d.plant.u_names.clone(),
+        provenance: Provenance {
+            source: format!("preset:{}", req.preset),
+            tool_version: concat!("master-site ", env!("CARGO_PKG_VERSION")).to_owned(),
+            created_unix_s,
+        },
+        continuous: rows(&d.controller),
+        discrete: rows(&d.discrete),
+    };
+    file.seal()?;
+    Ok(file)
+}
+
+/// Designs `req` now (seconds to tens of seconds: the β iteration runs many γ searches).
+pub fn design_now(req: &DesignRequest) -> Result<ControllerFile> {
+    let config = PlantConfig::preset(&req.preset)
+        .map_err(|e| SiteError::config("--preset", e.to_string()))?;
+    let opts = DesignOptions {
+        ts_s: req.ts_s,
+        delay_override: (req.delay_s > 0.0).then_some((req.delay_s, req.pade_order)),
+        ..DesignOptions::default()
+    };
+    let t0 = Instant::now();
+    let _ticker = crate::progress::Heartbeat::start(format!("designing {}", req.preset));
+    let d = design(&config, &opts)
+        .with_context(|| format!("designing the H∞ controller of preset {}", req.preset))?;
+    eprintln!(
+        "master: designed {} (delay {} ms, Padé {}): β = {:.4}, γ = {:.4}, order {}, in {:.1} s",
+        req.preset,
+        req.delay_s * 1e3,
+        req.pade_order,
+        d.beta.beta,
+        d.gamma,
+        d.controller.nstates(),
+        t0.elapsed().as_secs_f64()
+    );
+    controller_file(&d, req)
+}
+
+/// The cache key of `req`: hex SHA-256 (first 16 digits) of everything the design depends on.
+pub fn cache_key(req: &DesignRequest) -> Result<String> {
+    let text = preset_toml(&req.preset).ok_or_else(|| {
+        SiteError::config(
+            "--preset",
+            format!(
+                "unknown preset \"{}\" (known: {})",
+                req.preset,
+                teleop_synth::plant::preset_names().join(", ")
+            ),
+        )
+    })?;
+    let mut h = Sha256::new();
+    h.update(b"master-site design cache v1\0");
+    h.update(text.as_bytes());
+    h.update(req.ts_s.to_bits().to_le_bytes());
+    h.update(req.delay_s.to_bits().to_le_bytes());
+    h.update((req.pade_order as u64).to_le_bytes());
+    h.update(concat!("teleop-synth ", env!("CARGO_PKG_VERSION")).as_bytes());
+    let digest = h.finalize();
+    Ok(digest.iter().take(8).map(|b| format!("{b:02x}")).collect())
+}
+
+/// The cached file of `req` in `dir`.
+pub fn cache_path(dir: &Path, req: &DesignRequest) -> Result<PathBuf> {
+    Ok(dir.join(format!("controller-{}-{}.toml", req.preset, cache_key(req)?)))
+}
+
+/// The controller of `req`: from `cache_dir` when a file for the same key is there and
+/// loads (its content hash checks), else designed now and saved there.
+pub fn cached_design(req: &DesignRequest, cache_dir: Option<&Path>) -> Result<ControllerFile> {
+    let Some(dir) = cache_dir else {
+        return design_now(req);
+    };
+    let path = cache_path(dir, req)?;
+    if path.exists() {
+        match ControllerFile::load(&path) {
+            Ok(f) => {
+                eprintln!("master: using cached controller {}", path.display());
+                return Ok(f);
+            }
+            Err(e) => eprintln!(
+                "master: cached controller {} unusable ({e}); designing again",
+                path.display()
+            ),
+        }
+    }
+    eprintln!(
+        "master: designing the controller for preset {} (delay {} ms), once; cached in {}",
+        req.preset,
+        req.delay_s * 1e3,
+        dir.display()
+    );
+    let file = design_now(req)?;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    file.save(&path)
+        .with_context(|| format!("saving the controller to {}", path.display()))?;
+    Ok(file)
+}

@@ -1,0 +1,229 @@
+//! The master's Zenoh side: publishers of commands, master states and events; the subscriber
+//! of slave states, whose callback validates each state and stores it in a
+//! [`LatestSlot`](teleop_site::LatestSlot) with its receipt time (and records it); the
+//! liveliness token and the watch on the slave's. Everything the loop touches per tick is a
+//! slot load, an atomic read or a publisher put.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+use anyhow::{Context, Result};
+use teleop_protocol::recorder::RecorderHandle;
+use teleop_protocol::{
+    CdrMessage, Event, EventKind, FaultCode, ProtocolError, Reason, SessionName, SiteName,
+    SlaveState, Topic,
+};
+use teleop_site::qos::{subscribe, TopicPublisher};
+use teleop_site::ratelog::RateLimitedLog;
+use teleop_site::zenoh::pubsub::Subscriber;
+use teleop_site::zenoh::Session;
+use teleop_site::{clock, LatestSlot, PeerWatch};
+
+/// A sequence number this far below the last accepted one means the slave restarted.
+const RESTART_GAP: u64 = 100;
+
+/// A slave state with the master-clock time it was received.
+#[derive(Clone, Copy, Debug)]
+pub struct Received {
+    /// The state.
+    pub state: SlaveState,
+    /// Receipt time, ns (master clock).
+    pub recv_ns: u64,
+}
+
+/// Why a slave state was rejected (index into [`RejectCounts`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StateReject {
+    /// Malformed bytes, bad axis count or enum value.
+    Invalid = 0,
+    /// NaN or infinity.
+    NonFinite = 1,
+    /// Another session's state.
+    WrongSession = 2,
+    /// Axis count differs from `--axes`.
+    AxisCount = 3,
+    /// Sequence number not newer than the last accepted.
+    StaleSequence = 4,
+}
+
+impl StateReject {
+    const ALL: [StateReject; 5] = [
+        Self::Invalid,
+        Self::NonFinite,
+        Self::WrongSession,
+        Self::AxisCount,
+        Self::StaleSequence,
+    ];
+
+    /// Name used in summaries.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Invalid => "invalid",
+            Self::NonFinite => "non_finite",
+            Self::WrongSession => "wrong_session",
+            Self::AxisCount => "axis_count",
+            Self::StaleSequence => "stale_sequence",
+        }
+    }
+
+    fn fault(self) -> FaultCode {
+        match self {
+            Self::Invalid | Self::AxisCount => FaultCode::InvalidCommand,
+            Self::NonFinite => FaultCode::NonFinite,
+            Self::WrongSession => FaultCode::WrongSession,
+            Self::StaleSequence => FaultCode::StaleSequence,
+        }
+    }
+}
+
+/// Counts of what the state subscriber saw.
+#[derive(Debug, Default)]
+pub struct StateCounters {
+    /// States accepted.
+    pub accepted: AtomicU64,
+    /// States rejected, by [`StateReject`].
+    pub rejected: [AtomicU64; 5],
+    last_seq: AtomicU64,
+}
+
+impl StateCounters {
+    /// Rejections by reason name.
+    pub fn rejected_by_reason(&self) -> Vec<(&'static str, u64)> {
+        StateReject::ALL
+            .iter()
+            .map(|r| (r.name(), self.rejected[*r as usize].load(Ordering::Relaxed)))
+            .collect()
+    }
+}
+
+/// Everything the state callback needs.
+struct StateSink {
+    session: SessionName,
+    site: SiteName,
+    axes: usize,
+    slot: Arc<LatestSlot<Received>>,
+    counters: Arc<StateCounters>,
+    recorder: Option<RecorderHandle>,
+    log: RateLimitedLog<5>,
+}
+
+impl StateSink {
+    fn check(&self, bytes: &[u8]) -> std::result::Result<SlaveState, (StateReject, String)> {
+        let state = SlaveState::decode(bytes).map_err(|e| {
+            let why = match e {
+                ProtocolError::NonFinite { .. } => StateReject::NonFinite,
+                _ => StateReject::Invalid,
+            };
+            (why, e.to_string())
+        })?;
+        if state.session != self.session {
+            let why = format!("session {} (expected {})", state.session, self.session);
+            return Err((StateReject::WrongSession, why));
+        }
+        if state.x_s.len() != self.axes {
+            let why = format!("{} axes (expected {})", state.x_s.len(), self.axes);
+            return Err((StateReject::AxisCount, why));
+        }
+        let last = self.counters.last_seq.load(Ordering::Relaxed);
+        // A small step back is a reordered (stale) state; a big one is a restarted slave,
+        // whose numbering starts again at 1.
+        if state.seq <= last && last - state.seq <= RESTART_GAP {
+            let why = format!("sequence {} after {last}", state.seq);
+            return Err((StateReject::StaleSequence, why));
+        }
+        self.counters.last_seq.store(state.seq, Ordering::Relaxed);
+        Ok(state)
+    }
+
+    fn on_payload(&self, bytes: &[u8]) {
+        let recv_ns = clock::now_ns();
+        match self.check(bytes) {
+            Ok(state) => {
+                self.slot.store(Received { state, recv_ns });
+                self.counters.accepted.fetch_add(1, Ordering::Relaxed);
+                if let Some(r) = &self.recorder {
+                    r.push(recv_ns, state);
+                }
+            }
+            Err((why, detail)) => {
+                let n = self.counters.rejected[why as usize].fetch_add(1, Ordering::Relaxed) + 1;
+                self.log.warn(why as usize, format_args!("rejected slave state: {detail}"));
+                if let Some(r) = &self.recorder {
+                    let mut reason = Reason::truncated("rejected state: ");
+                    reason.push_truncated(&detail);
+                    reason.push_truncated(&format!(" count={n}"));
+                    r.push(
+                        recv_ns,
+                        Event {
+                            session: self.session,
+                            site: self.site,
+                            time_ns: recv_ns,
+                            kind: EventKind::Warning,
+                            fault: why.fault(),
+                            reason,
+                        },
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// The master's Zenoh endpoints. Dropping it undeclares them and withdraws the token.
+#[derive(Debug)]
+pub struct MasterIo {
+    /// Commands to the slave.
+    pub cmd: TopicPublisher,
+    /// Master states, for observers.
+    pub master: TopicPublisher,
+    /// Events.
+    pub events: TopicPublisher,
+    /// The newest valid slave state.
+    pub state_slot: Arc<LatestSlot<Received>>,
+    /// What the state subscriber counted.
+    pub state_counters: Arc<StateCounters>,
+    /// The slave's presence.
+    pub peer: PeerWatch,
+    _state_sub: Subscriber<()>,
+}
+
+impl MasterIo {
+    /// Site name of the master.
+    pub const SITE: &'static str = "master";
+    /// Site name of the slave.
+    pub const PEER: &'static str = "slave";
+
+    /// Declares everything on `zsession` for `session` with `axes` axes; received states are
+    /// also pushed to `recorder`.
+    pub fn declare(
+        zsession: &Session,
+        session: &SessionName,
+        axes: usize,
+        recorder: Option<RecorderHandle>,
+    ) -> Result<Self> {
+        let site = SiteName::new(Self::SITE)?;
+        let peer_name = SiteName::new(Self::PEER)?;
+        let slot = Arc::new(LatestSlot::new());
+        let counters = Arc::new(StateCounters::default());
+        let sink = StateSink {
+            session: *session,
+            site,
+            axes,
+            slot: Arc::clone(&slot),
+            counters: Arc::clone(&counters),
+            recorder,
+            log: RateLimitedLog::new(1_000_000_000),
+        };
+        let state_sub = subscribe(zsession, session, Topic::State, move |b| sink.on_payload(b))
+            .context("subscribing to slave states")?;
+        Ok(Self {
+            cmd: TopicPublisher::declare(zsession, session, Topic::Cmd)?,
+            master: TopicPublisher::declare(zsession, session, Topic::Master)?,
+            events: TopicPublisher::declare(zsession, session, Topic::Events)?,
+            state_slot: slot,
+            state_counters: counters,
+            peer: PeerWatch::start(zsession, session, &site, &peer_name)?,
+            _state_sub: state_sub,
+        })
+    }
+}

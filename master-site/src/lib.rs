@@ -1,0 +1,23 @@
+//! `master-site`: the master site of a teleop session (DESIGN.md, "Runtime").
+//!
+//! The binary's `main.rs` only calls [`cli::main`]; each subcommand is a file under [`cmd`]:
+//! `run` (the networked loop), `demo` (the one-command demonstration), `report` (metrics and
+//! plots from recordings), and the hidden `bench`/`pong` used by the benchmarks.
+//!
+//! | module | holds |
+//! |---|---|
+//! | [`master_loop`] | the real-time loop |
+//! | [`device`] | the master device trait and the simulated master with its operator |
+//! | [`controller`] | the controllers per axis (H∞, ideal law, position–position PD) |
+//! | [`safety`] | force and rate limits, the fade, the engage logic |
+//! | [`rtt`] | round-trip times from echoed sequence numbers |
+//! | [`io`] | the Zenoh publishers, the state subscriber and the peer watch |
+//! | [`report`] | the report and plots of a run from its recordings |
+//! | [`stats`] | an allocation-free histogram for periods and round trips |
+
+pub mod controller;
+pub mod device;
+pub mod report;
+pub mod rtt;
+pub mod safety;
+pub mod stats;

@@ -1,0 +1,447 @@
+//! The master's real-time loop (DESIGN.md, "Runtime", master tick). Each tick, on an absolute
+//! deadline ([`Ticker`]):
+//!
+//! 1. sample the master device (position, velocity, hand force);
+//! 2. take the newest slave state from its slot; a new echo closes a round trip ([`RttRing`]);
+//! 3. let the [`Supervisor`] decide the mode (stale state, peer gone → fade; re-arm → reset
+//!    and engage);
+//! 4. step the controller of each axis (or fade the held feedback), limit both actuator forces
+//!    in magnitude and rate ([`ForceLimiter`]);
+//! 5. publish the `SlaveCommand` (sequence number = tick number + 1, send time), then apply
+//!    `f_ma` to the device for the period;
+//! 6. publish and record the `MasterState`.
+//!
+//! After start-up nothing here allocates, locks or blocks on I/O: the slot, the peer flag and
+//! the recorder are lock-free, and publishers use `CongestionControl::Drop`.
+//!
+//! The scenario (the operator's script) starts at the first engage, so the run's first seconds
+//! spent waiting for the slave do not eat into it; the run ends `duration_s` of scenario time
+//! later, or on a stop request. Stopping is clean: feedback fades out while Disengage commands
+//! go to the slave, then a closing event carries the loop's counts into the recording.
+
+use std::fmt::Write as _;
+use std::time::Duration;
+
+use anyhow::{bail, Result};
+use serde::Serialize;
+use teleop_protocol::recorder::RecorderHandle;
+use teleop_protocol::{
+    Axes, CommandMode, Event, EventKind, FaultCode, MasterMode, MasterState, Reason, SessionName,
+    SiteName, SlaveCommand, MAX_AXES,
+};
+use teleop_site::{clock, Shutdown, Ticker};
+
+use crate::controller::ControllerBank;
+use crate::device::{MasterDevice, MasterSample};
+use crate::io::MasterIo;
+use crate::rtt::RttRing;
+use crate::safety::{ForceLimiter, Health, LimitHits, SafetyConfig, Supervisor, Transition};
+use crate::stats::{Histogram, Quantiles};
+
+/// Settings of the loop.
+#[derive(Clone, Debug)]
+pub struct LoopConfig {
+    /// Session name (in every message).
+    pub session: SessionName,
+    /// Control period.
+    pub period: Duration,
+    /// Safety settings.
+    pub safety: SafetyConfig,
+    /// Magnitude limit of both actuator forces, N.
+    pub force_limit_n: f64,
+    /// Rate limit of both actuator forces, N/s.
+    pub rate_limit_n_per_s: f64,
+    /// Scenario time to run after the first engage, s (`None`: until stopped).
+    pub duration_s: Option<f64>,
+    /// Longest wait for the first engage; then the run fails.
+    pub engage_wait: Duration,
+    /// Print a one-line status to stderr this often (`None`: quiet).
+    pub status_every: Option<Duration>,
+    /// Ticks of Disengage sent after the fade when stopping.
+    pub stop_ticks: u32,
+}
+
+/// Counts of limit hits per actuator.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct LimitCounts {
+    /// Ticks where f_ma hit its force limit.
+    pub f_ma_force: u64,
+    /// Ticks where f_ma hit its rate limit.
+    pub f_ma_rate: u64,
+    /// Ticks where f_sa hit its force limit.
+    pub f_sa_force: u64,
+    /// Ticks where f_sa hit its rate limit.
+    pub f_sa_rate: u64,
+}
+
+/// What a run did: printed as JSON at exit.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct LoopSummary {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Commands published.
+    pub commands_sent: u64,
+    /// Commands whose publication failed.
+    pub commands_failed: u64,
+    /// Slave states accepted by the subscriber.
+    pub states_received: u64,
+    /// Slave states rejected, by reason.
+    pub states_rejected: std::collections::BTreeMap<String, u64>,
+    /// Round-trip times, ms.
+    pub rtt_ms: Quantiles,
+    /// Loop periods, µs.
+    pub loop_period_us: Quantiles,
+    /// Deadlines missed (see `teleop_site::ticker`).
+    pub deadline_misses: u64,
+    /// Times the loop engaged.
+    pub engagements: u64,
+    /// Times it left Engaged for a fault.
+    pub faults: u64,
+    /// Times the slave's liveliness token disappeared.
+    pub peer_disappearances: u64,
+    /// Limit hits.
+    pub limit_hits: LimitCounts,
+    /// Scenario time run, s.
+    pub scenario_time_s: f64,
+    /// Why the loop ended: `duration`, `stop request`.
+    pub stopped_by: String,
+}
+
+/// Per-axis working values, allocated once.
+struct AxisState {
+    sample: MasterSample,
+    f_ma_hold: f64,
+    f_ma: f64,
+    f_sa: f64,
+    lim_ma: ForceLimiter,
+    lim_sa: ForceLimiter,
+}
+
+/// The loop and its working state.
+pub struct MasterLoop<'a> {
+    cfg: LoopConfig,
+    io: &'a mut MasterIo,
+    device: &'a mut dyn MasterDevice,
+    bank: &'a mut ControllerBank,
+    recorder: Option<RecorderHandle>,
+    site: SiteName,
+    axes: Vec<AxisState>,
+    f_ma_buf: [f64; MAX_AXES],
+    supervisor: Supervisor,
+    ring: RttRing,
+    rtt: Histogram,
+    period: Histogram,
+    last_version: u64,
+    last_wake_ns: u64,
+    summary: LoopSummary,
+    started: bool,
+}
+
+impl std::fmt::Debug for MasterLoop<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MasterLoop").field("cfg", &self.cfg).finish_non_exhaustive()
+    }
+}
+
+fn axes_of(values: impl Iterator<Item = f64>, n: usize) -> Result<Axes> {
+    let mut a = Axes::zeros(n)?;
+    for (dst, v) in a.as_mut_slice().iter_mut().zip(values) {
+        *dst = v;
+    }
+    Ok(a)
+}
+
+impl<'a> MasterLoop<'a> {
+    /// Prepares a loop (allocates everything it needs).
+    pub fn new(
+        cfg: LoopConfig,
+        io: &'a mut MasterIo,
+        device: &'a mut dyn MasterDevice,
+        bank: &'a mut ControllerBank,
+        recorder: Option<RecorderHandle>,
+    ) -> Result<Self> {
+        let n = device.axes();
+        if n != bank.axes() || n == 0 || n > MAX_AXES {
+            bail!("the device has {n} axes but the controller bank {}", bank.axes());
+        }
+        let ts_s = cfg.period.as_secs_f64();
+        let axes = (0..n)
+            .map(|_| AxisState {
+                sample: MasterSample::default(),
+                f_ma_hold: 0.0,
+                f_ma: 0.0,
+                f_sa: 0.0,
+                lim_ma: ForceLimiter::new(cfg.force_limit_n, cfg.rate_limit_n_per_s, ts_s),
+                lim_sa: ForceLimiter::new(cfg.force_limit_n, cfg.rate_limit_n_per_s, ts_s),
+            })
+            .collect();
+        Ok(Self {
+            supervisor: Supervisor::new(cfg.safety),
+            cfg,
+            io,
+            device,
+            bank,
+            recorder,
+            site: SiteName::new(MasterIo::SITE)?,
+            axes,
+            f_ma_buf: [0.0; MAX_AXES],
+            ring: RttRing::new(),
+            rtt: Histogram::new(),
+            period: Histogram::new(),
+            last_version: 0,
+            last_wake_ns: 0,
+            summary: LoopSummary::default(),
+            started: false,
+        })
+    }
+
+    fn event(&mut self, kind: EventKind, fault: FaultCode, reason: Reason) {
+        let now = clock::now_ns();
+        let ev = Event {
+            session: self.cfg.session,
+            site: self.site,
+            time_ns: now,
+            kind,
+            fault,
+            reason,
+        };
+        if let Some(r) = &self.recorder {
+            r.push(now, ev);
+        }
+        // Events are rare (transitions): a failed put is not worth stopping the loop for.
+        let _ = self.io.events.put(&ev);
+    }
+
+    fn on_transition(&mut self, t: &Transition) {
+        let mut reason = Reason::default();
+        let _ = write!(reason, "{:?} -> {:?}: {}", t.from, t.to, t.reason);
+        eprintln!("master: {}", reason.as_str());
+        // A transition caused by a fault carries the fault code (see `Event::fault`).
+        self.event(EventKind::Transition, t.fault, reason);
+        if t.to == MasterMode::Engaged && !self.started {
+            self.started = true;
+            self.device.start();
+        }
+    }
+
+    /// The newest slave state and the health the supervisor needs.
+    fn take_state(&mut self, now_ns: u64) -> (Option<crate::io::Received>, Health) {
+        let newest = self.io.state_slot.load();
+        if let Some((r, version)) = newest {
+            if version != self.last_version {
+                self.last_version = version;
+                if let Some(rtt_ns) = self.ring.echoed(r.state.applied_cmd_seq, r.recv_ns) {
+                    self.rtt.record(rtt_ns);
+                }
+            }
+        }
+        let received = newest.map(|(r, _)| r);
+        let health = Health {
+            peer_alive: self.io.peer.peer_alive(),
+            state_age_ns: received.map(|r| now_ns.saturating_sub(r.recv_ns)),
+            slave_mode: received.map(|r| r.state.mode),
+            slave_fault: received.map_or(FaultCode::None, |r| r.state.fault),
+        };
+        (received, health)
+    }
+
+    fn control(&mut self, run: bool, reset: bool, gain: f64, received: Option<crate::io::Received>) -> Result<()> {
+        if reset {
+            self.bank.reset();
+        }
+        for (i, ax) in self.axes.iter_mut().enumerate() {
+            let (f_ma_want, f_sa_want) = if run {
+                let (x_s, f_e) = received.map_or((0.0, 0.0), |r| {
+                    (
+                        r.state.x_s.as_slice().get(i).copied().unwrap_or(0.0),
+                        r.state.f_e.as_slice().get(i).copied().unwrap_or(0.0),
+                    )
+                });
+                let (f_ma, f_sa) = self.bank.step(i, &ax.sample, x_s, f_e)?;
+                ax.f_ma_hold = f_ma;
+                (f_ma, f_sa)
+            } else {
+                (ax.f_ma_hold * gain, 0.0)
+            };
+            let (f_ma, h_ma) = ax.lim_ma.apply(f_ma_want);
+            let (f_sa, h_sa) = ax.lim_sa.apply(f_sa_want);
+            count_hits(&mut self.summary.limit_hits, h_ma, h_sa);
+            ax.f_ma = f_ma;
+            ax.f_sa = f_sa;
+        }
+        Ok(())
+    }
+
+    fn publish(&mut self, seq: u64, wake_ns: u64, mode: MasterMode, command: CommandMode, received: Option<crate::io::Received>) -> Result<()> {
+        let n = self.axes.len();
+        let send_ns = clock::now_ns();
+        let cmd = SlaveCommand {
+            session: self.cfg.session,
+            seq,
+            send_time_ns: send_ns,
+            mode: command,
+            f_sa: axes_of(self.axes.iter().map(|a| a.f_sa), n)?,
+        };
+        self.ring.sent(seq, send_ns);
+        match self.io.cmd.put(&cmd) {
+            Ok(()) => self.summary.commands_sent += 1,
+            Err(_) => self.summary.commands_failed += 1,
+        }
+        if let Some(r) = &self.recorder {
+            r.push(send_ns, cmd);
+        }
+        let state = MasterState {
+            session: self.cfg.session,
+            seq,
+            master_time_ns: wake_ns,
+            x_m: axes_of(self.axes.iter().map(|a| a.sample.x_m), n)?,
+            f_h: axes_of(self.axes.iter().map(|a| a.sample.f_h), n)?,
+            f_ma: axes_of(self.axes.iter().map(|a| a.f_ma), n)?,
+            mode,
+            slave_state: received.map(|r| r.state),
+            slave_state_age_ns: received.map_or(0, |r| wake_ns.saturating_sub(r.recv_ns)),
+        };
+        let _ = self.io.master.put(&state);
+        if let Some(r) = &self.recorder {
+            r.push(wake_ns, state);
+        }
+        Ok(())
+    }
+
+    fn status_line(&self, t_s: f64) {
+        let q = self.rtt.quantiles().scaled(1e6);
+        eprintln!(
+            "master: t={t_s:6.2} s  mode={:?}  x_m={:+.4} m  f_ma={:+.3} N  rtt p50={:.3} ms  states={}  misses={}",
+            self.supervisor.mode(),
+            self.axes.first().map_or(0.0, |a| a.sample.x_m),
+            self.axes.first().map_or(0.0, |a| a.f_ma),
+            q.p50,
+            self.io.state_counters.accepted.load(std::sync::atomic::Ordering::Relaxed),
+            self.summary.deadline_misses,
+        );
+    }
+
+    /// Runs until the scenario's duration, a stop request, or a failure.
+    pub fn run(mut self, shutdown: &Shutdown) -> Result<LoopSummary> {
+        clock::init();
+        let mut ticker = Ticker::new(self.cfg.period);
+        let started_at = clock::now_ns();
+        let mut next_status_ns = started_at;
+        let mut stop_tick: Option<u64> = None;
+        loop {
+            let tick = ticker.wait();
+            let wake_ns = clock::instant_ns(tick.woke_at);
+            if self.last_wake_ns != 0 {
+                self.period.record(wake_ns.saturating_sub(self.last_wake_ns));
+            }
+            self.last_wake_ns = wake_ns;
+            self.summary.deadline_misses += tick.missed;
+            self.summary.ticks += 1;
+            let seq = tick.index + 1;
+
+            self.device.read_into(&mut self.axes)?;
+            let (received, health) = self.take_state(wake_ns);
+            let decision = self.supervisor.tick(&health, wake_ns);
+            if let Some(t) = decision.transition {
+                self.on_transition(&t);
+            }
+            self.control(decision.run_controller, decision.reset_controller, decision.feedback_gain, received)?;
+            self.publish(seq, wake_ns, decision.mode, decision.command, received)?;
+            for (dst, a) in self.f_ma_buf.iter_mut().zip(&self.axes) {
+                *dst = a.f_ma;
+            }
+            let periods = u32::try_from(tick.missed.max(1)).unwrap_or(u32::MAX);
+            self.device.apply(&self.f_ma_buf[..self.axes.len()], periods)?;
+
+            if let Some(every) = self.cfg.status_every {
+                if wake_ns >= next_status_ns {
+                    self.status_line(self.device.scenario_time_s());
+                    next_status_ns = wake_ns + every.as_nanos() as u64;
+                }
+            }
+            // Stopping: fade out, then a few Disengage ticks, then leave.
+            if stop_tick.is_none() {
+                let done = self.started
+                    && self.cfg.duration_s.is_some_and(|d| self.device.scenario_time_s() >= d);
+                let requested = shutdown.requested();
+                if done || requested {
+                    self.summary.stopped_by = if done { "duration" } else { "stop request" }.into();
+                    if let Some(t) = self.supervisor.stop(wake_ns) {
+                        self.on_transition(&t);
+                    }
+                    stop_tick = Some(tick.index);
+                }
+                let waited = Duration::from_nanos(wake_ns.saturating_sub(started_at));
+                if !self.started && !requested && waited > self.cfg.engage_wait {
+                    bail!(
+                        "no usable state from the slave on teleop/{}/state within {:.1} s \
+                         (slave liveliness token {}): is slave-site running with --session {} \
+                         and are the endpoints right?",
+                        self.cfg.session,
+                        self.cfg.engage_wait.as_secs_f64(),
+                        if health.peer_alive { "present" } else { "absent" },
+                        self.cfg.session
+                    );
+                }
+            } else if matches!(self.supervisor.mode(), MasterMode::Safe | MasterMode::Idle)
+                && stop_tick.is_some_and(|s| tick.index >= s + u64::from(self.cfg.stop_ticks))
+            {
+                break;
+            }
+        }
+        Ok(self.finish(&ticker))
+    }
+
+    fn finish(mut self, ticker: &Ticker) -> LoopSummary {
+        let c = &self.io.state_counters;
+        self.summary.states_received = c.accepted.load(std::sync::atomic::Ordering::Relaxed);
+        self.summary.states_rejected = c
+            .rejected_by_reason()
+            .into_iter()
+            .map(|(k, v)| (k.to_owned(), v))
+            .collect();
+        self.summary.rtt_ms = self.rtt.quantiles().scaled(1e6);
+        self.summary.loop_period_us = self.period.quantiles().scaled(1e3);
+        self.summary.deadline_misses = ticker.missed();
+        self.summary.engagements = self.supervisor.engagements();
+        self.summary.faults = self.supervisor.faults();
+        self.summary.peer_disappearances = self.io.peer.disappearances();
+        self.summary.scenario_time_s = self.device.scenario_time_s();
+        let mut reason = Reason::default();
+        let _ = write!(
+            reason,
+            "stopped ({}): ticks={} commands_sent={} states_received={} deadline_misses={}",
+            self.summary.stopped_by,
+            self.summary.ticks,
+            self.summary.commands_sent,
+            self.summary.states_received,
+            self.summary.deadline_misses
+        );
+        self.event(EventKind::Transition, FaultCode::None, reason);
+        self.summary
+    }
+}
+
+fn count_hits(c: &mut LimitCounts, ma: LimitHits, sa: LimitHits) {
+    c.f_ma_force += u64::from(ma.force);
+    c.f_ma_rate += u64::from(ma.rate);
+    c.f_sa_force += u64::from(sa.force);
+    c.f_sa_rate += u64::from(sa.rate);
+}
+
+/// Reads the device into the per-axis states without a scratch allocation.
+trait ReadInto {
+    fn read_into(&mut self, axes: &mut [AxisState]) -> Result<()>;
+}
+
+impl ReadInto for &mut dyn MasterDevice {
+    fn read_into(&mut self, axes: &mut [AxisState]) -> Result<()> {
+        let mut buf = [MasterSample::default(); MAX_AXES];
+        let n = axes.len().min(MAX_AXES);
+        self.read(&mut buf[..n])?;
+        for (a, s) in axes.iter_mut().zip(&buf[..n]) {
+            a.sample = *s;
+        }
+        Ok(())
+    }
+}
