@@ -51,6 +51,9 @@ impl Default for PdGains {
     }
 }
 
+/// Makes one axis's controller.
+type MakeController = dyn Fn() -> Result<Box<dyn Controller>>;
+
 /// What the loop needs to know about the running controller (for logs, metadata, reports).
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct ControllerInfo {
@@ -135,7 +138,7 @@ pub fn build(
 ) -> Result<(ControllerBank, Option<String>)> {
     let (n_p, n_f) = file.map_or((10.0, 40.0), |f| (f.n_p, f.n_f));
     let mut note = None;
-    let (layout, info, make): (SignalLayout, ControllerInfo, Box<dyn Fn() -> Result<Box<dyn Controller>>>) =
+    let (layout, info, make): (SignalLayout, ControllerInfo, Box<MakeController>) =
         match kind {
             ControllerKind::Hinf => {
                 let file = file.ok_or_else(|| {

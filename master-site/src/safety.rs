@@ -14,10 +14,11 @@
 //!
 //! "Healthy" means the slave's liveliness token is present and its newest state was received
 //! less than `stale` ago (master clock). Re-engaging waits for `rearm_ticks` consecutive healthy
-//! ticks while sending Disengage, so the slave has seen a Disengage before the next Engage (the
-//! slave leaves safe mode only on an Engage after a Disengage), and for the slave to report that
-//! it is not still engaged. A fade always runs to its end before re-arming: a link that
-//! flickers does not make the hand feel the controller switching on and off.
+//! ticks, sending Disengage, in which the slave reports mode Idle: slave-site leaves safe mode
+//! only through a Disengage (Safe → Idle) followed by an Engage (Idle → Engaged), and ignores
+//! Engage while Safe, so an Idle state is the proof that our Disengage got through. A fade
+//! always runs to its end before re-arming: a link that flickers does not make the hand feel
+//! the controller switching on and off.
 
 use teleop_protocol::{CommandMode, FaultCode, MasterMode, SlaveMode};
 
@@ -184,6 +185,9 @@ impl Supervisor {
         }
         match h.slave_mode {
             Some(SlaveMode::Engaged) => self.slave_confirmed = true,
+            Some(SlaveMode::Idle) if self.slave_confirmed => {
+                return Some((FaultCode::None, "slave disengaged"));
+            }
             Some(SlaveMode::Safe) if self.slave_confirmed => {
                 let fault = if h.slave_fault == FaultCode::None {
                     FaultCode::Device
@@ -268,9 +272,8 @@ impl Supervisor {
                 }
             }
             MasterMode::Idle | MasterMode::Safe => {
-                let ready = !self.stopping
-                    && self.healthy(h)
-                    && h.slave_mode != Some(SlaveMode::Engaged);
+                let ready =
+                    !self.stopping && self.healthy(h) && h.slave_mode == Some(SlaveMode::Idle);
                 self.healthy_ticks = if ready { self.healthy_ticks + 1 } else { 0 };
                 if self.healthy_ticks > self.config.rearm_ticks {
                     self.healthy_ticks = 0;
@@ -359,8 +362,14 @@ mod tests {
         }
         assert_eq!(s.mode(), MasterMode::Safe);
         let mut engaged_again = false;
+        // Still Safe: our Disengage has not got through, no engage ...
         for _ in 0..10 {
             engaged_again |= step(&mut s, fresh(SlaveMode::Safe)).reset_controller;
+        }
+        assert!(!engaged_again);
+        // ... Idle: it has.
+        for _ in 0..10 {
+            engaged_again |= step(&mut s, fresh(SlaveMode::Idle)).reset_controller;
         }
         assert!(engaged_again);
         assert_eq!(s.engagements(), 2);

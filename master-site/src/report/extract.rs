@@ -14,7 +14,15 @@ pub struct Logged<T> {
     pub msg: T,
 }
 
-fn split(rec: &Recording) -> (Vec<Logged<SlaveCommand>>, Vec<Logged<SlaveState>>, Vec<Logged<MasterState>>, Vec<Logged<Event>>) {
+/// The four streams of a recording.
+type Streams = (
+    Vec<Logged<SlaveCommand>>,
+    Vec<Logged<SlaveState>>,
+    Vec<Logged<MasterState>>,
+    Vec<Logged<Event>>,
+);
+
+fn split(rec: &Recording) -> Streams {
     let (mut c, mut s, mut m, mut e) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for r in &rec.messages {
         let log_ns = r.log_time_ns;

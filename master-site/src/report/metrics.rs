@@ -286,9 +286,10 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
         .events
         .iter()
         .filter(|e| {
+            let r = e.msg.reason.as_str();
             e.msg.kind == EventKind::Transition
-                && e.msg.fault != FaultCode::None
-                && e.msg.reason.as_str().starts_with("Engaged -> Fading")
+                && r.starts_with("Engaged -> Fading")
+                && !r.ends_with("stopping")
         })
         .count() as u64;
     Ok(Report {

@@ -1,0 +1,85 @@
+//! Controller step of an order-12 controller with 2 inputs and 2 outputs (the order of the
+//! kappa1 design), as the loop runs it: `StateSpaceController::step` alone, and through the
+//! master's `ControllerBank` (signal layout mapping included). Target: ≤ 1 µs.
+//!
+//! `cargo bench -p master-site --bench controller_step`
+
+#![allow(clippy::expect_used)]
+
+use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use nalgebra::DMatrix;
+use teleop_protocol::controller_file::{ControllerFile, Provenance, StateSpaceMatrices};
+use teleop_synth::control::{Controller, StateSpaceController};
+use teleop_synth::DSs;
+
+const ORDER: usize = 12;
+
+/// A stable, dense discrete system: A = 0.9·Q with Q orthogonal-ish from a fixed LCG (the
+/// values do not matter for timing; stability keeps the state bounded over millions of steps).
+fn system() -> DSs {
+    let mut seed = 12345u64;
+    let mut next = move || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    };
+    let raw = DMatrix::from_fn(ORDER, ORDER, |_, _| next());
+    let norm = raw.norm();
+    let a = raw * (0.9 / norm);
+    let b = DMatrix::from_fn(ORDER, 2, |_, _| next());
+    let c = DMatrix::from_fn(2, ORDER, |_, _| next());
+    let d = DMatrix::from_fn(2, 2, |_, _| next());
+    DSs::new_discrete(a, b, c, d, 1e-3).expect("valid system")
+}
+
+fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows()).map(|i| m.row(i).iter().copied().collect()).collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let sys = system();
+    let mut k = StateSpaceController::new("order 12", sys.clone());
+    let (y, mut u) = ([1e-3, 2e-4], [0.0; 2]);
+    c.bench_function("StateSpaceController::step (order 12, 2x2)", |bch| {
+        bch.iter(|| {
+            k.step(black_box(&y), &mut u).expect("step");
+            black_box(u);
+        })
+    });
+
+    let m = StateSpaceMatrices { a: rows(sys.a()), b: rows(sys.b()), c: rows(sys.c()), d: rows(sys.d()) };
+    let mut file = ControllerFile {
+        format_version: 1,
+        content_hash: String::new(),
+        ts_s: 1e-3,
+        gamma: 1.0,
+        beta: 0.3,
+        design_delay_s: 0.0,
+        pade_order: 0,
+        n_p: 10.0,
+        n_f: 40.0,
+        axes: 1,
+        inputs: vec!["x_m".into(), "x_s".into()],
+        outputs: vec!["f_ma".into(), "f_sa".into()],
+        provenance: Provenance { source: "bench".into(), tool_version: "bench".into(), created_unix_s: 0 },
+        continuous: m.clone(),
+        discrete: m,
+    };
+    file.seal().expect("seal");
+    let scenario = teleop_synth::sim::Scenario::free_then_wall();
+    let (mut bank, _) = master_site::controller::build(
+        master_site::controller::ControllerKind::Hinf,
+        Some(&file),
+        &scenario,
+        1,
+        1e-3,
+        master_site::controller::PdGains::default(),
+    )
+    .expect("bank");
+    let sample = master_site::device::MasterSample { x_m: 1e-3, v_m: 0.0, f_h: 0.1 };
+    c.bench_function("ControllerBank::step (order 12, one axis, with layout)", |bch| {
+        bch.iter(|| black_box(bank.step(0, black_box(&sample), 2e-4, 0.0).expect("step")))
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
