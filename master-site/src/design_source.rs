@@ -95,7 +95,7 @@ pub fn design_now(req: &DesignRequest) -> Result<ControllerFile> {
         "master: designed {} (delay {} ms, Padé {}): β = {:.4}, γ = {:.4}, order {}, in {:.1} s",
         req.preset,
         req.delay_s * 1e3,
-        req.pade_order,
+        if req.delay_s > 0.0 { req.pade_order } else { 0 },
         d.beta.beta,
         d.gamma,
         d.controller.nstates(),

@@ -10,11 +10,10 @@ use std::sync::Arc;
 use anyhow::{Context, Result};
 use teleop_protocol::recorder::RecorderHandle;
 use teleop_protocol::{
-    CdrMessage, Event, EventKind, FaultCode, ProtocolError, Reason, SessionName, SiteName,
-    SlaveState, Topic,
+    CdrMessage, EventKind, FaultCode, ProtocolError, SessionName, SiteName, SlaveState, Topic,
 };
 use teleop_site::qos::{subscribe, TopicPublisher};
-use teleop_site::ratelog::RateLimitedLog;
+use teleop_site::events::EventSink;
 use teleop_site::zenoh::pubsub::Subscriber;
 use teleop_site::zenoh::Session;
 use teleop_site::{clock, LatestSlot, PeerWatch};
@@ -99,12 +98,11 @@ impl StateCounters {
 /// Everything the state callback needs.
 struct StateSink {
     session: SessionName,
-    site: SiteName,
     axes: usize,
     slot: Arc<LatestSlot<Received>>,
     counters: Arc<StateCounters>,
     recorder: Option<RecorderHandle>,
-    log: RateLimitedLog<5>,
+    events: EventSink,
 }
 
 impl StateSink {
@@ -146,24 +144,15 @@ impl StateSink {
                 }
             }
             Err((why, detail)) => {
-                let n = self.counters.rejected[why as usize].fetch_add(1, Ordering::Relaxed) + 1;
-                self.log.warn(why as usize, format_args!("rejected slave state: {detail}"));
-                if let Some(r) = &self.recorder {
-                    let mut reason = Reason::truncated("rejected state: ");
-                    reason.push_truncated(&detail);
-                    reason.push_truncated(&format!(" count={n}"));
-                    r.push(
-                        recv_ns,
-                        Event {
-                            session: self.session,
-                            site: self.site,
-                            time_ns: recv_ns,
-                            kind: EventKind::Warning,
-                            fault: why.fault(),
-                            reason,
-                        },
-                    );
-                }
+                self.counters.rejected[why as usize].fetch_add(1, Ordering::Relaxed);
+                // Recorded every time; printed at most once a second per reason (the event
+                // logger's rate limit for warnings).
+                self.events.emit(
+                    recv_ns,
+                    EventKind::Warning,
+                    why.fault(),
+                    format_args!("rejected state: {}: {detail}", why.name()),
+                );
             }
         }
     }
@@ -176,8 +165,6 @@ pub struct MasterIo {
     pub cmd: TopicPublisher,
     /// Master states, for observers.
     pub master: TopicPublisher,
-    /// Events.
-    pub events: TopicPublisher,
     /// The newest valid slave state.
     pub state_slot: Arc<LatestSlot<Received>>,
     /// What the state subscriber counted.
@@ -200,6 +187,7 @@ impl MasterIo {
         session: &SessionName,
         axes: usize,
         recorder: Option<RecorderHandle>,
+        events: EventSink,
     ) -> Result<Self> {
         let site = SiteName::new(Self::SITE)?;
         let peer_name = SiteName::new(Self::PEER)?;
@@ -207,19 +195,17 @@ impl MasterIo {
         let counters = Arc::new(StateCounters::default());
         let sink = StateSink {
             session: *session,
-            site,
             axes,
             slot: Arc::clone(&slot),
             counters: Arc::clone(&counters),
             recorder,
-            log: RateLimitedLog::new(1_000_000_000),
+            events,
         };
         let state_sub = subscribe(zsession, session, Topic::State, move |b| sink.on_payload(b))
             .context("subscribing to slave states")?;
         Ok(Self {
             cmd: TopicPublisher::declare(zsession, session, Topic::Cmd)?,
             master: TopicPublisher::declare(zsession, session, Topic::Master)?,
-            events: TopicPublisher::declare(zsession, session, Topic::Events)?,
             state_slot: slot,
             state_counters: counters,
             peer: PeerWatch::start(zsession, session, &site, &peer_name)?,

@@ -28,3 +28,4 @@ pub mod design_source;
 pub mod io;
 pub mod master_loop;
 pub mod progress;
+pub mod status;

@@ -19,16 +19,16 @@
 //! later, or on a stop request. Stopping is clean: feedback fades out while Disengage commands
 //! go to the slave, then a closing event carries the loop's counts into the recording.
 
-use std::fmt::Write as _;
 use std::time::Duration;
 
 use anyhow::{bail, Result};
 use serde::Serialize;
 use teleop_protocol::recorder::RecorderHandle;
 use teleop_protocol::{
-    Axes, CommandMode, Event, EventKind, FaultCode, MasterMode, MasterState, Reason, SessionName,
-    SiteName, SlaveCommand, MAX_AXES,
+    Axes, CommandMode, EventKind, FaultCode, MasterMode, MasterState, SessionName, SlaveCommand,
+    MAX_AXES,
 };
+use teleop_site::events::EventSink;
 use teleop_site::{clock, Shutdown, Ticker};
 
 use crate::controller::ControllerBank;
@@ -37,6 +37,7 @@ use crate::io::MasterIo;
 use crate::rtt::RttRing;
 use crate::safety::{ForceLimiter, Health, LimitHits, SafetyConfig, Supervisor, Transition};
 use crate::stats::{Histogram, Quantiles};
+use crate::status::Status;
 
 /// Settings of the loop.
 #[derive(Clone, Debug)]
@@ -55,8 +56,6 @@ pub struct LoopConfig {
     pub duration_s: Option<f64>,
     /// Longest wait for the first engage; then the run fails.
     pub engage_wait: Duration,
-    /// Print a one-line status to stderr this often (`None`: quiet).
-    pub status_every: Option<Duration>,
     /// Ticks of Disengage sent after the fade when stopping.
     pub stop_ticks: u32,
 }
@@ -91,6 +90,8 @@ pub struct LoopSummary {
     pub rtt_ms: Quantiles,
     /// Loop periods, µs.
     pub loop_period_us: Quantiles,
+    /// |period − Ts|, µs (the jitter).
+    pub loop_period_error_us: Quantiles,
     /// Deadlines missed (see `teleop_site::ticker`).
     pub deadline_misses: u64,
     /// Times the loop engaged.
@@ -124,13 +125,15 @@ pub struct MasterLoop<'a> {
     device: &'a mut dyn MasterDevice,
     bank: &'a mut ControllerBank,
     recorder: Option<RecorderHandle>,
-    site: SiteName,
+    events: EventSink,
+    status: std::sync::Arc<Status>,
     axes: Vec<AxisState>,
     f_ma_buf: [f64; MAX_AXES],
     supervisor: Supervisor,
     ring: RttRing,
     rtt: Histogram,
     period: Histogram,
+    period_error: Histogram,
     last_version: u64,
     last_wake_ns: u64,
     summary: LoopSummary,
@@ -159,6 +162,8 @@ impl<'a> MasterLoop<'a> {
         device: &'a mut dyn MasterDevice,
         bank: &'a mut ControllerBank,
         recorder: Option<RecorderHandle>,
+        events: EventSink,
+        status: std::sync::Arc<Status>,
     ) -> Result<Self> {
         let n = device.axes();
         if n != bank.axes() || n == 0 || n > MAX_AXES {
@@ -182,12 +187,14 @@ impl<'a> MasterLoop<'a> {
             device,
             bank,
             recorder,
-            site: SiteName::new(MasterIo::SITE)?,
+            events,
+            status,
             axes,
             f_ma_buf: [0.0; MAX_AXES],
             ring: RttRing::new(),
             rtt: Histogram::new(),
             period: Histogram::new(),
+            period_error: Histogram::new(),
             last_version: 0,
             last_wake_ns: 0,
             summary: LoopSummary::default(),
@@ -195,29 +202,15 @@ impl<'a> MasterLoop<'a> {
         })
     }
 
-    fn event(&mut self, kind: EventKind, fault: FaultCode, reason: Reason) {
-        let now = clock::now_ns();
-        let ev = Event {
-            session: self.cfg.session,
-            site: self.site,
-            time_ns: now,
-            kind,
-            fault,
-            reason,
-        };
-        if let Some(r) = &self.recorder {
-            r.push(now, ev);
-        }
-        // Events are rare (transitions): a failed put is not worth stopping the loop for.
-        let _ = self.io.events.put(&ev);
-    }
-
     fn on_transition(&mut self, t: &Transition) {
-        let mut reason = Reason::default();
-        let _ = write!(reason, "{:?} -> {:?}: {}", t.from, t.to, t.reason);
-        eprintln!("master: {}", reason.as_str());
-        // A transition caused by a fault carries the fault code (see `Event::fault`).
-        self.event(EventKind::Transition, t.fault, reason);
+        // A transition caused by a fault carries the fault code (see `Event::fault`); the
+        // event logger thread prints and publishes it, the recorder records it.
+        self.events.emit(
+            clock::now_ns(),
+            EventKind::Transition,
+            t.fault,
+            format_args!("{:?} -> {:?}: {}", t.from, t.to, t.reason),
+        );
         if t.to == MasterMode::Engaged && !self.started {
             self.started = true;
             self.device.start();
@@ -225,13 +218,15 @@ impl<'a> MasterLoop<'a> {
     }
 
     /// The newest slave state and the health the supervisor needs.
-    fn take_state(&mut self, now_ns: u64) -> (Option<crate::io::Received>, Health) {
+    fn take_state(&mut self, now_ns: u64) -> (Option<crate::io::Received>, Health, Option<f64>) {
         let newest = self.io.state_slot.load();
+        let mut rtt_ms = None;
         if let Some((r, version)) = newest {
             if version != self.last_version {
                 self.last_version = version;
                 if let Some(rtt_ns) = self.ring.echoed(r.state.applied_cmd_seq, r.recv_ns) {
                     self.rtt.record(rtt_ns);
+                    rtt_ms = Some(rtt_ns as f64 * 1e-6);
                 }
             }
         }
@@ -242,7 +237,20 @@ impl<'a> MasterLoop<'a> {
             slave_mode: received.map(|r| r.state.mode),
             slave_fault: received.map_or(FaultCode::None, |r| r.state.fault),
         };
-        (received, health)
+        (received, health, rtt_ms)
+    }
+
+    fn share_status(&self, rtt_ms: Option<f64>) {
+        let first = self.axes.first();
+        self.status.update(
+            self.supervisor.mode(),
+            self.device.scenario_time_s(),
+            first.map_or(0.0, |a| a.sample.x_m),
+            first.map_or(0.0, |a| a.f_ma),
+            rtt_ms,
+            self.io.state_counters.accepted.load(std::sync::atomic::Ordering::Relaxed),
+            self.summary.deadline_misses,
+        );
     }
 
     fn control(&mut self, run: bool, reset: bool, gain: f64, received: Option<crate::io::Received>) -> Result<()> {
@@ -308,31 +316,20 @@ impl<'a> MasterLoop<'a> {
         Ok(())
     }
 
-    fn status_line(&self, t_s: f64) {
-        let q = self.rtt.quantiles().scaled(1e6);
-        eprintln!(
-            "master: t={t_s:6.2} s  mode={:?}  x_m={:+.4} m  f_ma={:+.3} N  rtt p50={:.3} ms  states={}  misses={}",
-            self.supervisor.mode(),
-            self.axes.first().map_or(0.0, |a| a.sample.x_m),
-            self.axes.first().map_or(0.0, |a| a.f_ma),
-            q.p50,
-            self.io.state_counters.accepted.load(std::sync::atomic::Ordering::Relaxed),
-            self.summary.deadline_misses,
-        );
-    }
-
     /// Runs until the scenario's duration, a stop request, or a failure.
     pub fn run(mut self, shutdown: &Shutdown) -> Result<LoopSummary> {
         clock::init();
         let mut ticker = Ticker::new(self.cfg.period);
         let started_at = clock::now_ns();
-        let mut next_status_ns = started_at;
         let mut stop_tick: Option<u64> = None;
+        let period_ns = u64::try_from(self.cfg.period.as_nanos()).unwrap_or(u64::MAX);
         loop {
             let tick = ticker.wait();
             let wake_ns = clock::instant_ns(tick.woke_at);
             if self.last_wake_ns != 0 {
-                self.period.record(wake_ns.saturating_sub(self.last_wake_ns));
+                let p = wake_ns.saturating_sub(self.last_wake_ns);
+                self.period.record(p);
+                self.period_error.record(p.abs_diff(period_ns));
             }
             self.last_wake_ns = wake_ns;
             self.summary.deadline_misses += tick.missed;
@@ -340,7 +337,7 @@ impl<'a> MasterLoop<'a> {
             let seq = tick.index + 1;
 
             self.device.read_into(&mut self.axes)?;
-            let (received, health) = self.take_state(wake_ns);
+            let (received, health, rtt_ms) = self.take_state(wake_ns);
             let decision = self.supervisor.tick(&health, wake_ns);
             if let Some(t) = decision.transition {
                 self.on_transition(&t);
@@ -353,12 +350,7 @@ impl<'a> MasterLoop<'a> {
             let periods = u32::try_from(tick.missed.max(1)).unwrap_or(u32::MAX);
             self.device.apply(&self.f_ma_buf[..self.axes.len()], periods)?;
 
-            if let Some(every) = self.cfg.status_every {
-                if wake_ns >= next_status_ns {
-                    self.status_line(self.device.scenario_time_s());
-                    next_status_ns = wake_ns + every.as_nanos() as u64;
-                }
-            }
+            self.share_status(rtt_ms);
             // Stopping: fade out, then a few Disengage ticks, then leave.
             if stop_tick.is_none() {
                 let done = self.started
@@ -402,22 +394,25 @@ impl<'a> MasterLoop<'a> {
             .collect();
         self.summary.rtt_ms = self.rtt.quantiles().scaled(1e6);
         self.summary.loop_period_us = self.period.quantiles().scaled(1e3);
+        self.summary.loop_period_error_us = self.period_error.quantiles().scaled(1e3);
         self.summary.deadline_misses = ticker.missed();
         self.summary.engagements = self.supervisor.engagements();
         self.summary.faults = self.supervisor.faults();
         self.summary.peer_disappearances = self.io.peer.disappearances();
         self.summary.scenario_time_s = self.device.scenario_time_s();
-        let mut reason = Reason::default();
-        let _ = write!(
-            reason,
-            "stopped ({}): ticks={} commands_sent={} states_received={} deadline_misses={}",
-            self.summary.stopped_by,
-            self.summary.ticks,
-            self.summary.commands_sent,
-            self.summary.states_received,
-            self.summary.deadline_misses
+        self.events.emit(
+            clock::now_ns(),
+            EventKind::Transition,
+            FaultCode::None,
+            format_args!(
+                "stopped ({}): ticks={} commands_sent={} states_received={} deadline_misses={}",
+                self.summary.stopped_by,
+                self.summary.ticks,
+                self.summary.commands_sent,
+                self.summary.states_received,
+                self.summary.deadline_misses
+            ),
         );
-        self.event(EventKind::Transition, FaultCode::None, reason);
         self.summary
     }
 }

@@ -1,12 +1,14 @@
 //! A fixed-size log-linear histogram of durations (the HdrHistogram layout, reduced): every
 //! power of two is split into [`SUB_BUCKETS`] equal bins, so a quantile is known to within
-//! 1/[`SUB_BUCKETS`] (≈ 1.6 %) of its value. Allocated once; recording a value touches one
+//! 1/[`SUB_BUCKETS`] (≈ 0.1 %, 1 µs at a 1 ms period) of its value. Allocated once; recording a value touches one
 //! counter and never allocates, so the real-time loop can keep one for its periods and RTT.
 
 /// Bins per power of two.
-pub const SUB_BUCKETS: u64 = 64;
-/// Powers of two covered above the linear range (values up to 2^(6+38) ns ≈ 4.9 h).
-const OCTAVES: usize = 38;
+pub const SUB_BUCKETS: u64 = 1024;
+/// Powers of two covered above the linear range (values up to 2^(10+34) ns ≈ 4.9 h).
+const OCTAVES: usize = 34;
+/// log2 of [`SUB_BUCKETS`].
+const BITS: u64 = 10;
 
 /// Counts of nanosecond durations, with exact minimum, maximum and mean.
 #[derive(Clone, Debug)]
@@ -59,10 +61,10 @@ fn bucket_of(v: u64) -> usize {
     if v < SUB_BUCKETS {
         return v as usize;
     }
-    // v in [2^e, 2^(e+1)) with e ≥ 6: 64 bins of width 2^(e−6).
+    // v in [2^e, 2^(e+1)) with e ≥ BITS: SUB_BUCKETS bins of width 2^(e−BITS).
     let e = 63 - u64::from(v.leading_zeros());
-    let octave = (e - 6) as usize;
-    let sub = ((v >> (e - 6)) - SUB_BUCKETS) as usize;
+    let octave = (e - BITS) as usize;
+    let sub = ((v >> (e - BITS)) - SUB_BUCKETS) as usize;
     let idx = SUB_BUCKETS as usize + octave * SUB_BUCKETS as usize + sub;
     idx.min(SUB_BUCKETS as usize * (OCTAVES + 1) - 1)
 }
@@ -190,7 +192,7 @@ mod tests {
     #[test]
     fn small_values_are_exact_and_huge_ones_do_not_overflow() {
         let mut h = Histogram::new();
-        for v in [0u64, 1, 2, 3, 63] {
+        for v in [0u64, 1, 2, 3, 1023] {
             h.record(v);
         }
         assert_eq!(h.quantile(0.5), 2.0);

@@ -14,6 +14,12 @@ use clap::Args;
 use serde::Serialize;
 use teleop_protocol::controller_file::ControllerFile;
 use teleop_protocol::recorder::{Recorder, RecorderConfig, RecorderStats, RecordingMetadata};
+use std::sync::Arc;
+
+use teleop_protocol::{SiteName, Topic};
+use teleop_site::events::{EventLogger, EventSink};
+use teleop_site::qos::TopicPublisher;
+use teleop_site::zenoh::Wait;
 use teleop_site::{session, CommonArgs, Shutdown, SiteError};
 use teleop_synth::sim::Scenario;
 
@@ -23,6 +29,7 @@ use crate::device::SimMaster;
 use crate::io::MasterIo;
 use crate::master_loop::{LoopConfig, LoopSummary, MasterLoop};
 use crate::safety::SafetyConfig;
+use crate::status::{Status, StatusPrinter};
 
 /// Flags of `master-site run`.
 #[derive(Args, Clone, Debug)]
@@ -251,7 +258,6 @@ fn loop_config(args: &RunArgs, scenario: &Scenario) -> Result<LoopConfig> {
         rate_limit_n_per_s: positive("--rate-limit-n-per-s", args.rate_limit_n_per_s)?,
         duration_s,
         engage_wait: Duration::from_secs_f64(positive("--engage-wait-s", args.engage_wait_s)?),
-        status_every: (!args.quiet).then_some(Duration::from_secs(1)),
         stop_ticks: 20,
     })
 }
@@ -302,19 +308,24 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
         ),
         None => None,
     };
-    let mut io = MasterIo::declare(
-        &zsession,
-        &args.common.session,
-        axes,
-        recorder.as_ref().map(Recorder::handle),
+    let handle = recorder.as_ref().map(Recorder::handle);
+    let events = EventSink::new(args.common.session, SiteName::new(MasterIo::SITE)?, handle.clone());
+    let logger = EventLogger::start(
+        &events,
+        Some(TopicPublisher::declare(&zsession, &args.common.session, Topic::Events)?),
     )?;
+    let mut io = MasterIo::declare(&zsession, &args.common.session, axes, handle.clone(), events.clone())?;
     let mut device = SimMaster::new(&scenario, axes, args.common.ts_s)?;
-    let result = MasterLoop::new(cfg, &mut io, &mut device, &mut bank, recorder.as_ref().map(Recorder::handle))
+    let status = Arc::new(Status::default());
+    let printer = (!args.quiet).then(|| StatusPrinter::start(Arc::clone(&status), Duration::from_secs(1)));
+    let result = MasterLoop::new(cfg, &mut io, &mut device, &mut bank, handle, events, status)
         .and_then(|l| l.run(shutdown));
+    drop(printer);
     // Undeclare (the slave sees the token go) before finishing the file, whatever happened.
     drop(io);
+    logger.finish();
     let rec_stats = recorder.map(Recorder::finish).transpose();
-    let _ = zsession.close().wait_close();
+    let _ = zsession.close().wait();
     let run = result?;
     let rec_stats = rec_stats.context("finishing the recording")?;
     Ok(RunSummary {
@@ -336,15 +347,4 @@ pub fn main(args: &RunArgs) -> Result<()> {
     }
     println!("{json}");
     Ok(())
-}
-
-/// Closing a Zenoh session with the sync API.
-trait WaitClose {
-    fn wait_close(self) -> Result<()>;
-}
-
-impl<T: teleop_site::zenoh::Wait<To = teleop_site::zenoh::Result<()>>> WaitClose for T {
-    fn wait_close(self) -> Result<()> {
-        self.wait().map_err(|e| anyhow::anyhow!("closing the Zenoh session: {e}"))
-    }
 }

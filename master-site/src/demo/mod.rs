@@ -10,13 +10,27 @@ use teleop_synth::sim::{Environment, Scenario};
 /// Built-in scenario names.
 pub const SCENARIOS: [&str; 2] = ["free-then-wall", "free"];
 
+/// Where the demo puts the wall, m (slave coordinates).
+///
+/// `Scenario::free_then_wall()` places it at 2 mm, which the slave never reaches: the hand
+/// (200 N/m) against the master's local loop (720 N/m) takes x_m to at most 8.7 mm, so
+/// x_s ≤ 0.87 mm even with perfect tracking (0.33 mm with kappa1). At 0.1 mm the free phase
+/// (x_s within ±0.07 mm) stays free and the push makes contact.
+pub const DEMO_WALL_M: f64 = 1e-4;
+
 /// A built-in scenario by name, or a scenario TOML file (a name ending in `.toml`).
 pub fn scenario(name: &str) -> Result<Scenario> {
     if name.ends_with(".toml") {
         return crate::cmd::run::load_scenario(Some(&name.into()));
     }
     match name {
-        "free-then-wall" => Ok(Scenario::free_then_wall()),
+        "free-then-wall" => {
+            let mut s = Scenario::free_then_wall();
+            if let Environment::Wall { position_m, .. } = &mut s.environment {
+                *position_m = DEMO_WALL_M;
+            }
+            Ok(s)
+        }
         "free" => Ok(Scenario {
             environment: Environment::Free,
             ..Scenario::free_then_wall()

@@ -10,8 +10,9 @@ use teleop_synth::sim::Trace;
 use super::extract::{MasterData, SlaveData};
 use crate::stats::exact_quantiles;
 
-/// Contact threshold for the force-scale fit, N: below it the slave is taken as in free space.
-pub const MIN_CONTACT_N: f64 = 0.05;
+/// Contact threshold for the force-scale fit, N: below it the slave is taken as in free space
+/// (the demo's contact forces are tens of mN: n_f = 40 turns them into about a newton).
+pub const MIN_CONTACT_N: f64 = 0.002;
 
 /// p50, p99 and max of a sample (and how many), in the unit its name says.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -73,7 +74,8 @@ pub struct Report {
     pub states_received: u64,
     /// Messages rejected: commands by the slave, plus states by the master.
     pub rejected_messages: u64,
-    /// Times the slave's watchdog put it in safe mode.
+    /// Times the slave's watchdog put it in safe mode (from the slave's events; without its
+    /// recording, entries into safe mode for `CommandTimeout` in the states received).
     pub watchdog_trips: u64,
     /// RMS of x_m − n_p·x_s over the engaged ticks, m (x_s as the master received it).
     pub position_tracking_rms_m: Option<f64>,
@@ -211,28 +213,36 @@ fn watchdog_trips(states: &[super::extract::Logged<teleop_protocol::SlaveState>]
     trips
 }
 
-/// Whether a slave event reports a rejected command.
-fn is_rejection(kind: EventKind, fault: FaultCode, reason: &str) -> bool {
-    kind != EventKind::Transition
-        && matches!(
-            fault,
-            FaultCode::InvalidCommand
-                | FaultCode::NonFinite
-                | FaultCode::WrongSession
-                | FaultCode::StaleSequence
-                | FaultCode::ForceLimit
-        )
-        && reason.contains("reject")
+/// The rejection's name in a slave event such as
+/// `rejected command (seq 12): force_limit: |f_sa| = 80 N > 50 N` (slave-site records every
+/// rejected command so, as a Warning).
+fn rejection_name(kind: EventKind, reason: &str) -> Option<&str> {
+    if kind != EventKind::Warning {
+        return None;
+    }
+    let rest = reason.strip_prefix("rejected command")?;
+    let after = rest.split_once("): ").map_or(rest, |(_, a)| a);
+    Some(after.split(':').next().unwrap_or("unknown").trim())
+}
+
+/// Watchdog trips in the slave's events: faults whose reason names the watchdog.
+fn watchdog_events(s: &SlaveData) -> u64 {
+    s.events
+        .iter()
+        .filter(|e| {
+            e.msg.kind == EventKind::Fault
+                && e.msg.fault == FaultCode::CommandTimeout
+                && e.msg.reason.as_str().contains("watchdog")
+        })
+        .count() as u64
 }
 
 fn slave_side(s: &SlaveData) -> SlaveSide {
     let dwell: Vec<f64> = dwell_ns(s).values().map(|d| *d as f64 * 1e-3).collect();
     let mut rejected = BTreeMap::new();
     for e in &s.events {
-        let ev = &e.msg;
-        if is_rejection(ev.kind, ev.fault, ev.reason.as_str()) {
-            let n = reason_field(ev.reason.as_str(), "count").unwrap_or(1);
-            *rejected.entry(format!("{:?}", ev.fault)).or_insert(0) += n;
+        if let Some(name) = rejection_name(e.msg.kind, e.msg.reason.as_str()) {
+            *rejected.entry(name.to_owned()).or_insert(0) += 1;
         }
     }
     SlaveSide {
@@ -270,7 +280,9 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
     let slave_rejected: u64 = slave
         .as_ref()
         .map_or(0, |s| s.rejected_by_reason.values().sum());
-    let watchdog = watchdog_trips(s.map_or(&m.states, |s| &s.states));
+    // The slave's events name the watchdog; without them, entries into (Safe, CommandTimeout)
+    // in the states the master received (which also counts commands rejected as too old).
+    let watchdog = s.map_or_else(|| watchdog_trips(&m.states), watchdog_events);
     let span = match (m.ticks.first(), m.ticks.last()) {
         (Some(a), Some(b)) => b.msg.master_time_ns.saturating_sub(a.msg.master_time_ns) as f64 * 1e-9,
         _ => 0.0,
@@ -319,7 +331,16 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
 
 #[cfg(test)]
 mod tests {
-    use super::reason_field;
+    use super::{reason_field, rejection_name};
+    use teleop_protocol::EventKind;
+
+    #[test]
+    fn rejection_names_parse() {
+        let r = "rejected command (seq 12): force_limit: |f_sa| = 80 N > 50 N";
+        assert_eq!(rejection_name(EventKind::Warning, r), Some("force_limit"));
+        assert_eq!(rejection_name(EventKind::Fault, r), None);
+        assert_eq!(rejection_name(EventKind::Warning, "engaged -> safe: x"), None);
+    }
 
     #[test]
     fn reason_fields_parse() {
