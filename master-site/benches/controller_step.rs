@@ -19,7 +19,9 @@ const ORDER: usize = 12;
 fn system() -> DSs {
     let mut seed = 12345u64;
     let mut next = move || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
     };
     let raw = DMatrix::from_fn(ORDER, ORDER, |_, _| next());
@@ -32,7 +34,9 @@ fn system() -> DSs {
 }
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows()).map(|i| m.row(i).iter().copied().collect()).collect()
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
 }
 
 fn bench(c: &mut Criterion) {
@@ -46,7 +50,12 @@ fn bench(c: &mut Criterion) {
         })
     });
 
-    let m = StateSpaceMatrices { a: rows(sys.a()), b: rows(sys.b()), c: rows(sys.c()), d: rows(sys.d()) };
+    let m = StateSpaceMatrices {
+        a: rows(sys.a()),
+        b: rows(sys.b()),
+        c: rows(sys.c()),
+        d: rows(sys.d()),
+    };
     let mut file = ControllerFile {
         format_version: 1,
         content_hash: String::new(),
@@ -60,7 +69,11 @@ fn bench(c: &mut Criterion) {
         axes: 1,
         inputs: vec!["x_m".into(), "x_s".into()],
         outputs: vec!["f_ma".into(), "f_sa".into()],
-        provenance: Provenance { source: "bench".into(), tool_version: "bench".into(), created_unix_s: 0 },
+        provenance: Provenance {
+            source: "bench".into(),
+            tool_version: "bench".into(),
+            created_unix_s: 0,
+        },
         continuous: m.clone(),
         discrete: m,
     };
@@ -75,10 +88,15 @@ fn bench(c: &mut Criterion) {
         master_site::controller::PdGains::default(),
     )
     .expect("bank");
-    let sample = master_site::device::MasterSample { x_m: 1e-3, v_m: 0.0, f_h: 0.1 };
-    c.bench_function("ControllerBank::step (order 12, one axis, with layout)", |bch| {
-        bch.iter(|| black_box(bank.step(0, black_box(&sample), 2e-4, 0.0).expect("step")))
-    });
+    let sample = master_site::device::MasterSample {
+        x_m: 1e-3,
+        v_m: 0.0,
+        f_h: 0.1,
+    };
+    c.bench_function(
+        "ControllerBank::step (order 12, one axis, with layout)",
+        |bch| bch.iter(|| black_box(bank.step(0, black_box(&sample), 2e-4, 0.0).expect("step"))),
+    );
 }
 
 criterion_group!(benches, bench);

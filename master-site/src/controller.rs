@@ -92,12 +92,7 @@ fn matrix(field: &str, rows: &[Vec<f64>], nrows: usize, ncols: usize) -> Result<
     Ok(DMatrix::from_fn(nrows, ncols, |i, j| rows[i][j]))
 }
 
-fn parts(
-    prefix: &str,
-    m: &StateSpaceMatrices,
-    p: usize,
-    q: usize,
-) -> Result<[DMatrix<f64>; 4]> {
+fn parts(prefix: &str, m: &StateSpaceMatrices, p: usize, q: usize) -> Result<[DMatrix<f64>; 4]> {
     let n = m.nstates();
     Ok([
         matrix(&format!("{prefix}.a"), &m.a, n, n)?,
@@ -138,48 +133,68 @@ pub fn build(
 ) -> Result<(ControllerBank, Option<String>)> {
     let (n_p, n_f) = file.map_or((10.0, 40.0), |f| (f.n_p, f.n_f));
     let mut note = None;
-    let (layout, info, make): (SignalLayout, ControllerInfo, Box<MakeController>) =
-        match kind {
-            ControllerKind::Hinf => {
-                let file = file.ok_or_else(|| {
-                    anyhow!("--controller-kind hinf needs --controller FILE or --preset NAME")
-                })?;
-                let layout = SignalLayout::from_names(&file.inputs, &file.outputs)?;
-                let (sys, n) = discrete_system(file, ts_s)?;
-                note = n;
-                let info = ControllerInfo {
-                    kind,
-                    name: format!("H∞ ({})", file.provenance.source),
-                    content_hash: file.content_hash.clone(),
-                    n_p,
-                    n_f,
-                    order: sys.nstates(),
-                    inputs: file.inputs.clone(),
-                    design_delay_s: file.design_delay_s,
-                };
-                let name = info.name.clone();
-                let make = move || -> Result<Box<dyn Controller>> {
-                    Ok(Box::new(StateSpaceController::new(name.clone(), sys.clone())))
-                };
-                (layout, info, Box::new(make))
-            }
-            ControllerKind::Ideal => {
-                let n_m = scenario.master.mass_kg / scenario.slave.mass_kg;
-                let law = IdealLaw::new(n_f, n_p, n_m)?;
-                let layout = SignalLayout::from_names(
-                    &["f_h".to_owned(), "f_e".to_owned()],
-                    &["f_ma".to_owned(), "f_sa".to_owned()],
-                )?;
-                let info = baseline_info(kind, "ideal law (eq. 5)", file, n_p, n_f, &["f_h", "f_e"]);
-                (layout, info, Box::new(move || Ok(Box::new(law.clone()) as Box<dyn Controller>)))
-            }
-            ControllerKind::Pd => {
-                let law = PositionPd::new(pd.kp_n_per_m, pd.kd_n_s_per_m, n_p, n_f, ts_s, pd.cutoff_rad_s)?;
-                let info = baseline_info(kind, "position-position PD", file, n_p, n_f, &["x_m", "x_s"]);
-                let make = move || Ok(Box::new(law.clone()) as Box<dyn Controller>);
-                (SignalLayout::positions_only(), info, Box::new(make))
-            }
-        };
+    let (layout, info, make): (SignalLayout, ControllerInfo, Box<MakeController>) = match kind {
+        ControllerKind::Hinf => {
+            let file = file.ok_or_else(|| {
+                anyhow!("--controller-kind hinf needs --controller FILE or --preset NAME")
+            })?;
+            let layout = SignalLayout::from_names(&file.inputs, &file.outputs)?;
+            let (sys, n) = discrete_system(file, ts_s)?;
+            note = n;
+            let info = ControllerInfo {
+                kind,
+                name: format!("H∞ ({})", file.provenance.source),
+                content_hash: file.content_hash.clone(),
+                n_p,
+                n_f,
+                order: sys.nstates(),
+                inputs: file.inputs.clone(),
+                design_delay_s: file.design_delay_s,
+            };
+            let name = info.name.clone();
+            let make = move || -> Result<Box<dyn Controller>> {
+                Ok(Box::new(StateSpaceController::new(
+                    name.clone(),
+                    sys.clone(),
+                )))
+            };
+            (layout, info, Box::new(make))
+        }
+        ControllerKind::Ideal => {
+            let n_m = scenario.master.mass_kg / scenario.slave.mass_kg;
+            let law = IdealLaw::new(n_f, n_p, n_m)?;
+            let layout = SignalLayout::from_names(
+                &["f_h".to_owned(), "f_e".to_owned()],
+                &["f_ma".to_owned(), "f_sa".to_owned()],
+            )?;
+            let info = baseline_info(kind, "ideal law (eq. 5)", file, n_p, n_f, &["f_h", "f_e"]);
+            (
+                layout,
+                info,
+                Box::new(move || Ok(Box::new(law.clone()) as Box<dyn Controller>)),
+            )
+        }
+        ControllerKind::Pd => {
+            let law = PositionPd::new(
+                pd.kp_n_per_m,
+                pd.kd_n_s_per_m,
+                n_p,
+                n_f,
+                ts_s,
+                pd.cutoff_rad_s,
+            )?;
+            let info = baseline_info(
+                kind,
+                "position-position PD",
+                file,
+                n_p,
+                n_f,
+                &["x_m", "x_s"],
+            );
+            let make = move || Ok(Box::new(law.clone()) as Box<dyn Controller>);
+            (SignalLayout::positions_only(), info, Box::new(make))
+        }
+    };
     let per_axis = (0..axes).map(|_| make()).collect::<Result<Vec<_>>>()?;
     if let Some(k) = per_axis.first() {
         if k.ninputs() != layout.inputs.len() || k.noutputs() != layout.noutputs {
@@ -242,7 +257,13 @@ impl ControllerBank {
 
     /// One period of axis `axis`: local sample, the slave's `x_s` and `f_e` from the newest
     /// state; returns `(f_ma, f_sa)` before limits.
-    pub fn step(&mut self, axis: usize, local: &MasterSample, x_s: f64, f_e: f64) -> Result<(f64, f64)> {
+    pub fn step(
+        &mut self,
+        axis: usize,
+        local: &MasterSample,
+        x_s: f64,
+        f_e: f64,
+    ) -> Result<(f64, f64)> {
         for (yi, m) in self.y.iter_mut().zip(&self.layout.inputs) {
             *yi = match m {
                 Measurement::MasterPosition => local.x_m,
@@ -268,13 +289,26 @@ mod tests {
     #[test]
     fn baselines_build_and_follow_their_laws() {
         let sc = Scenario::free_then_wall();
-        let (mut ideal, _) = build(ControllerKind::Ideal, None, &sc, 2, 1e-3, PdGains::default()).unwrap();
-        let local = MasterSample { x_m: 0.0, v_m: 0.0, f_h: 1.0 };
+        let (mut ideal, _) = build(
+            ControllerKind::Ideal,
+            None,
+            &sc,
+            2,
+            1e-3,
+            PdGains::default(),
+        )
+        .unwrap();
+        let local = MasterSample {
+            x_m: 0.0,
+            v_m: 0.0,
+            f_h: 1.0,
+        };
         let (f_ma, f_sa) = ideal.step(1, &local, 0.0, -0.5).unwrap();
         assert_eq!(f_ma, -20.0);
         // f_sa = (f_h + (n_f − n_m n_p) f_e) / (n_m n_p) with n_m = 4, n_p = 10, n_f = 40.
         assert!((f_sa - 1.0 / 40.0).abs() < 1e-12);
-        let (mut pd, _) = build(ControllerKind::Pd, None, &sc, 1, 1e-3, PdGains::default()).unwrap();
+        let (mut pd, _) =
+            build(ControllerKind::Pd, None, &sc, 1, 1e-3, PdGains::default()).unwrap();
         let local = MasterSample { x_m: 0.01, ..local };
         let (f_ma, f_sa) = pd.step(0, &local, 0.0, 0.0).unwrap();
         assert!((f_sa - 0.3).abs() < 1e-12 && (f_ma + 12.0).abs() < 1e-12);

@@ -9,7 +9,9 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result};
 use sha2::{Digest, Sha256};
-use teleop_protocol::controller_file::{ControllerFile, Provenance, StateSpaceMatrices, FORMAT_VERSION};
+use teleop_protocol::controller_file::{
+    ControllerFile, Provenance, StateSpaceMatrices, FORMAT_VERSION,
+};
 use teleop_site::SiteError;
 use teleop_synth::design::{design, Design, DesignOptions};
 use teleop_synth::plant::{preset_toml, PlantConfig};
@@ -37,7 +39,9 @@ pub fn load(path: &Path) -> Result<ControllerFile> {
 
 fn rows<T: teleop_synth::TimeDomain>(sys: &StateSpace<T>) -> StateSpaceMatrices {
     let m = |x: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
-        (0..x.nrows()).map(|i| x.row(i).iter().copied().collect()).collect()
+        (0..x.nrows())
+            .map(|i| x.row(i).iter().copied().collect())
+            .collect()
     };
     StateSpaceMatrices {
         a: m(sys.a()),
@@ -60,7 +64,11 @@ pub fn controller_file(d: &Design, req: &DesignRequest) -> Result<ControllerFile
         gamma: d.gamma,
         beta: d.beta.beta,
         design_delay_s: if delay { req.delay_s } else { 0.0 },
-        pade_order: if delay { u32::try_from(req.pade_order)? } else { 0 },
+        pade_order: if delay {
+            u32::try_from(req.pade_order)?
+        } else {
+            0
+        },
         n_p: d.plant.n_p,
         n_f: d.plant.n_f,
         axes: 1,
@@ -129,7 +137,11 @@ pub fn cache_key(req: &DesignRequest) -> Result<String> {
 
 /// The cached file of `req` in `dir`.
 pub fn cache_path(dir: &Path, req: &DesignRequest) -> Result<PathBuf> {
-    Ok(dir.join(format!("controller-{}-{}.toml", req.preset, cache_key(req)?)))
+    Ok(dir.join(format!(
+        "controller-{}-{}.toml",
+        req.preset,
+        cache_key(req)?
+    )))
 }
 
 /// The controller of `req`: from `cache_dir` when a file for the same key is there and

@@ -56,7 +56,10 @@ impl SimMaster {
     /// `axes` axes of `scenario`'s master and operator at period `ts_s`.
     pub fn new(scenario: &Scenario, axes: usize, ts_s: f64) -> Result<Self> {
         if axes == 0 || axes > teleop_protocol::MAX_AXES {
-            bail!("axes must be 1 to {}, got {axes}", teleop_protocol::MAX_AXES);
+            bail!(
+                "axes must be 1 to {}, got {axes}",
+                teleop_protocol::MAX_AXES
+            );
         }
         Ok(Self {
             scenario: scenario.clone(),

@@ -12,8 +12,8 @@ use teleop_protocol::recorder::RecorderHandle;
 use teleop_protocol::{
     CdrMessage, EventKind, FaultCode, ProtocolError, SessionName, SiteName, SlaveState, Topic,
 };
-use teleop_site::qos::{subscribe, TopicPublisher};
 use teleop_site::events::EventSink;
+use teleop_site::qos::{subscribe, TopicPublisher};
 use teleop_site::zenoh::pubsub::Subscriber;
 use teleop_site::zenoh::Session;
 use teleop_site::{clock, LatestSlot, PeerWatch};

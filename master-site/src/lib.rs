@@ -15,17 +15,17 @@
 //! | [`report`] | the report and plots of a run from its recordings |
 //! | [`stats`] | an allocation-free histogram for periods and round trips |
 
+pub mod cli;
+pub mod cmd;
 pub mod controller;
+pub mod demo;
+pub mod design_source;
 pub mod device;
+pub mod io;
+pub mod master_loop;
+pub mod progress;
 pub mod report;
 pub mod rtt;
 pub mod safety;
 pub mod stats;
-pub mod cli;
-pub mod cmd;
-pub mod demo;
-pub mod design_source;
-pub mod io;
-pub mod master_loop;
-pub mod progress;
 pub mod status;

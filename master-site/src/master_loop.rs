@@ -142,7 +142,9 @@ pub struct MasterLoop<'a> {
 
 impl std::fmt::Debug for MasterLoop<'_> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("MasterLoop").field("cfg", &self.cfg).finish_non_exhaustive()
+        f.debug_struct("MasterLoop")
+            .field("cfg", &self.cfg)
+            .finish_non_exhaustive()
     }
 }
 
@@ -167,7 +169,10 @@ impl<'a> MasterLoop<'a> {
     ) -> Result<Self> {
         let n = device.axes();
         if n != bank.axes() || n == 0 || n > MAX_AXES {
-            bail!("the device has {n} axes but the controller bank {}", bank.axes());
+            bail!(
+                "the device has {n} axes but the controller bank {}",
+                bank.axes()
+            );
         }
         let ts_s = cfg.period.as_secs_f64();
         let axes = (0..n)
@@ -248,12 +253,21 @@ impl<'a> MasterLoop<'a> {
             first.map_or(0.0, |a| a.sample.x_m),
             first.map_or(0.0, |a| a.f_ma),
             rtt_ms,
-            self.io.state_counters.accepted.load(std::sync::atomic::Ordering::Relaxed),
+            self.io
+                .state_counters
+                .accepted
+                .load(std::sync::atomic::Ordering::Relaxed),
             self.summary.deadline_misses,
         );
     }
 
-    fn control(&mut self, run: bool, reset: bool, gain: f64, received: Option<crate::io::Received>) -> Result<()> {
+    fn control(
+        &mut self,
+        run: bool,
+        reset: bool,
+        gain: f64,
+        received: Option<crate::io::Received>,
+    ) -> Result<()> {
         if reset {
             self.bank.reset();
         }
@@ -280,7 +294,14 @@ impl<'a> MasterLoop<'a> {
         Ok(())
     }
 
-    fn publish(&mut self, seq: u64, wake_ns: u64, mode: MasterMode, command: CommandMode, received: Option<crate::io::Received>) -> Result<()> {
+    fn publish(
+        &mut self,
+        seq: u64,
+        wake_ns: u64,
+        mode: MasterMode,
+        command: CommandMode,
+        received: Option<crate::io::Received>,
+    ) -> Result<()> {
         let n = self.axes.len();
         let send_ns = clock::now_ns();
         let cmd = SlaveCommand {
@@ -342,19 +363,28 @@ impl<'a> MasterLoop<'a> {
             if let Some(t) = decision.transition {
                 self.on_transition(&t);
             }
-            self.control(decision.run_controller, decision.reset_controller, decision.feedback_gain, received)?;
+            self.control(
+                decision.run_controller,
+                decision.reset_controller,
+                decision.feedback_gain,
+                received,
+            )?;
             self.publish(seq, wake_ns, decision.mode, decision.command, received)?;
             for (dst, a) in self.f_ma_buf.iter_mut().zip(&self.axes) {
                 *dst = a.f_ma;
             }
             let periods = u32::try_from(tick.missed.max(1)).unwrap_or(u32::MAX);
-            self.device.apply(&self.f_ma_buf[..self.axes.len()], periods)?;
+            self.device
+                .apply(&self.f_ma_buf[..self.axes.len()], periods)?;
 
             self.share_status(rtt_ms);
             // Stopping: fade out, then a few Disengage ticks, then leave.
             if stop_tick.is_none() {
                 let done = self.started
-                    && self.cfg.duration_s.is_some_and(|d| self.device.scenario_time_s() >= d);
+                    && self
+                        .cfg
+                        .duration_s
+                        .is_some_and(|d| self.device.scenario_time_s() >= d);
                 let requested = shutdown.requested();
                 if done || requested {
                     self.summary.stopped_by = if done { "duration" } else { "stop request" }.into();
@@ -371,7 +401,11 @@ impl<'a> MasterLoop<'a> {
                          and are the endpoints right?",
                         self.cfg.session,
                         self.cfg.engage_wait.as_secs_f64(),
-                        if health.peer_alive { "present" } else { "absent" },
+                        if health.peer_alive {
+                            "present"
+                        } else {
+                            "absent"
+                        },
                         self.cfg.session
                     );
                 }

@@ -264,7 +264,11 @@ impl Supervisor {
             MasterMode::Fading => {
                 let elapsed = now_ns.saturating_sub(self.fade_start_ns);
                 if elapsed >= self.config.fade_ns {
-                    let t = self.go(MasterMode::Safe, FaultCode::None, "force feedback faded out");
+                    let t = self.go(
+                        MasterMode::Safe,
+                        FaultCode::None,
+                        "force feedback faded out",
+                    );
                     self.decide(Some(t), false, 0.0)
                 } else {
                     let gain = 1.0 - elapsed as f64 / self.config.fade_ns.max(1) as f64;
@@ -323,7 +327,16 @@ mod tests {
         assert!(hits.force && hits.rate);
         assert_eq!(l.apply(f64::NAN).0, 0.5);
         let mut free = ForceLimiter::new(10.0, f64::INFINITY, 1e-3);
-        assert_eq!(free.apply(-20.0), (-10.0, LimitHits { force: true, rate: false }));
+        assert_eq!(
+            free.apply(-20.0),
+            (
+                -10.0,
+                LimitHits {
+                    force: true,
+                    rate: false
+                }
+            )
+        );
     }
 
     #[test]
@@ -336,13 +349,19 @@ mod tests {
         };
         for _ in 0..5 {
             let d = step(&mut s, fresh(SlaveMode::Idle));
-            assert_eq!((d.mode, d.command), (MasterMode::Idle, CommandMode::Disengage));
+            assert_eq!(
+                (d.mode, d.command),
+                (MasterMode::Idle, CommandMode::Disengage)
+            );
         }
         let d = step(&mut s, fresh(SlaveMode::Idle));
         assert_eq!(d.mode, MasterMode::Engaged);
         assert!(d.reset_controller && d.run_controller);
         assert_eq!(d.command, CommandMode::Engage);
-        assert_eq!(step(&mut s, fresh(SlaveMode::Engaged)).mode, MasterMode::Engaged);
+        assert_eq!(
+            step(&mut s, fresh(SlaveMode::Engaged)).mode,
+            MasterMode::Engaged
+        );
         let stale = Health {
             state_age_ns: Some(60 * MS),
             ..fresh(SlaveMode::Engaged)
@@ -381,7 +400,10 @@ mod tests {
             rearm_ticks: 0,
             ..config()
         });
-        assert_eq!(s.tick(&fresh(SlaveMode::Idle), MS).mode, MasterMode::Engaged);
+        assert_eq!(
+            s.tick(&fresh(SlaveMode::Idle), MS).mode,
+            MasterMode::Engaged
+        );
         let gone = Health {
             peer_alive: false,
             ..fresh(SlaveMode::Engaged)
@@ -394,23 +416,38 @@ mod tests {
         });
         s.tick(&fresh(SlaveMode::Idle), MS);
         // Still idle right after engaging is the engage in flight, not a fault ...
-        assert_eq!(s.tick(&fresh(SlaveMode::Safe), 2 * MS).mode, MasterMode::Engaged);
-        assert_eq!(s.tick(&fresh(SlaveMode::Engaged), 3 * MS).mode, MasterMode::Engaged);
+        assert_eq!(
+            s.tick(&fresh(SlaveMode::Safe), 2 * MS).mode,
+            MasterMode::Engaged
+        );
+        assert_eq!(
+            s.tick(&fresh(SlaveMode::Engaged), 3 * MS).mode,
+            MasterMode::Engaged
+        );
         // ... but falling to safe after having engaged is.
         let safe = Health {
             slave_fault: FaultCode::CommandTimeout,
             ..fresh(SlaveMode::Safe)
         };
         let d = s.tick(&safe, 4 * MS);
-        assert_eq!(d.transition.map(|t| t.fault), Some(FaultCode::CommandTimeout));
+        assert_eq!(
+            d.transition.map(|t| t.fault),
+            Some(FaultCode::CommandTimeout)
+        );
         // A slave that never engages is a fault after the engage timeout.
         let mut s = Supervisor::new(SafetyConfig {
             rearm_ticks: 0,
             ..config()
         });
         s.tick(&fresh(SlaveMode::Idle), 0);
-        assert_eq!(s.tick(&fresh(SlaveMode::Idle), 100 * MS).mode, MasterMode::Engaged);
-        assert_eq!(s.tick(&fresh(SlaveMode::Idle), 201 * MS).mode, MasterMode::Fading);
+        assert_eq!(
+            s.tick(&fresh(SlaveMode::Idle), 100 * MS).mode,
+            MasterMode::Engaged
+        );
+        assert_eq!(
+            s.tick(&fresh(SlaveMode::Idle), 201 * MS).mode,
+            MasterMode::Fading
+        );
     }
 
     #[test]

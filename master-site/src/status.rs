@@ -23,7 +23,16 @@ pub struct Status {
 impl Status {
     /// Called by the loop every tick (relaxed stores only).
     #[allow(clippy::too_many_arguments)]
-    pub fn update(&self, mode: MasterMode, t_s: f64, x_m: f64, f_ma: f64, rtt_ms: Option<f64>, states: u64, misses: u64) {
+    pub fn update(
+        &self,
+        mode: MasterMode,
+        t_s: f64,
+        x_m: f64,
+        f_ma: f64,
+        rtt_ms: Option<f64>,
+        states: u64,
+        misses: u64,
+    ) {
         self.mode.store(mode.to_u8(), Ordering::Relaxed);
         self.t_s.store(t_s.to_bits(), Ordering::Relaxed);
         self.x_m.store(x_m.to_bits(), Ordering::Relaxed);

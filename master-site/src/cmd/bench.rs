@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
-use teleop_protocol::{qos, CdrMessage, SessionName, SlaveCommand, Axes, CommandMode};
+use teleop_protocol::{qos, Axes, CdrMessage, CommandMode, SessionName, SlaveCommand};
 use teleop_site::zenoh::Wait;
 use teleop_site::{session, CommonArgs, Shutdown};
 
@@ -65,9 +65,12 @@ fn pong_key(s: &SessionName) -> String {
 pub fn pong(args: &PongArgs) -> Result<()> {
     let shutdown = Shutdown::install()?;
     let z = session::open(&args.common)?;
-    let publisher = teleop_site::qos::apply(z.declare_publisher(pong_key(&args.common.session)), qos::CONTROL)
-        .wait()
-        .map_err(|e| anyhow::anyhow!("declaring the pong publisher: {e}"))?;
+    let publisher = teleop_site::qos::apply(
+        z.declare_publisher(pong_key(&args.common.session)),
+        qos::CONTROL,
+    )
+    .wait()
+    .map_err(|e| anyhow::anyhow!("declaring the pong publisher: {e}"))?;
     let _sub = z
         .declare_subscriber(ping_key(&args.common.session))
         .callback(move |sample| {
@@ -119,10 +122,19 @@ fn ping_pong(n: usize, out: &std::path::Path) -> Result<Vec<f64>> {
     let start = Instant::now();
     for k in 0..(n + warmup) as u64 {
         let seq = k + 1;
-        let cmd = SlaveCommand { session, seq, send_time_ns: 0, mode: CommandMode::Engage, f_sa: Axes::zeros(1)? };
+        let cmd = SlaveCommand {
+            session,
+            seq,
+            send_time_ns: 0,
+            mode: CommandMode::Engage,
+            f_sa: Axes::zeros(1)?,
+        };
         cmd.encode_into(&mut buf);
         let t0 = Instant::now();
-        publisher.put(buf.as_slice()).wait().map_err(|e| anyhow::anyhow!("ping: {e}"))?;
+        publisher
+            .put(buf.as_slice())
+            .wait()
+            .map_err(|e| anyhow::anyhow!("ping: {e}"))?;
         let deadline = t0 + Duration::from_millis(100);
         while last.load(Ordering::Acquire) < seq && Instant::now() < deadline {
             std::hint::spin_loop();
@@ -140,7 +152,13 @@ fn ping_pong(n: usize, out: &std::path::Path) -> Result<Vec<f64>> {
     Ok(rtts)
 }
 
-fn loop_run(args: &BenchArgs, name: &str, ts_s: f64, record: bool, shutdown: &Shutdown) -> Result<serde_json::Value> {
+fn loop_run(
+    args: &BenchArgs,
+    name: &str,
+    ts_s: f64,
+    record: bool,
+    shutdown: &Shutdown,
+) -> Result<serde_json::Value> {
     eprintln!("bench: loop {name} ({} s)…", args.seconds);
     let c = PairConfig {
         out: args.out.clone(),
@@ -168,7 +186,8 @@ fn loop_run(args: &BenchArgs, name: &str, ts_s: f64, record: bool, shutdown: &Sh
         "rtt_ms": m.rtt_ms,
     });
     if let (Some(mm), Some(sm)) = (&r.master_mcap, &r.slave_mcap) {
-        let (rep, _) = report::write_report(mm, Some(sm), &args.out.join(format!("{name}-report")))?;
+        let (rep, _) =
+            report::write_report(mm, Some(sm), &args.out.join(format!("{name}-report")))?;
         v["period_error_p99_us"] = json!(period_error_p99_us(mm, ts_us)?);
         v["transport_rtt_ms"] = json!(rep.transport_rtt_ms);
         v["slave_dwell_us"] = json!(rep.slave.map(|s| s.dwell_us));
@@ -182,7 +201,15 @@ fn period_error_p99_us(master: &std::path::Path, ts_us: f64) -> Result<f64> {
     let err: Vec<f64> = m
         .ticks
         .windows(2)
-        .map(|w| (w[1].msg.master_time_ns.saturating_sub(w[0].msg.master_time_ns) as f64 * 1e-3 - ts_us).abs())
+        .map(|w| {
+            (w[1]
+                .msg
+                .master_time_ns
+                .saturating_sub(w[0].msg.master_time_ns) as f64
+                * 1e-3
+                - ts_us)
+                .abs()
+        })
         .collect();
     Ok(exact_quantiles(&err).p99)
 }
@@ -190,7 +217,8 @@ fn period_error_p99_us(master: &std::path::Path, ts_us: f64) -> Result<f64> {
 /// `master-site bench`.
 pub fn main(args: &BenchArgs) -> Result<()> {
     let shutdown = Shutdown::install()?;
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     let on_1k = loop_run(args, "1khz-rec", 1e-3, true, &shutdown)?;
     let off_1k = loop_run(args, "1khz-norec", 1e-3, false, &shutdown)?;
     let on_4k = loop_run(args, "4khz-rec", 2.5e-4, true, &shutdown)?;

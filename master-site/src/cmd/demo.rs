@@ -54,9 +54,19 @@ pub struct DemoArgs {
 
 /// `master-site demo`.
 pub fn main(args: &DemoArgs) -> Result<()> {
-    for (flag, v) in [("--duration-s", args.duration_s), ("--delay-ms", args.delay_ms)] {
+    for (flag, v) in [
+        ("--duration-s", args.duration_s),
+        ("--delay-ms", args.delay_ms),
+    ] {
         if !v.is_finite() || v < 0.0 || (flag == "--duration-s" && v == 0.0) {
-            return Err(SiteError::config(flag, format!("must be finite and {}, got {v}", if flag == "--delay-ms" { "≥ 0" } else { "> 0" })).into());
+            return Err(SiteError::config(
+                flag,
+                format!(
+                    "must be finite and {}, got {v}",
+                    if flag == "--delay-ms" { "≥ 0" } else { "> 0" }
+                ),
+            )
+            .into());
         }
     }
     let shutdown = Shutdown::install()?;

@@ -12,9 +12,9 @@ use std::time::Duration;
 use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
+use std::sync::Arc;
 use teleop_protocol::controller_file::ControllerFile;
 use teleop_protocol::recorder::{Recorder, RecorderConfig, RecorderStats, RecordingMetadata};
-use std::sync::Arc;
 
 use teleop_protocol::{SiteName, Topic};
 use teleop_site::events::{EventLogger, EventSink};
@@ -160,7 +160,10 @@ fn positive(field: &str, v: f64) -> Result<f64> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(config_err(field, format!("must be finite and > 0, got {v}")))
+        Err(config_err(
+            field,
+            format!("must be finite and > 0, got {v}"),
+        ))
     }
 }
 
@@ -182,7 +185,10 @@ fn controller_file(args: &RunArgs) -> Result<Option<ControllerFile>> {
         return Ok(None);
     };
     if !(args.delay_ms.is_finite() && args.delay_ms >= 0.0) {
-        return Err(config_err("--delay-ms", format!("must be ≥ 0, got {}", args.delay_ms)));
+        return Err(config_err(
+            "--delay-ms",
+            format!("must be ≥ 0, got {}", args.delay_ms),
+        ));
     }
     if args.delay_ms > 0.0 && args.pade_order == 0 {
         return Err(config_err("--pade-order", "a delay needs a Padé order ≥ 1"));
@@ -211,10 +217,16 @@ fn metadata(args: &RunArgs, info: &ControllerInfo, scenario: &Scenario) -> Recor
     extra.insert("n_p".into(), info.n_p.to_string());
     extra.insert("n_f".into(), info.n_f.to_string());
     extra.insert("controller".into(), info.name.clone());
-    extra.insert("controller_kind".into(), format!("{:?}", info.kind).to_lowercase());
+    extra.insert(
+        "controller_kind".into(),
+        format!("{:?}", info.kind).to_lowercase(),
+    );
     extra.insert("ts_s".into(), args.common.ts_s.to_string());
     extra.insert("axes".into(), args.common.axes.to_string());
-    extra.insert("scenario".into(), toml::to_string(scenario).unwrap_or_default());
+    extra.insert(
+        "scenario".into(),
+        toml::to_string(scenario).unwrap_or_default(),
+    );
     for kv in &args.meta {
         let (k, v) = kv.split_once('=').unwrap_or((kv.as_str(), ""));
         extra.insert(k.to_owned(), v.to_owned());
@@ -309,15 +321,30 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
         None => None,
     };
     let handle = recorder.as_ref().map(Recorder::handle);
-    let events = EventSink::new(args.common.session, SiteName::new(MasterIo::SITE)?, handle.clone());
+    let events = EventSink::new(
+        args.common.session,
+        SiteName::new(MasterIo::SITE)?,
+        handle.clone(),
+    );
     let logger = EventLogger::start(
         &events,
-        Some(TopicPublisher::declare(&zsession, &args.common.session, Topic::Events)?),
+        Some(TopicPublisher::declare(
+            &zsession,
+            &args.common.session,
+            Topic::Events,
+        )?),
     )?;
-    let mut io = MasterIo::declare(&zsession, &args.common.session, axes, handle.clone(), events.clone())?;
+    let mut io = MasterIo::declare(
+        &zsession,
+        &args.common.session,
+        axes,
+        handle.clone(),
+        events.clone(),
+    )?;
     let mut device = SimMaster::new(&scenario, axes, args.common.ts_s)?;
     let status = Arc::new(Status::default());
-    let printer = (!args.quiet).then(|| StatusPrinter::start(Arc::clone(&status), Duration::from_secs(1)));
+    let printer =
+        (!args.quiet).then(|| StatusPrinter::start(Arc::clone(&status), Duration::from_secs(1)));
     let result = MasterLoop::new(cfg, &mut io, &mut device, &mut bank, handle, events, status)
         .and_then(|l| l.run(shutdown));
     drop(printer);

@@ -75,7 +75,9 @@ impl Running {
 
     /// Whether it has exited already (and with what).
     pub fn exited(&mut self) -> Option<ExitStatus> {
-        self.child.as_mut().and_then(|c| c.try_wait().ok().flatten())
+        self.child
+            .as_mut()
+            .and_then(|c| c.try_wait().ok().flatten())
     }
 
     /// SIGINT, then up to `grace` for it to exit, then SIGKILL.
@@ -83,8 +85,8 @@ impl Running {
         let Some(mut child) = self.child.take() else {
             bail!("{} was already stopped", self.name);
         };
-        let (status, killed) = stop_child(&mut child, grace)
-            .with_context(|| format!("stopping {}", self.name))?;
+        let (status, killed) =
+            stop_child(&mut child, grace).with_context(|| format!("stopping {}", self.name))?;
         let stdout = self
             .stdout
             .take()

@@ -67,7 +67,10 @@ fn start_link(delay_ms: f64, slave_port: u16) -> Result<(Option<Running>, u16, S
     if delay_ms <= 0.0 {
         return Ok((None, slave_port, "direct".into()));
     }
-    match sibling_binary("linkem", "cargo build --release -p teleop-tests --bin linkem") {
+    match sibling_binary(
+        "linkem",
+        "cargo build --release -p teleop-tests --bin linkem",
+    ) {
         Ok(bin) => {
             let port = free_port()?;
             let a = vec![
@@ -87,12 +90,22 @@ fn start_link(delay_ms: f64, slave_port: u16) -> Result<(Option<Running>, u16, S
                 "demo: WARNING: the delay is NOT emulated: {e:#}. Running a direct link; the \
                  controller is still designed for {delay_ms} ms."
             );
-            Ok((None, slave_port, "direct (delay NOT emulated: linkem missing)".into()))
+            Ok((
+                None,
+                slave_port,
+                "direct (delay NOT emulated: linkem missing)".into(),
+            ))
         }
     }
 }
 
-fn master_argv(c: &PairConfig, port: u16, scenario: &std::path::Path, mcap: Option<&PathBuf>, link: &str) -> Vec<String> {
+fn master_argv(
+    c: &PairConfig,
+    port: u16,
+    scenario: &std::path::Path,
+    mcap: Option<&PathBuf>,
+    link: &str,
+) -> Vec<String> {
     let mut v = vec![
         s("master-site"),
         s("run"),
@@ -112,9 +125,19 @@ fn master_argv(c: &PairConfig, port: u16, scenario: &std::path::Path, mcap: Opti
         format!("link={link}"),
     ];
     if c.controller_kind == ControllerKind::Hinf {
-        v.extend([s("--preset"), c.preset.0.clone(), s("--cache-dir"), s(c.out.join("cache").display())]);
+        v.extend([
+            s("--preset"),
+            c.preset.0.clone(),
+            s("--cache-dir"),
+            s(c.out.join("cache").display()),
+        ]);
         if c.delay_ms > 0.0 {
-            v.extend([s("--delay-ms"), s(c.delay_ms), s("--pade-order"), s(c.preset.1)]);
+            v.extend([
+                s("--delay-ms"),
+                s(c.delay_ms),
+                s("--pade-order"),
+                s(c.preset.1),
+            ]);
         }
     }
     if let Some(m) = mcap {
@@ -135,8 +158,12 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
     std::fs::write(&scenario_path, toml::to_string(&slave_scenario)?)
         .with_context(|| format!("writing {}", scenario_path.display()))?;
     let slave_bin = sibling_binary("slave-site", "cargo build --release -p slave-site")?;
-    let master_mcap = c.record.then(|| c.out.join(format!("{}master.mcap", c.stem)));
-    let slave_mcap = c.record.then(|| c.out.join(format!("{}slave.mcap", c.stem)));
+    let master_mcap = c
+        .record
+        .then(|| c.out.join(format!("{}master.mcap", c.stem)));
+    let slave_mcap = c
+        .record
+        .then(|| c.out.join(format!("{}slave.mcap", c.stem)));
 
     let slave_port = free_port()?;
     let mut slave_args = vec![
@@ -154,7 +181,13 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
     }
     let slave = Running::spawn("slave-site", &slave_bin, &slave_args)?;
     let (link, master_port, link_note) = start_link(c.delay_ms, slave_port)?;
-    let argv = master_argv(c, master_port, &scenario_path, master_mcap.as_ref(), &link_note);
+    let argv = master_argv(
+        c,
+        master_port,
+        &scenario_path,
+        master_mcap.as_ref(),
+        &link_note,
+    );
     let outcome = <crate::cli::Cli as clap::Parser>::try_parse_from(&argv)
         .map_err(anyhow::Error::from)
         .and_then(|cli| match cli.command {

@@ -68,7 +68,10 @@ impl MasterData {
             commands,
             states,
             ticks,
-            events: events.into_iter().filter(|e| e.msg.site.as_str() != "slave").collect(),
+            events: events
+                .into_iter()
+                .filter(|e| e.msg.site.as_str() != "slave")
+                .collect(),
             truncated: rec.truncated.clone(),
         }
     }
@@ -102,7 +105,10 @@ impl SlaveData {
             metadata: metadata(rec),
             commands,
             states,
-            events: events.into_iter().filter(|e| e.msg.site.as_str() != "master").collect(),
+            events: events
+                .into_iter()
+                .filter(|e| e.msg.site.as_str() != "master")
+                .collect(),
             truncated: rec.truncated.clone(),
         }
     }

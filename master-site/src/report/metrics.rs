@@ -139,9 +139,13 @@ fn dwell_ns(s: &SlaveData) -> HashMap<u64, u64> {
 
 /// The value of `key=` in an event reason such as `stopped: ticks=5000 deadline_misses=0`.
 pub fn reason_field(reason: &str, key: &str) -> Option<u64> {
-    reason
-        .split_whitespace()
-        .find_map(|w| w.strip_prefix(key)?.strip_prefix('=')?.trim_end_matches(',').parse().ok())
+    reason.split_whitespace().find_map(|w| {
+        w.strip_prefix(key)?
+            .strip_prefix('=')?
+            .trim_end_matches(',')
+            .parse()
+            .ok()
+    })
 }
 
 fn deadline_misses(m: &MasterData) -> (u64, String) {
@@ -185,13 +189,21 @@ fn tracking(m: &MasterData, n_p: f64) -> (Option<f64>, Option<f64>, f64) {
         return (None, None, 0.0);
     }
     let rms = tr.position_tracking_rms_m(n_p);
-    (rms.is_finite().then_some(rms), tr.force_scale_achieved(MIN_CONTACT_N), engaged_s)
+    (
+        rms.is_finite().then_some(rms),
+        tr.force_scale_achieved(MIN_CONTACT_N),
+        engaged_s,
+    )
 }
 
 fn periods_ns(m: &MasterData) -> Vec<f64> {
     m.ticks
         .windows(2)
-        .map(|w| w[1].msg.master_time_ns.saturating_sub(w[0].msg.master_time_ns) as f64)
+        .map(|w| {
+            w[1].msg
+                .master_time_ns
+                .saturating_sub(w[0].msg.master_time_ns) as f64
+        })
         .collect()
 }
 
@@ -284,7 +296,9 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
     // in the states the master received (which also counts commands rejected as too old).
     let watchdog = s.map_or_else(|| watchdog_trips(&m.states), watchdog_events);
     let span = match (m.ticks.first(), m.ticks.last()) {
-        (Some(a), Some(b)) => b.msg.master_time_ns.saturating_sub(a.msg.master_time_ns) as f64 * 1e-9,
+        (Some(a), Some(b)) => {
+            b.msg.master_time_ns.saturating_sub(a.msg.master_time_ns) as f64 * 1e-9
+        }
         _ => 0.0,
     };
     let mut truncated = BTreeMap::new();
@@ -320,7 +334,11 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
         n_f,
         controller: m.metadata.get("controller").cloned().unwrap_or_default(),
         link: m.metadata.get("link").cloned().unwrap_or_default(),
-        controller_hash: m.metadata.get("controller_hash").cloned().unwrap_or_default(),
+        controller_hash: m
+            .metadata
+            .get("controller_hash")
+            .cloned()
+            .unwrap_or_default(),
         duration_s: span,
         engaged_s,
         master_faults,
@@ -339,7 +357,10 @@ mod tests {
         let r = "rejected command (seq 12): force_limit: |f_sa| = 80 N > 50 N";
         assert_eq!(rejection_name(EventKind::Warning, r), Some("force_limit"));
         assert_eq!(rejection_name(EventKind::Fault, r), None);
-        assert_eq!(rejection_name(EventKind::Warning, "engaged -> safe: x"), None);
+        assert_eq!(
+            rejection_name(EventKind::Warning, "engaged -> safe: x"),
+            None
+        );
     }
 
     #[test]

@@ -28,8 +28,8 @@ use teleop_protocol::McapReader;
 
 /// Reads a recording, tolerating a truncated end (a killed process); says which file failed.
 pub fn read_recording(path: &Path) -> Result<Recording> {
-    let reader = McapReader::open(path)
-        .with_context(|| format!("opening recording {}", path.display()))?;
+    let reader =
+        McapReader::open(path).with_context(|| format!("opening recording {}", path.display()))?;
     let rec = reader.read_recovering();
     if rec.messages.is_empty() {
         anyhow::bail!(

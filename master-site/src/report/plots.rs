@@ -95,7 +95,12 @@ pub fn write_plots(m: &MasterData, report: &Report, dir: &Path) -> Result<Vec<Pa
     let periods: Vec<f64> = m
         .ticks
         .windows(2)
-        .map(|w| w[1].msg.master_time_ns.saturating_sub(w[0].msg.master_time_ns) as f64 * 1e-3)
+        .map(|w| {
+            w[1].msg
+                .master_time_ns
+                .saturating_sub(w[0].msg.master_time_ns) as f64
+                * 1e-3
+        })
         .collect();
     written.extend(histogram(
         &dir.join("loop_period_histogram"),
