@@ -133,32 +133,11 @@ pub fn build(
 ) -> Result<(ControllerBank, Option<String>)> {
     let (n_p, n_f) = file.map_or((10.0, 40.0), |f| (f.n_p, f.n_f));
     let mut note = None;
-    let (layout, info, make): (SignalLayout, ControllerInfo, Box<MakeController>) = match kind {
+    let (layout, info, make) = match kind {
         ControllerKind::Hinf => {
-            let file = file.ok_or_else(|| {
-                anyhow!("--controller-kind hinf needs --controller FILE or --preset NAME")
-            })?;
-            let layout = SignalLayout::from_names(&file.inputs, &file.outputs)?;
-            let (sys, n) = discrete_system(file, ts_s)?;
+            let (parts, n) = hinf_parts(file, ts_s, n_p, n_f)?;
             note = n;
-            let info = ControllerInfo {
-                kind,
-                name: format!("H∞ ({})", file.provenance.source),
-                content_hash: file.content_hash.clone(),
-                n_p,
-                n_f,
-                order: sys.nstates(),
-                inputs: file.inputs.clone(),
-                design_delay_s: file.design_delay_s,
-            };
-            let name = info.name.clone();
-            let make = move || -> Result<Box<dyn Controller>> {
-                Ok(Box::new(StateSpaceController::new(
-                    name.clone(),
-                    sys.clone(),
-                )))
-            };
-            (layout, info, Box::new(make))
+            parts
         }
         ControllerKind::Ideal => {
             let n_m = scenario.master.mass_kg / scenario.slave.mass_kg;
@@ -168,11 +147,9 @@ pub fn build(
                 &["f_ma".to_owned(), "f_sa".to_owned()],
             )?;
             let info = baseline_info(kind, "ideal law (eq. 5)", file, n_p, n_f, &["f_h", "f_e"]);
-            (
-                layout,
-                info,
-                Box::new(move || Ok(Box::new(law.clone()) as Box<dyn Controller>)),
-            )
+            let make: Box<MakeController> =
+                Box::new(move || Ok(Box::new(law.clone()) as Box<dyn Controller>));
+            (layout, info, make)
         }
         ControllerKind::Pd => {
             let law = PositionPd::new(
@@ -191,8 +168,9 @@ pub fn build(
                 n_f,
                 &["x_m", "x_s"],
             );
-            let make = move || Ok(Box::new(law.clone()) as Box<dyn Controller>);
-            (SignalLayout::positions_only(), info, Box::new(make))
+            let make: Box<MakeController> =
+                Box::new(move || Ok(Box::new(law.clone()) as Box<dyn Controller>));
+            (SignalLayout::positions_only(), info, make)
         }
     };
     let per_axis = (0..axes).map(|_| make()).collect::<Result<Vec<_>>>()?;
@@ -215,6 +193,37 @@ pub fn build(
         layout,
     };
     Ok((bank, note))
+}
+
+/// The parts of an H∞ bank: layout, info and maker, and a note when re-discretized.
+type Parts = (SignalLayout, ControllerInfo, Box<MakeController>);
+
+fn hinf_parts(
+    file: Option<&ControllerFile>,
+    ts_s: f64,
+    n_p: f64,
+    n_f: f64,
+) -> Result<(Parts, Option<String>)> {
+    let file = file.ok_or_else(|| {
+        anyhow!("--controller-kind hinf needs --controller FILE or --preset NAME")
+    })?;
+    let layout = SignalLayout::from_names(&file.inputs, &file.outputs)?;
+    let (sys, note) = discrete_system(file, ts_s)?;
+    let info = ControllerInfo {
+        kind: ControllerKind::Hinf,
+        name: format!("H∞ ({})", file.provenance.source),
+        content_hash: file.content_hash.clone(),
+        n_p,
+        n_f,
+        order: sys.nstates(),
+        inputs: file.inputs.clone(),
+        design_delay_s: file.design_delay_s,
+    };
+    let name = info.name.clone();
+    let make: Box<MakeController> = Box::new(move || {
+        Ok(Box::new(StateSpaceController::new(name.clone(), sys.clone())) as Box<dyn Controller>)
+    });
+    Ok(((layout, info, make), note))
 }
 
 fn baseline_info(

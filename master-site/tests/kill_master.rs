@@ -2,6 +2,9 @@
 //! within its watchdog (50 ms) plus two periods, measured on the slave's own clock from its
 //! recording: the receipt time of the last command to the first state reporting Safe.
 
+// Test helpers fail by panicking, with the reason.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 mod common;
 
 use std::time::Duration;

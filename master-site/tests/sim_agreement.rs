@@ -11,6 +11,9 @@
 //! the RMS difference of x_m between simulations at D and D ± 1 (relative to the RMS of x_m),
 //! with a factor 1.5 for the fraction of ticks that sit a sample off.
 
+// Test helpers fail by panicking, with the reason.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 mod common;
 
 use std::collections::HashMap;
@@ -30,8 +33,8 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
     (s / n).sqrt()
 }
 
-#[test]
-fn networked_run_agrees_with_the_simulator() {
+/// Runs both sites for 4 s of scenario with kappa1; returns the master's recording.
+fn networked_run() -> MasterData {
     let dir = test_dir("sim-agreement");
     let (name, port) = (session("simagree"), free_port());
     scenario_file(&dir, 4.0);
@@ -59,29 +62,18 @@ fn networked_run_agrees_with_the_simulator() {
         "the run had a fault (a stalled machine?): {summary}"
     );
 
-    let m = MasterData::from_recording(&read_recording(&dir.join("master.mcap")).unwrap());
+    MasterData::from_recording(&read_recording(&dir.join("master.mcap")).unwrap())
+}
+
+/// The dominant total loop delay D in samples (see the module documentation).
+fn loop_delay(m: &MasterData, k0: u64) -> i64 {
     let echo: HashMap<u64, u64> = m
         .states
         .iter()
         .map(|s| (s.msg.seq, s.msg.applied_cmd_seq))
         .collect();
-    let engaged: Vec<_> = m
-        .ticks
-        .iter()
-        .filter(|t| t.msg.mode == MasterMode::Engaged)
-        .collect();
-    let k0 = engaged[0].msg.seq;
-    // Tick seq of the engaged stretch is simulator tick seq − k0 (after a missed deadline the
-    // master device integrates the skipped periods, so time stays aligned; the controller
-    // stepped once for them, a real difference the tolerance has to cover): few may be missing.
-    let span = engaged.last().unwrap().msg.seq - k0 + 1;
-    assert!(
-        engaged.len() as f64 >= 0.99 * span as f64,
-        "{} of {span} ticks",
-        engaged.len()
-    );
     let mut delays: HashMap<i64, usize> = HashMap::new();
-    for t in &engaged {
+    for t in m.ticks.iter().filter(|t| t.msg.mode == MasterMode::Engaged) {
         let Some(state) = t.msg.slave_state else {
             continue;
         };
@@ -101,22 +93,46 @@ fn networked_run_agrees_with_the_simulator() {
         count as f64 >= 0.5 * total as f64,
         "no dominant loop delay: {delays:?}"
     );
+    d
+}
 
-    let file = teleop_protocol::ControllerFile::load(
-        master_site::design_source::cache_path(
-            &cache,
-            &master_site::design_source::DesignRequest {
-                preset: "kappa1".into(),
-                ts_s: 1e-3,
-                delay_s: 0.0,
-                pade_order: 2,
-            },
-        )
-        .unwrap(),
-    )
-    .unwrap();
+/// The kappa1 controller the run used (from the shared cache) and its signal layout.
+fn kappa1() -> (teleop_synth::DSs, SignalLayout) {
+    let req = master_site::design_source::DesignRequest {
+        preset: "kappa1".into(),
+        ts_s: 1e-3,
+        delay_s: 0.0,
+        pade_order: 2,
+    };
+    let path = master_site::design_source::cache_path(&cache_dir(), &req).unwrap();
+    let file = teleop_protocol::ControllerFile::load(path).unwrap();
     let (sys, _) = master_site::controller::discrete_system(&file, 1e-3).unwrap();
-    let layout = SignalLayout::from_names(&file.inputs, &file.outputs).unwrap();
+    (
+        sys,
+        SignalLayout::from_names(&file.inputs, &file.outputs).unwrap(),
+    )
+}
+
+#[test]
+fn networked_run_agrees_with_the_simulator() {
+    let m = networked_run();
+    let engaged: Vec<_> = m
+        .ticks
+        .iter()
+        .filter(|t| t.msg.mode == MasterMode::Engaged)
+        .collect();
+    let k0 = engaged[0].msg.seq;
+    let d = loop_delay(&m, k0);
+    // Tick seq of the engaged stretch is simulator tick seq − k0 (after a missed deadline the
+    // master device integrates the skipped periods, so time stays aligned; the controller
+    // stepped once for them, a real difference the tolerance has to cover): few may be missing.
+    let span = engaged.last().unwrap().msg.seq - k0 + 1;
+    assert!(
+        engaged.len() as f64 >= 0.99 * span as f64,
+        "{} of {span} ticks",
+        engaged.len()
+    );
+    let (sys, layout) = kappa1();
     let mut scenario = master_site::demo::scenario("free-then-wall").unwrap();
     scenario.duration_s = span as f64 * 1e-3;
     let sim = |delay: i64| {

@@ -85,7 +85,7 @@ pub fn pong(args: &PongArgs) -> Result<()> {
 }
 
 /// Plain ping/pong: `n` pings paced at 1 kHz, each waiting (spinning) for its pong; RTT µs.
-fn ping_pong(n: usize, out: &std::path::Path) -> Result<Vec<f64>> {
+fn ping_pong(n: usize) -> Result<Vec<f64>> {
     let session = SessionName::new(&format!("bench-pp-{}", std::process::id()))?;
     let port = free_port()?;
     let exe = std::env::current_exe()?;
@@ -96,7 +96,6 @@ fn ping_pong(n: usize, out: &std::path::Path) -> Result<Vec<f64>> {
         "--listen".to_owned(),
         format!("tcp/127.0.0.1:{port}"),
     ];
-    let _ = out;
     let pong = Running::spawn("pong", &exe, &pong_args)?;
     let mut common = CommonArgs::new(session);
     common.connect = vec![format!("tcp/127.0.0.1:{port}")];
@@ -175,12 +174,12 @@ fn loop_run(
     };
     let r = run_pair(&c, shutdown)?;
     let m = &r.master.run;
-    let ts_us = ts_s * 1e6;
     let mut v = json!({
-        "ts_us": ts_us,
+        "ts_us": ts_s * 1e6,
         "recording": record,
         "ticks": m.ticks,
         "loop_period_us": m.loop_period_us,
+        "loop_period_error_us": m.loop_period_error_us,
         "deadline_misses": m.deadline_misses,
         "deadline_miss_fraction": m.deadline_misses as f64 / m.ticks.max(1) as f64,
         "rtt_ms": m.rtt_ms,
@@ -188,30 +187,10 @@ fn loop_run(
     if let (Some(mm), Some(sm)) = (&r.master_mcap, &r.slave_mcap) {
         let (rep, _) =
             report::write_report(mm, Some(sm), &args.out.join(format!("{name}-report")))?;
-        v["period_error_p99_us"] = json!(period_error_p99_us(mm, ts_us)?);
         v["transport_rtt_ms"] = json!(rep.transport_rtt_ms);
         v["slave_dwell_us"] = json!(rep.slave.map(|s| s.dwell_us));
     }
     Ok(v)
-}
-
-/// p99 of |period − Ts| from the master's recorded tick times, µs.
-fn period_error_p99_us(master: &std::path::Path, ts_us: f64) -> Result<f64> {
-    let m = report::MasterData::from_recording(&report::read_recording(master)?);
-    let err: Vec<f64> = m
-        .ticks
-        .windows(2)
-        .map(|w| {
-            (w[1]
-                .msg
-                .master_time_ns
-                .saturating_sub(w[0].msg.master_time_ns) as f64
-                * 1e-3
-                - ts_us)
-                .abs()
-        })
-        .collect();
-    Ok(exact_quantiles(&err).p99)
 }
 
 /// `master-site bench`.
@@ -223,11 +202,10 @@ pub fn main(args: &BenchArgs) -> Result<()> {
     let off_1k = loop_run(args, "1khz-norec", 1e-3, false, &shutdown)?;
     let on_4k = loop_run(args, "4khz-rec", 2.5e-4, true, &shutdown)?;
     eprintln!("bench: plain Zenoh ping/pong ({} pings)…", args.pings);
-    let pp = exact_quantiles(&ping_pong(args.pings, &args.out)?);
+    let pp = exact_quantiles(&ping_pong(args.pings)?);
     let p = |v: &serde_json::Value, k: &str, q: &str| v[k][q].as_f64().unwrap_or(f64::NAN);
     let transport_p50_us = p(&on_1k, "transport_rtt_ms", "p50") * 1e3;
     let loop_p50_us = p(&on_1k, "rtt_ms", "p50") * 1e3;
-    let jitter_on = p(&on_1k, "period_error_p99_us", "");
     let result = json!({
         "loop_1khz_recording": on_1k,
         "loop_1khz_no_recording": off_1k,
@@ -237,9 +215,10 @@ pub fn main(args: &BenchArgs) -> Result<()> {
             "transport_rtt_p50_over_ping_pong_p50": transport_p50_us / pp.p50,
             "loop_rtt_p50_over_ping_pong_p50": loop_p50_us / pp.p50,
             "period_p99_recording_on_over_off": p(&on_1k, "loop_period_us", "p99") / p(&off_1k, "loop_period_us", "p99"),
+            "jitter_p99_recording_on_over_off": p(&on_1k, "loop_period_error_us", "p99") / p(&off_1k, "loop_period_error_us", "p99"),
+            "jitter_mean_recording_on_over_off": p(&on_1k, "loop_period_error_us", "mean") / p(&off_1k, "loop_period_error_us", "mean"),
         },
     });
-    let _ = jitter_on;
     println!("{}", serde_json::to_string_pretty(&result)?);
     Ok(())
 }

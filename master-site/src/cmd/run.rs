@@ -23,7 +23,7 @@ use teleop_site::zenoh::Wait;
 use teleop_site::{session, CommonArgs, Shutdown, SiteError};
 use teleop_synth::sim::Scenario;
 
-use crate::controller::{self, ControllerInfo, ControllerKind, PdGains};
+use crate::controller::{self, ControllerBank, ControllerInfo, ControllerKind, PdGains};
 use crate::design_source::{self, DesignRequest};
 use crate::device::SimMaster;
 use crate::io::MasterIo;
@@ -274,23 +274,21 @@ fn loop_config(args: &RunArgs, scenario: &Scenario) -> Result<LoopConfig> {
     })
 }
 
-/// Runs the master site until the scenario ends or `shutdown` is requested.
-pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
-    args.common.validate()?;
-    let scenario = load_scenario(args.scenario.as_ref())?;
-    let cfg = loop_config(args, &scenario)?;
-    let file = controller_file(args)?;
+fn controller_bank(
+    args: &RunArgs,
+    file: Option<&ControllerFile>,
+    scenario: &Scenario,
+) -> Result<ControllerBank> {
     let pd = PdGains {
         kp_n_per_m: positive("--pd-kp", args.pd_kp)?,
         kd_n_s_per_m: args.pd_kd.max(0.0),
         ..PdGains::default()
     };
-    let axes = args.common.axes;
-    let (mut bank, note) = controller::build(
+    let (bank, note) = controller::build(
         args.controller_kind,
-        file.as_ref(),
-        &scenario,
-        axes,
+        file,
+        scenario,
+        args.common.axes,
         args.common.ts_s,
         pd,
     )
@@ -298,6 +296,31 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
     if let Some(n) = note {
         eprintln!("master: {n}");
     }
+    Ok(bank)
+}
+
+fn open_recorder(
+    args: &RunArgs,
+    info: &ControllerInfo,
+    scenario: &Scenario,
+) -> Result<Option<Recorder>> {
+    let Some(path) = &args.common.record else {
+        return Ok(None);
+    };
+    let meta = metadata(args, info, scenario);
+    Recorder::create(path, &args.common.session, &meta, RecorderConfig::default())
+        .map(Some)
+        .with_context(|| format!("--record {}", path.display()))
+}
+
+/// Runs the master site until the scenario ends or `shutdown` is requested.
+pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
+    args.common.validate()?;
+    let scenario = load_scenario(args.scenario.as_ref())?;
+    let cfg = loop_config(args, &scenario)?;
+    let file = controller_file(args)?;
+    let axes = args.common.axes;
+    let mut bank = controller_bank(args, file.as_ref(), &scenario)?;
     let info = bank.info().clone();
     eprintln!(
         "master: {} (order {}), session {}, {} axis(es), Ts = {} ms",
@@ -308,18 +331,7 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
         args.common.ts_s * 1e3
     );
     let zsession = session::open(&args.common)?;
-    let recorder = match &args.common.record {
-        Some(path) => Some(
-            Recorder::create(
-                path,
-                &args.common.session,
-                &metadata(args, &info, &scenario),
-                RecorderConfig::default(),
-            )
-            .with_context(|| format!("--record {}", path.display()))?,
-        ),
-        None => None,
-    };
+    let recorder = open_recorder(args, &info, &scenario)?;
     let handle = recorder.as_ref().map(Recorder::handle);
     let events = EventSink::new(
         args.common.session,

@@ -1,7 +1,13 @@
 //! Shared helpers of master-site's cross-process tests: real binaries, loopback TCP, real
 //! Zenoh; unique ports and session names per test; polling with deadlines, no fixed sleeps.
 
-#![allow(dead_code, unused_imports)]
+#![allow(
+    dead_code,
+    unused_imports,
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic
+)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
