@@ -70,7 +70,7 @@ fn bench(c: &mut Criterion) {
         inputs: vec!["x_m".into(), "x_s".into()],
         outputs: vec!["f_ma".into(), "f_sa".into()],
         provenance: Provenance {
-            source: "bench".into(),
+            source: "config:bench".into(),
             tool_version: "bench".into(),
             created_unix_s: 0,
         },

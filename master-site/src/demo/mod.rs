@@ -48,13 +48,20 @@ pub fn scenario(name: &str) -> Result<Scenario> {
 
 /// The preset and Padé order the demo designs for a one-way delay of `delay_ms`.
 ///
-/// Without delay: `kappa1`, the paper's design example. With delay: `kappa1` again with the
-/// delay in the plant through a second-order Padé approximant (see the report for the choice
-/// against `kappa5`).
+/// Without delay: `kappa1`, the paper's design example. With delay, both kappa1 and kappa5
+/// (E = 10 N/m in the plant) designed with the delay as a second-order Padé approximant stay
+/// stable on the demo's scenario up to 50 ms each way and on walls of 3 000 and 30 000 N/m
+/// (`cargo run --release -p master-site --example delay_choice`); they differ in force
+/// transparency. At 5 and 20 ms kappa5 reaches β = 0.443 / 0.438 (kappa1 0.346) and a force
+/// scale of 39.0 / 41.7 against n_f = 40 (kappa1 31.6 / 32.6) with the same tracking
+/// (3.55 / 3.74 mm RMS against 3.59 / 3.70 mm); at 50 ms kappa5 overshoots to 54 while kappa1
+/// gives 36. So: kappa5 up to 20 ms, kappa1 beyond.
 pub fn preset_for_delay(delay_ms: f64) -> (&'static str, usize) {
-    if delay_ms > 0.0 {
-        ("kappa1", 2)
-    } else {
+    if delay_ms <= 0.0 {
         ("kappa1", 0)
+    } else if delay_ms <= 20.0 {
+        ("kappa5", 2)
+    } else {
+        ("kappa1", 2)
     }
 }
