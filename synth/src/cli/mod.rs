@@ -2,11 +2,15 @@
 //! bad input (a malformed or missing file, an invalid argument) exits with status 2, any other
 //! failure with 1, as clap does for usage errors.
 
+mod analyze;
 mod balred;
 mod c2d;
+mod design;
 mod hinfnorm;
+mod hinfsyn;
 mod output;
 mod pade;
+mod simulate;
 
 use std::process::ExitCode;
 
@@ -35,6 +39,14 @@ enum Command {
     C2d(c2d::Args),
     /// Padé approximant of the delay e^{-sT}.
     Pade(pade::Args),
+    /// γ-optimal H∞ output-feedback synthesis on a plant file (u = K y).
+    Hinfsyn(hinfsyn::Args),
+    /// Design a teleoperation controller: plant → β iteration → reduction → Tustin → file.
+    Design(design::Args),
+    /// Simulate a controller file in a scenario (deterministic, exact sample delays).
+    Simulate(simulate::Args),
+    /// Closed-loop Bode data, stiffness and delay stability sweeps, plots (PNG + SVG).
+    Analyze(analyze::Args),
 }
 
 /// Parse the arguments, run the subcommand, map errors to exit codes.
@@ -45,6 +57,10 @@ pub fn run() -> ExitCode {
         Command::Balred(a) => balred::run(&a),
         Command::C2d(a) => c2d::run(&a),
         Command::Pade(a) => pade::run(&a),
+        Command::Hinfsyn(a) => hinfsyn::run(&a),
+        Command::Design(a) => design::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
+        Command::Analyze(a) => analyze::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
