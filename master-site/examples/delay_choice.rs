@@ -12,11 +12,23 @@ use teleop_synth::control::StateSpaceController;
 use teleop_synth::sim::{simulate, Environment, SignalLayout, SimSetup};
 
 fn main() {
-    let delays: Vec<f64> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
-    let delays = if delays.is_empty() { vec![5.0, 20.0, 50.0] } else { delays };
+    let delays: Vec<f64> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let delays = if delays.is_empty() {
+        vec![5.0, 20.0, 50.0]
+    } else {
+        delays
+    };
     for delay_ms in delays {
         for preset in ["kappa1", "kappa5"] {
-            let req = DesignRequest { preset: preset.into(), ts_s: 1e-3, delay_s: delay_ms * 1e-3, pade_order: 2 };
+            let req = DesignRequest {
+                preset: preset.into(),
+                ts_s: 1e-3,
+                delay_s: delay_ms * 1e-3,
+                pade_order: 2,
+            };
             let file = match design_now(&req) {
                 Ok(f) => f,
                 Err(e) => {
@@ -29,7 +41,10 @@ fn main() {
             for wall_n_per_m in [3000.0, 30_000.0] {
                 let mut sc = master_site::demo::scenario("free-then-wall").unwrap();
                 sc.duration_s = 6.0;
-                if let Environment::Wall { stiffness_n_per_m, .. } = &mut sc.environment {
+                if let Environment::Wall {
+                    stiffness_n_per_m, ..
+                } = &mut sc.environment
+                {
                     *stiffness_n_per_m = wall_n_per_m;
                 }
                 let setup = SimSetup::with_delay(1e-3, delay_ms * 1e-3, layout.clone()).unwrap();

@@ -64,7 +64,7 @@ pub struct RunArgs {
     pub controller_kind: ControllerKind,
 
     /// Scenario TOML (operator and master device; see teleop_synth::sim::scenario). Default:
-    /// the built-in free motion then stiff wall.
+    /// the demo's free motion then stiff wall (the master uses only the operator and device).
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
 
@@ -170,7 +170,7 @@ fn positive(field: &str, v: f64) -> Result<f64> {
 /// Reads and validates the scenario; errors are usage errors naming the field.
 pub fn load_scenario(path: Option<&PathBuf>) -> Result<Scenario> {
     let Some(path) = path else {
-        return Ok(Scenario::free_then_wall());
+        return crate::demo::scenario("free-then-wall");
     };
     let flag = format!("--scenario {}", path.display());
     let text = std::fs::read_to_string(path).map_err(|e| config_err(&flag, e.to_string()))?;
