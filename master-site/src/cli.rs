@@ -53,3 +53,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Pong(args) => cmd::bench::pong(&args),
     }
 }
+
+/// Writes `text` and a newline to stdout. A closed pipe (`master-site report … | head`) ends
+/// the output quietly instead of panicking as `println!` would.
+pub fn print_stdout(text: &str) -> anyhow::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match writeln!(out, "{text}").and_then(|()| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => r.map_err(|e| anyhow::anyhow!("writing to stdout: {e}")),
+    }
+}

@@ -219,6 +219,6 @@ pub fn main(args: &BenchArgs) -> Result<()> {
             "jitter_mean_recording_on_over_off": p(&on_1k, "loop_period_error_us", "mean") / p(&off_1k, "loop_period_error_us", "mean"),
         },
     });
-    println!("{}", serde_json::to_string_pretty(&result)?);
+    crate::cli::print_stdout(&serde_json::to_string_pretty(&result)?)?;
     Ok(())
 }

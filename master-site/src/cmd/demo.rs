@@ -106,6 +106,6 @@ pub fn main(args: &DemoArgs) -> Result<()> {
     let path = args.out.join("run-summaries.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summaries)?)
         .with_context(|| format!("writing {}", path.display()))?;
-    println!("{}", report::human(&rep, &args.out, &files));
+    crate::cli::print_stdout(&report::human(&rep, &args.out, &files))?;
     Ok(())
 }

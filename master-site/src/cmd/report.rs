@@ -37,6 +37,6 @@ pub fn main(args: &ReportArgs) -> Result<()> {
     });
     let slave = args.slave.as_ref().or(args.slave_positional.as_ref());
     let (rep, files) = report::write_report(&args.master, slave.map(PathBuf::as_path), &out)?;
-    println!("{}", report::human(&rep, &out, &files));
+    crate::cli::print_stdout(&report::human(&rep, &out, &files))?;
     Ok(())
 }

@@ -384,6 +384,6 @@ pub fn main(args: &RunArgs) -> Result<()> {
     if let Some(path) = &args.summary {
         std::fs::write(path, &json).with_context(|| format!("writing {}", path.display()))?;
     }
-    println!("{json}");
+    crate::cli::print_stdout(&json)?;
     Ok(())
 }
