@@ -17,8 +17,9 @@ fn engaged_ticks(dir: &std::path::Path) -> Option<MasterData> {
     Some(MasterData::from_recording(&rec))
 }
 
-#[test]
-fn master_fades_out_on_slave_loss_and_reengages_with_a_new_slave() {
+/// Runs the master with a first slave, kills it, starts a second; returns the master's
+/// recording and summary once the master has engaged with the second.
+fn run_with_slave_swap() -> (MasterData, serde_json::Value) {
     let dir = test_dir("slave-loss");
     let name = session("loss");
     let (p1, p2) = (free_port(), free_port());
@@ -69,6 +70,12 @@ fn master_fades_out_on_slave_loss_and_reengages_with_a_new_slave() {
     assert!(interrupt(&mut second, Duration::from_secs(5), "slave-site").success());
 
     let m = MasterData::from_recording(&read_recording(&dir.join("master.mcap")).unwrap());
+    (m, json(&dir.join("master.json")))
+}
+
+#[test]
+fn master_fades_out_on_slave_loss_and_reengages_with_a_new_slave() {
+    let (m, summary) = run_with_slave_swap();
     let fault = m
         .events
         .iter()
@@ -118,7 +125,6 @@ fn master_fades_out_on_slave_loss_and_reengages_with_a_new_slave() {
         assert_eq!(c.msg.mode, teleop_protocol::CommandMode::Disengage);
         assert_eq!(c.msg.f_sa.as_slice()[0], 0.0);
     }
-    let summary = json(&dir.join("master.json"));
     assert_eq!(summary["engagements"].as_u64(), Some(2), "{summary}");
     assert_eq!(summary["faults"].as_u64(), Some(1), "{summary}");
     eprintln!(
