@@ -1,4 +1,4 @@
-//! `master-site demo` end to end: both sites, the design (cached by content across runs),
+//! `master-site demo` end to end: both sites, the design (under a second in release),
 //! recordings, report and plots; the report holds every required key.
 
 mod common;
@@ -25,7 +25,6 @@ const KEYS: [&str; 10] = [
 fn demo_runs_end_to_end_and_writes_every_file() {
     let _ = slave_bin();
     let out = test_dir("demo");
-    // Seed the demo's cache from the shared one so that only the first run ever designs.
     let t0 = Instant::now();
     let o = Command::new(master_bin())
         .args([
