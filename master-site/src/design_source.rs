@@ -5,17 +5,14 @@
 //! so a changed preset or option never loads a stale controller.
 
 use std::path::{Path, PathBuf};
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::Instant;
 
 use anyhow::{Context, Result};
 use sha2::{Digest, Sha256};
-use teleop_protocol::controller_file::{
-    ControllerFile, Provenance, StateSpaceMatrices, FORMAT_VERSION,
-};
+use teleop_protocol::controller_file::ControllerFile;
 use teleop_site::SiteError;
 use teleop_synth::design::{design, Design, DesignOptions};
 use teleop_synth::plant::{preset_toml, PlantConfig};
-use teleop_synth::StateSpace;
 
 /// What to design.
 #[derive(Clone, Debug, PartialEq)]
@@ -37,53 +34,14 @@ pub fn load(path: &Path) -> Result<ControllerFile> {
     })
 }
 
-fn rows<T: teleop_synth::TimeDomain>(sys: &StateSpace<T>) -> StateSpaceMatrices {
-    let m = |x: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
-        (0..x.nrows())
-            .map(|i| x.row(i).iter().copied().collect())
-            .collect()
-    };
-    StateSpaceMatrices {
-        a: m(sys.a()),
-        b: m(sys.b()),
-        c: m(sys.c()),
-        d: m(sys.d()),
-    }
-}
-
-/// The controller file of a design (sealed with its content hash).
+/// The controller file of a design (sealed with its content hash): synth's own conversion, so
+/// the demo's files are the ones `teleop-synth design -o` writes.
 pub fn controller_file(d: &Design, req: &DesignRequest) -> Result<ControllerFile> {
-    let created_unix_s = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |t| t.as_secs());
-    let delay = req.delay_s > 0.0;
-    let mut file = ControllerFile {
-        format_version: FORMAT_VERSION,
-        content_hash: String::new(),
-        ts_s: req.ts_s,
-        gamma: d.gamma,
-        beta: d.beta.beta,
-        design_delay_s: if delay { req.delay_s } else { 0.0 },
-        pade_order: if delay {
-            u32::try_from(req.pade_order)?
-        } else {
-            0
-        },
-        n_p: d.plant.n_p,
-        n_f: d.plant.n_f,
-        axes: 1,
-        inputs: d.plant.y_names.clone(),
-        outputs: d.plant.u_names.clone(),
-        provenance: Provenance {
-            source: format!("preset:{}", req.preset),
-            tool_version: concat!("master-site ", env!("CARGO_PKG_VERSION")).to_owned(),
-            created_unix_s,
-        },
-        continuous: rows(&d.controller),
-        discrete: rows(&d.discrete),
-    };
-    file.seal()?;
-    Ok(file)
+    Ok(teleop_synth::design::controller_file(
+        d,
+        &format!("preset:{}", req.preset),
+        1,
+    )?)
 }
 
 /// Designs `req` now (seconds to tens of seconds: the β iteration runs many γ searches).
