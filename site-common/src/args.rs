@@ -54,6 +54,13 @@ pub struct CommonArgs {
     /// Record every message sent and received, and events, to this MCAP file.
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
+
+    /// SCHED_FIFO priority of the control loop's thread (1-98; 0: normal scheduling). Needs
+    /// root, CAP_SYS_NICE or an RLIMIT_RTPRIO at least this; without it the site warns and
+    /// runs at normal priority (timing then suffers under load).
+    #[arg(long, value_name = "P", default_value_t = crate::realtime::DEFAULT_PRIORITY,
+          value_parser = parse_rt_priority, allow_negative_numbers = true)]
+    pub rt_priority: u8,
 }
 
 impl CommonArgs {
@@ -68,6 +75,7 @@ impl CommonArgs {
             axes: 1,
             ts_s: 0.001,
             record: None,
+            rt_priority: crate::realtime::DEFAULT_PRIORITY,
         }
     }
 
@@ -75,6 +83,8 @@ impl CommonArgs {
     pub fn validate(&self) -> Result<()> {
         parse_axes(&self.axes.to_string()).map_err(|m| SiteError::config("--axes", m))?;
         check_ts(self.ts_s).map_err(|m| SiteError::config("--ts", m))?;
+        parse_rt_priority(&self.rt_priority.to_string())
+            .map_err(|m| SiteError::config("--rt-priority", m))?;
         Ok(())
     }
 
@@ -112,4 +122,14 @@ fn parse_ts(s: &str) -> std::result::Result<f64, String> {
         .parse()
         .map_err(|_| format!("{s:?} is not a number of seconds"))?;
     check_ts(ts)
+}
+
+fn parse_rt_priority(s: &str) -> std::result::Result<u8, String> {
+    let max = crate::realtime::MAX_PRIORITY;
+    match s.trim().parse::<u8>() {
+        Ok(p) if p <= max => Ok(p),
+        _ => Err(format!(
+            "{s:?}: the priority must be a whole number from 0 (normal scheduling) to {max}"
+        )),
+    }
 }

@@ -27,7 +27,9 @@ fn defaults_match_the_plan() {
     assert_eq!(a.ts_s, 0.001);
     assert!(a.config.is_none() && a.record.is_none());
     assert!(a.connect.is_empty() && a.listen.is_empty());
+    assert_eq!(a.rt_priority, teleop_site::realtime::DEFAULT_PRIORITY);
     a.validate().unwrap();
+    assert_eq!(parse(&["--rt-priority", "0"]).unwrap().rt_priority, 0);
     let b = parse(&[
         "--session",
         "lab-2",
@@ -63,6 +65,9 @@ fn bad_values_name_their_flag() {
         (&["--session", "a/b"], "--session"),
         (&["--session", ""], "--session"),
         (&["--session", "x*"], "--session"),
+        (&["--rt-priority", "99"], "--rt-priority"),
+        (&["--rt-priority", "-1"], "--rt-priority"),
+        (&["--rt-priority", "high"], "--rt-priority"),
     ] {
         let e = parse(args).unwrap_err();
         assert!(e.contains(flag), "{args:?}: {e}");

@@ -20,7 +20,7 @@ use teleop_site::histogram::Histogram;
 use teleop_site::qos::TopicPublisher;
 use teleop_site::zenoh::pubsub::Subscriber;
 use teleop_site::zenoh::{Session, Wait};
-use teleop_site::{clock, session, PeerWatch, Shutdown, Ticker};
+use teleop_site::{clock, session, PeerWatch, RtGuard, Scheduling, Shutdown, Ticker};
 
 use crate::cli::{Cli, SlaveConfig};
 use crate::device::SimSlave;
@@ -161,6 +161,9 @@ impl Site {
             FaultCode::None,
             format_args!("started: idle, waiting for an engage command"),
         );
+        // Every helper thread exists by now (they must not inherit the real-time policy).
+        let rt = RtGuard::enter("slave-site", common.rt_priority);
+        stats.scheduling = rt.scheduling().clone();
         let mut ticker = Ticker::new(common.period());
         let started = Instant::now();
         let ended_by = loop {
@@ -187,6 +190,7 @@ impl Site {
             stats.work.record(tick.woke_at.elapsed());
         };
         let duration_s = started.elapsed().as_secs_f64();
+        drop(rt);
         lp.stop();
         let safety = lp.safety().clone();
         drop(lp);
@@ -249,6 +253,7 @@ impl Site {
             peer_appearances: self.peer.appearances(),
             peer_disappearances: self.peer.disappearances(),
             final_mode: mode_name(safety.mode()),
+            scheduling: stats.scheduling,
         };
         drop(self.peer);
         drop(self.state_pub);
@@ -270,6 +275,7 @@ struct LoopStats {
     put_failures: u64,
     put: Histogram,
     work: Histogram,
+    scheduling: Scheduling,
 }
 
 impl LoopStats {
@@ -280,6 +286,7 @@ impl LoopStats {
             put_failures: 0,
             put: Histogram::new(range_us),
             work: Histogram::new(range_us),
+            scheduling: Scheduling::Normal,
         }
     }
 }

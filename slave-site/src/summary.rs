@@ -4,7 +4,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 use teleop_site::histogram::Quantiles;
-use teleop_site::PeriodStats;
+use teleop_site::{PeriodStats, Scheduling};
 
 /// Counts and timing of a run. `rejected` has one entry per reason (see `validate`).
 #[derive(Clone, Debug, Serialize)]
@@ -53,6 +53,8 @@ pub struct Summary {
     pub peer_disappearances: u64,
     /// Mode at the end: `idle`, `engaged` or `safe`.
     pub final_mode: &'static str,
+    /// How the loop thread was scheduled (`--rt-priority`).
+    pub scheduling: Scheduling,
 }
 
 /// The recorder's counts.

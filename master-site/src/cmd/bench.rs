@@ -3,7 +3,9 @@
 //! `target/release/master-site bench`).
 //!
 //! 1. The networked loop (H∞ kappa1, free-then-wall, both sites on loopback) at 1 kHz with
-//!    recording on, at 1 kHz with recording off (both sites), and at 4 kHz with recording on:
+//!    recording on, at 1 kHz with recording off (both sites), and at 4 kHz with recording on,
+//!    all with both loops at SCHED_FIFO (the default `--rt-priority`); then 1 kHz recorded at
+//!    normal scheduling (`--rt-priority 0`), to show what the real-time priority buys:
 //!    loop period p50/p99/max, |period − Ts| p99, deadline misses, round-trip time.
 //! 2. A plain Zenoh ping/pong over the same configuration and transport (TCP loopback, the
 //!    control QoS profile, a payload the size of a one-axis `SlaveCommand`), paced at 1 kHz,
@@ -11,7 +13,7 @@
 //!    echoing it, from the slave's recording) — the dwell waits for the slave's tick and is
 //!    no transport cost.
 //!
-//! Prints a JSON object of the numbers and a Markdown table.
+//! Prints a JSON object of the numbers on stdout.
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -156,6 +158,7 @@ fn loop_run(
     name: &str,
     ts_s: f64,
     record: bool,
+    rt_priority: u8,
     shutdown: &Shutdown,
 ) -> Result<serde_json::Value> {
     eprintln!("bench: loop {name} ({} s)…", args.seconds);
@@ -171,12 +174,14 @@ fn loop_run(
         preset: ("kappa1".into(), 0),
         record,
         quiet: true,
+        rt_priority,
     };
     let r = run_pair(&c, shutdown)?;
     let m = &r.master.run;
     let mut v = json!({
         "ts_us": ts_s * 1e6,
         "recording": record,
+        "rt_priority": rt_priority,
         "ticks": m.ticks,
         "loop_period_us": m.loop_period_us,
         "loop_period_error_us": m.loop_period_error_us,
@@ -198,9 +203,12 @@ pub fn main(args: &BenchArgs) -> Result<()> {
     let shutdown = Shutdown::install()?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let on_1k = loop_run(args, "1khz-rec", 1e-3, true, &shutdown)?;
-    let off_1k = loop_run(args, "1khz-norec", 1e-3, false, &shutdown)?;
-    let on_4k = loop_run(args, "4khz-rec", 2.5e-4, true, &shutdown)?;
+    let rt = teleop_site::realtime::DEFAULT_PRIORITY;
+    let on_1k = loop_run(args, "1khz-rec", 1e-3, true, rt, &shutdown)?;
+    let off_1k = loop_run(args, "1khz-norec", 1e-3, false, rt, &shutdown)?;
+    let on_4k = loop_run(args, "4khz-rec", 2.5e-4, true, rt, &shutdown)?;
+    // The same 1 kHz recorded run at normal scheduling: what SCHED_FIFO buys, side by side.
+    let nort_1k = loop_run(args, "1khz-rec-nort", 1e-3, true, 0, &shutdown)?;
     eprintln!("bench: plain Zenoh ping/pong ({} pings)…", args.pings);
     let pp = exact_quantiles(&ping_pong(args.pings)?);
     let p = |v: &serde_json::Value, k: &str, q: &str| v[k][q].as_f64().unwrap_or(f64::NAN);
@@ -210,6 +218,7 @@ pub fn main(args: &BenchArgs) -> Result<()> {
         "loop_1khz_recording": on_1k,
         "loop_1khz_no_recording": off_1k,
         "loop_4khz_recording": on_4k,
+        "loop_1khz_recording_normal_priority": nort_1k,
         "ping_pong_us": pp,
         "ratios": {
             "transport_rtt_p50_over_ping_pong_p50": transport_p50_us / pp.p50,

@@ -47,6 +47,11 @@ pub struct DemoArgs {
     #[arg(long = "ts", value_name = "SECS", default_value_t = 0.001)]
     pub ts_s: f64,
 
+    /// SCHED_FIFO priority of both sites' loops (0: normal scheduling; see `run --help`).
+    #[arg(long, value_name = "P", default_value_t = teleop_site::realtime::DEFAULT_PRIORITY,
+          value_parser = clap::value_parser!(u8).range(0..=i64::from(teleop_site::realtime::MAX_PRIORITY)))]
+    pub rt_priority: u8,
+
     /// No status line once a second.
     #[arg(long)]
     pub quiet: bool,
@@ -83,6 +88,7 @@ pub fn main(args: &DemoArgs) -> Result<()> {
         preset: (preset.to_owned(), pade),
         record: true,
         quiet: args.quiet,
+        rt_priority: args.rt_priority,
     };
     eprintln!(
         "demo: {} s of {} with {:?}, {} ms one-way delay, output in {}",

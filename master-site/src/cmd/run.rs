@@ -20,7 +20,7 @@ use teleop_protocol::{SiteName, Topic};
 use teleop_site::events::{EventLogger, EventSink};
 use teleop_site::qos::TopicPublisher;
 use teleop_site::zenoh::Wait;
-use teleop_site::{session, CommonArgs, Shutdown, SiteError};
+use teleop_site::{session, CommonArgs, RtGuard, Scheduling, Shutdown, SiteError};
 use teleop_synth::sim::Scenario;
 
 use crate::controller::{self, ControllerBank, ControllerInfo, ControllerKind, PdGains};
@@ -132,6 +132,8 @@ pub struct RunSummary {
     pub run: LoopSummary,
     /// Records written and dropped by the recorder (`None` without `--record`).
     pub recorder: Option<RecorderCounts>,
+    /// How the loop thread was scheduled (`--rt-priority`).
+    pub scheduling: Scheduling,
 }
 
 /// Recorder counts, for the summary.
@@ -357,8 +359,12 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
     let status = Arc::new(Status::default());
     let printer =
         (!args.quiet).then(|| StatusPrinter::start(Arc::clone(&status), Duration::from_secs(1)));
+    // Every helper thread exists by now (they must not inherit the real-time policy).
+    let rt = RtGuard::enter("master-site", args.common.rt_priority);
     let result = MasterLoop::new(cfg, &mut io, &mut device, &mut bank, handle, events, status)
         .and_then(|l| l.run(shutdown));
+    let scheduling = rt.scheduling().clone();
+    drop(rt);
     drop(printer);
     // Undeclare (the slave sees the token go) before finishing the file, whatever happened.
     drop(io);
@@ -373,6 +379,7 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
         controller: info,
         run,
         recorder: rec_stats.map(RecorderCounts::from),
+        scheduling,
     })
 }
 

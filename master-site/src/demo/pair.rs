@@ -37,6 +37,8 @@ pub struct PairConfig {
     pub record: bool,
     /// No status lines.
     pub quiet: bool,
+    /// SCHED_FIFO priority of both loops (`--rt-priority`; 0: normal scheduling).
+    pub rt_priority: u8,
 }
 
 /// What a run gave.
@@ -115,6 +117,8 @@ fn master_argv(
         format!("tcp/127.0.0.1:{port}"),
         s("--ts"),
         s(c.ts_s),
+        s("--rt-priority"),
+        s(c.rt_priority),
         s("--scenario"),
         s(scenario.display()),
         s("--duration-s"),
@@ -173,6 +177,8 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
         format!("tcp/127.0.0.1:{slave_port}"),
         s("--ts"),
         s(c.ts_s),
+        s("--rt-priority"),
+        s(c.rt_priority),
         s("--scenario"),
         s(scenario_path.display()),
     ];
