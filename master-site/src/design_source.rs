@@ -17,7 +17,7 @@ use teleop_synth::plant::{preset_toml, PlantConfig};
 /// What to design.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DesignRequest {
-    /// Plant preset name (`kappa1` … `kappa5`).
+    /// Plant preset name (`kappa1` … `kappa5`, `soft1`).
     pub preset: String,
     /// Control period, s.
     pub ts_s: f64,

@@ -69,9 +69,13 @@ fn jw(w: f64) -> C {
 fn presets_match_reference_plants() {
     assert_eq!(
         plant::preset_names(),
-        ["kappa1", "kappa2", "kappa3", "kappa4", "kappa5"]
+        ["kappa1", "kappa2", "kappa3", "kappa4", "kappa5", "soft1"]
     );
-    for name in plant::preset_names() {
+    // The paper's presets have python-control fixtures; soft1 is checked in soft_devices.rs.
+    for name in plant::preset_names()
+        .into_iter()
+        .filter(|n| n.starts_with("kappa"))
+    {
         let fx = load(&reference_dir().join("paper").join(format!("{name}.json")));
         let reference = system(&fx["plant"]);
         let p = plant::build(&PlantConfig::preset(name).unwrap()).unwrap();

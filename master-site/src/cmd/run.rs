@@ -42,7 +42,7 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE", conflicts_with = "preset")]
     pub controller: Option<PathBuf>,
 
-    /// Design the controller at start-up from this plant preset (kappa1 … kappa5).
+    /// Design the controller at start-up from this plant preset (kappa1 … kappa5, soft1).
     #[arg(long, value_name = "NAME")]
     pub preset: Option<String>,
 

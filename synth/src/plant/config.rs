@@ -361,7 +361,7 @@ impl PlantConfig {
         toml::to_string(self).map_err(|e| SynthError::Parse(format!("plant config: {e}")))
     }
 
-    /// One of the paper's design-example presets (`kappa1` … `kappa5`, see
+    /// A built-in preset (the paper's design example `kappa1` … `kappa5`, and `soft1`; see
     /// [`super::preset_names`]), parsed from `synth/presets/<name>.toml`.
     pub fn preset(name: &str) -> Result<Self> {
         let text = presets::preset_toml(name).ok_or_else(|| {

@@ -9,7 +9,11 @@
 //! | `kappa3` | no disturbances, W3 and W4 halved                         | 2.4           |
 //! | `kappa4` | disturbances ten times larger                             | 0.25          |
 //! | `kappa5` | environment spring E = 10 N/m in the plant                | 0.402         |
+//! | `soft1`  | floating devices: both local PD loops at 3 rad/s, ζ = 0.7  | —             |
 //!
+//! `soft1` is not one of the paper's designs: it is κ₁ on devices closer to the paper's maglev
+//! flotors (rigid bodies in free space, eq. 4, held only by a weak local PD loop), under which
+//! the delay-free design goes unstable with delay and in contact (README, "Soft devices").
 //! **The device parameters are ASSUMED.** The paper's copy lost the masses and PD gains; the
 //! presets use `reference/paper/table.json` (`params`): master `0.8 kg, 33.6 N·s/m, 720 N/m`,
 //! slave `0.2 kg, 8.4 N·s/m, 180 N/m` (mass ratio 4 so that `n_f = n_m n_p`, both PD loops at
@@ -19,15 +23,16 @@
 //! presets are also the documentation of the configuration format (`kappa1.toml` is annotated).
 
 /// The presets: name and TOML text.
-const PRESETS: [(&str, &str); 5] = [
+const PRESETS: [(&str, &str); 6] = [
     ("kappa1", include_str!("../../presets/kappa1.toml")),
     ("kappa2", include_str!("../../presets/kappa2.toml")),
     ("kappa3", include_str!("../../presets/kappa3.toml")),
     ("kappa4", include_str!("../../presets/kappa4.toml")),
     ("kappa5", include_str!("../../presets/kappa5.toml")),
+    ("soft1", include_str!("../../presets/soft1.toml")),
 ];
 
-/// Names of the built-in presets, in order (`kappa1` … `kappa5`).
+/// Names of the built-in presets, in order (`kappa1` … `kappa5`, `soft1`).
 pub fn preset_names() -> Vec<&'static str> {
     PRESETS.iter().map(|(name, _)| *name).collect()
 }
