@@ -7,6 +7,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use serde_json::json;
 use teleop_synth::design::{controller_file, design, DesignOptions};
+use teleop_synth::hinf::BetaOptions;
 use teleop_synth::io::system_file::continuous_to_json;
 use teleop_synth::plant::PlantConfig;
 
@@ -16,7 +17,8 @@ use super::output::{bad_input, print_json};
 #[derive(Debug, clap::Args)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["preset", "config"])))]
 pub struct Args {
-    /// A preset of the paper's design example: kappa1 … kappa5 (device parameters assumed).
+    /// A preset: kappa1 … kappa5 (the paper's design example, device parameters assumed) or
+    /// soft1 (κ₁ on floating devices).
     #[arg(long, value_name = "NAME")]
     preset: Option<String>,
     /// A plant description in TOML (see synth/presets/kappa1.toml for the format).
@@ -31,6 +33,11 @@ pub struct Args {
     /// Order of the Padé approximant of the delay.
     #[arg(long = "pade-order", value_name = "N")]
     pade_order: Option<usize>,
+    /// Fraction of β_opt given up for the delivered controller, in [0, 1): the controller is
+    /// designed at β = (1 − back-off)·β_opt. The default 0.02 gives a well-conditioned
+    /// controller; a delay-aware design for soft devices needs more (see README, "Soft devices").
+    #[arg(long = "back-off", default_value_t = 0.02, value_name = "F")]
+    back_off: f64,
     /// Reduce the controller to this order (balanced truncation), then re-verify it.
     #[arg(long = "reduce-order", value_name = "R")]
     reduce_order: Option<usize>,
@@ -74,7 +81,10 @@ pub fn run(args: &Args) -> Result<()> {
         ts_s: args.ts,
         delay_override,
         reduce_order: args.reduce_order,
-        ..Default::default()
+        beta: BetaOptions {
+            back_off: args.back_off,
+            ..Default::default()
+        },
     };
     if !args.json {
         eprintln!("designing {source} …");
