@@ -265,6 +265,32 @@ fn bad_input_exits_2_naming_the_cause() {
         &["design", "--preset", "kappa1", "--delay-ms", "20"],
         "--pade-order",
     );
+    for bad in ["1", "-0.1", "NaN", "half"] {
+        expect_exit_2(
+            &["design", "--preset", "kappa1", "--back-off", bad],
+            "--back-off",
+        );
+    }
+}
+
+#[test]
+fn a_reader_that_goes_away_is_not_a_crash() {
+    // `teleop-synth design … | head -1`: the pipe closes early; the output must then end the
+    // program quietly (status 0), not in a panic.
+    use std::process::Stdio;
+    let mut child = bin()
+        .args(["design", "--preset", "kappa1"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Closed before the program has written anything (the design takes milliseconds), so
+    // its first write already meets a closed pipe.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "stderr: {err}");
+    assert_eq!(out.status.code(), Some(0), "stderr: {err}");
 }
 
 #[test]

@@ -1,6 +1,7 @@
 //! `teleop-synth analyze`: closed-loop Bode data and stability sweeps over environment
 //! stiffness and delay, for the continuous loop and the discrete loop at Ts.
 
+use super::output::outln;
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
@@ -83,7 +84,7 @@ pub fn run(args: &Args) -> Result<()> {
     if args.json {
         return print_json(&serde_json::to_value(&summary)?);
     }
-    print!("{summary}");
-    println!("wrote {}", args.out.display());
+    outln!("{}", summary.to_string().trim_end());
+    outln!("wrote {}", args.out.display());
     Ok(())
 }

@@ -1,5 +1,6 @@
 //! `teleop-synth balred`: square-root balanced truncation to a given order.
 
+use super::output::outln;
 use std::path::PathBuf;
 
 use anyhow::Result;
@@ -42,15 +43,15 @@ pub fn run(args: &Args) -> Result<()> {
             "system": system,
         }));
     }
-    println!(
+    outln!(
         "order {} → {} ({} unstable states kept)",
         sys.nstates(),
         red.system.nstates(),
         red.n_unstable
     );
-    println!("Hankel singular values of the stable part:");
+    outln!("Hankel singular values of the stable part:");
     for (i, h) in red.hankel_singular_values.iter().enumerate() {
-        println!(
+        outln!(
             "  σ{:<3} {h:.6e}{}",
             i + 1,
             if i + red.n_unstable >= args.order {
@@ -60,7 +61,7 @@ pub fn run(args: &Args) -> Result<()> {
             }
         );
     }
-    println!(
+    outln!(
         "error bound ‖G − G_r‖∞ ≤ 2 Σ discarded = {:.6e}",
         red.error_bound
     );

@@ -1,5 +1,6 @@
 //! `teleop-synth c2d`: continuous to discrete time.
 
+use super::output::outln;
 use std::path::PathBuf;
 
 use anyhow::Result;
@@ -59,7 +60,7 @@ pub fn run(args: &Args) -> Result<()> {
     if args.json {
         print_json(&json!({ "system": system }))
     } else {
-        println!("{}", serde_json::to_string_pretty(&system)?);
+        outln!("{}", serde_json::to_string_pretty(&system)?);
         Ok(())
     }
 }

@@ -1,6 +1,7 @@
 //! `teleop-synth design`: plant → β iteration → controller → optional reduction → Tustin →
 //! controller file.
 
+use super::output::outln;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -36,7 +37,8 @@ pub struct Args {
     /// Fraction of β_opt given up for the delivered controller, in [0, 1): the controller is
     /// designed at β = (1 − back-off)·β_opt. The default 0.02 gives a well-conditioned
     /// controller; a delay-aware design for soft devices needs more (see README, "Soft devices").
-    #[arg(long = "back-off", default_value_t = 0.02, value_name = "F")]
+    #[arg(long = "back-off", default_value_t = 0.02, value_name = "F", value_parser = parse_back_off,
+          allow_negative_numbers = true)]
     back_off: f64,
     /// Reduce the controller to this order (balanced truncation), then re-verify it.
     #[arg(long = "reduce-order", value_name = "R")]
@@ -50,6 +52,16 @@ pub struct Args {
     /// Print {"beta", "gamma", "controller": {a, b, c, d}, …} as JSON.
     #[arg(long)]
     json: bool,
+}
+
+/// `--back-off`: a finite fraction in [0, 1).
+fn parse_back_off(s: &str) -> std::result::Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(f) if (0.0..1.0).contains(&f) => Ok(f),
+        _ => Err(format!(
+            "{s:?}: the back-off is the fraction of β_opt given up, a number in [0, 1)"
+        )),
+    }
 }
 
 fn load_config(args: &Args) -> Result<(PlantConfig, String)> {
@@ -113,32 +125,32 @@ pub fn run(args: &Args) -> Result<()> {
             "seconds": {"plant": d.seconds.plant_s, "beta": d.seconds.beta_s, "finish": d.seconds.finish_s, "total": total_s},
         }));
     }
-    println!(
+    outln!(
         "plant {} ({} states; delay {} s each way, Padé order {})",
         d.plant.name,
         d.plant.plant.nstates(),
         d.plant.delay_master_to_slave.delay_s,
         d.plant.delay_master_to_slave.pade_order
     );
-    println!(
+    outln!(
         "β_opt = {:.6}; delivered at β = {:.6} ({}% back-off) with γ = {:.6}",
         d.beta.beta,
         d.beta.backed_off_beta,
         (opts.beta.back_off * 100.0),
         d.gamma
     );
-    println!(
+    outln!(
         "controller order {} → Tustin at Ts = {} s",
         d.controller.nstates(),
         args.ts
     );
     if let Some(b) = d.reduction_error_bound {
-        println!("reduced by balanced truncation, error bound {b:.3e}");
+        outln!("reduced by balanced truncation, error bound {b:.3e}");
     }
     match &args.output {
-        Some(p) => println!("wrote {} (hash {})", p.display(), &file.content_hash[..16]),
-        None => println!("(no -o given: nothing written)"),
+        Some(p) => outln!("wrote {} (hash {})", p.display(), &file.content_hash[..16]),
+        None => outln!("(no -o given: nothing written)"),
     }
-    println!("took {:.1} ms", total_s * 1e3);
+    outln!("took {:.1} ms", total_s * 1e3);
     Ok(())
 }

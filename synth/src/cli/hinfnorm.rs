@@ -1,5 +1,6 @@
 //! `teleop-synth hinfnorm`: the H∞ norm of a stable system and the frequency of its peak.
 
+use super::output::outln;
 use std::path::PathBuf;
 
 use anyhow::Result;
@@ -44,7 +45,7 @@ pub fn run(args: &Args) -> Result<()> {
     if args.json {
         print_json(&json!({"hinf_norm": norm, "peak_frequency_rad_s": peak_frequency_rad_s}))
     } else {
-        println!("H∞ norm {norm:.10} at ω = {peak_frequency_rad_s:.6} rad/s");
+        outln!("H∞ norm {norm:.10} at ω = {peak_frequency_rad_s:.6} rad/s");
         Ok(())
     }
 }

@@ -1,5 +1,6 @@
 //! `teleop-synth hinfsyn`: γ-optimal H∞ synthesis on a plant file.
 
+use super::output::outln;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -55,11 +56,12 @@ pub fn run(args: &Args) -> Result<()> {
             "iterations": sol.diagnostics.iterations,
         }));
     }
-    println!(
+    outln!(
         "γ = {:.9} (‖lft(P, K)‖∞ = {:.9}, recomputed)",
-        sol.gamma, sol.closed_loop_hinf
+        sol.gamma,
+        sol.closed_loop_hinf
     );
-    println!(
+    outln!(
         "controller order {}, {} γ tests, {:.2} ms",
         sol.controller.nstates(),
         sol.diagnostics.iterations,

@@ -36,7 +36,7 @@ pub fn read_continuous(path: &Path) -> Result<Ss> {
 
 /// Print a JSON value, pretty.
 pub fn print_json(v: &serde_json::Value) -> Result<()> {
-    println!("{}", serde_json::to_string_pretty(v)?);
+    outln!("{}", serde_json::to_string_pretty(v)?);
     Ok(())
 }
 
@@ -46,3 +46,27 @@ pub fn write_json(path: &Path, v: &serde_json::Value) -> Result<()> {
     std::fs::write(path, text + "\n")
         .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))
 }
+
+/// Writes one line to stdout like `println!`, without its panic when the reader has gone:
+/// a closed pipe (`teleop-synth design … | head`) ends the program quietly with status 0 —
+/// nobody is left to read the rest — and any other write failure with status 1 and a message.
+pub fn write_stdout_line(args: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_fmt(args).and_then(|()| out.write_all(b"\n")) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        Err(e) => {
+            eprintln!("error: writing to stdout: {e}");
+            std::process::exit(1);
+        }
+    }
+}
+
+/// `println!` for the subcommands' output (see [`write_stdout_line`]).
+macro_rules! outln {
+    ($($arg:tt)*) => {
+        $crate::cli::output::write_stdout_line(format_args!($($arg)*))
+    };
+}
+pub(crate) use outln;

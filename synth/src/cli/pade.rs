@@ -1,5 +1,6 @@
 //! `teleop-synth pade`: the Padé approximant of a delay.
 
+use super::output::outln;
 use anyhow::Result;
 use serde_json::json;
 use teleop_synth::delay::pade::pade;
@@ -26,11 +27,11 @@ pub fn run(args: &Args) -> Result<()> {
     if args.json {
         return print_json(&json!({"num": tf.num(), "den": tf.den()}));
     }
-    println!(
+    outln!(
         "e^(-s·{} s) ≈ num(s)/den(s), descending powers of s:",
         args.delay_s
     );
-    println!("num = {:?}", tf.num());
-    println!("den = {:?}", tf.den());
+    outln!("num = {:?}", tf.num());
+    outln!("den = {:?}", tf.den());
     Ok(())
 }

@@ -1,6 +1,7 @@
 //! `teleop-synth simulate`: run a controller file through the deterministic simulator and
 //! write the traces (CSV), plots and a summary.
 
+use super::output::outln;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
@@ -115,25 +116,25 @@ pub fn run(args: &Args) -> Result<()> {
     if args.json {
         return print_json(&summary);
     }
-    println!(
+    outln!(
         "{} steps at Ts = {} s, delay {} samples each way",
         trace.len(),
         file.ts_s,
         setup.delay_cmd_samples
     );
     match trace.diverged_at_s {
-        Some(t) => println!("DIVERGED at t = {t:.3} s"),
-        None => println!("stable over the run"),
+        Some(t) => outln!("DIVERGED at t = {t:.3} s"),
+        None => outln!("stable over the run"),
     }
-    println!(
+    outln!(
         "position tracking rms (x_m − n_p x_s): {:.3e} m",
         trace.position_tracking_rms_m(file.n_p)
     );
-    println!(
+    outln!(
         "force scale achieved in contact: {}",
         summary["force_scale_achieved"]
     );
-    println!(
+    outln!(
         "wrote {}/{{trace.csv, positions.png/svg, forces.png/svg, summary.json}}",
         args.out.display()
     );
