@@ -29,7 +29,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::{Result, SynthError};
-use crate::linalg::schur_reorder::{schur_with_retry, standardize};
+use crate::linalg::eig::real_schur;
 use crate::linalg::sylvester::{check_square, diagonal_blocks, solve_quasi_triangular};
 use crate::types::state_space::{check_finite, check_shape};
 
@@ -227,8 +227,7 @@ pub fn lyap_chol(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     if n == 0 {
         return Ok(DMatrix::zeros(0, 0));
     }
-    let mut rs = schur_with_retry(a)?;
-    standardize(&mut rs)?;
+    let rs = real_schur(a)?;
     let bt = rs.z.transpose() * b;
     let ut = hammarling_quasi_triangular(&rs.t, &bt)?;
     Ok(rq_factor(&(&rs.z * ut)))

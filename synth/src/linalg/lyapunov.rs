@@ -15,8 +15,8 @@
 use nalgebra::DMatrix;
 
 use crate::error::{Result, SynthError};
+use crate::linalg::eig::real_schur;
 use crate::linalg::eig::{quasi_triangular_eigenvalues, RealSchur};
-use crate::linalg::schur_reorder::schur_with_retry;
 use crate::linalg::sylvester::{
     check_square, solve_quasi_triangular, solve_stein_quasi_triangular, SEPARATION_RTOL,
 };
@@ -88,7 +88,7 @@ pub fn lyap(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     if n == 0 {
         return Ok(DMatrix::zeros(0, 0));
     }
-    let rs = schur_with_retry(a)?;
+    let rs = real_schur(a)?;
     let ev = quasi_triangular_eigenvalues(&rs.t);
     let sep = ev
         .iter()
@@ -117,7 +117,7 @@ pub fn dlyap(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     if n == 0 {
         return Ok(DMatrix::zeros(0, 0));
     }
-    let rs = schur_with_retry(a)?;
+    let rs = real_schur(a)?;
     let ev = quasi_triangular_eigenvalues(&rs.t);
     let sep = ev
         .iter()

@@ -15,12 +15,12 @@
 //! - every new 2×2 block is re-standardized (`dlanv2`: equal diagonal, off-diagonal entries of
 //!   opposite sign, or split into two 1×1 blocks if its eigenvalues became real).
 //!
-//! The Schur form itself comes from [`crate::linalg::eig::real_schur`] (capped iterations).
-//! nalgebra's QR iteration has no exceptional shifts and, rarely, stagnates on a matrix that an
-//! orthogonal similarity of it would not stall on (seen on about one balanced Hamiltonian in
-//! 5000 random CAREs); [`schur_with_retry`] then retries on `P A P` (`P` the reversal
-//! permutation: exact) and on `H A H` (`H` a fixed Householder reflection: backward stable) and
-//! maps the Schur vectors back.
+//! The Schur form itself comes from [`crate::linalg::eig::real_schur`], our port of LAPACK's
+//! `dgehrd` + `dlahqr` with its exceptional shifts (capped iterations). It replaced nalgebra's
+//! QR iteration, which has no exceptional shifts and stalled on about one balanced Hamiltonian
+//! in 5000; the retries on orthogonally similar matrices that worked around it are gone, since
+//! the port hits its cap on none of the 3000 random CARE Hamiltonians of synth/tests/hqr.rs
+//! (nor on 40,000 balanced ones in an exploratory run).
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
@@ -34,38 +34,6 @@ use crate::linalg::sylvester::{get_block, solve_block};
 const EPS: f64 = f64::EPSILON;
 /// LAPACK `dlamch('S') / dlamch('P')`.
 const SMLNUM: f64 = f64::MIN_POSITIVE / f64::EPSILON;
-
-/// `P M P` for the reversal permutation `P` (rows and columns reversed).
-fn reverse_both(m: &DMatrix<f64>) -> DMatrix<f64> {
-    let (r, c) = m.shape();
-    DMatrix::from_fn(r, c, |i, j| m[(r - 1 - i, c - 1 - j)])
-}
-
-/// The real Schur form of `a`, retried on orthogonally similar matrices if nalgebra's QR
-/// iteration stagnates (see the module notes). Errors as [`real_schur`].
-pub(crate) fn schur_with_retry(a: &DMatrix<f64>) -> Result<RealSchur> {
-    let first = match real_schur(a) {
-        Err(SynthError::NoConvergence { .. }) => None,
-        other => Some(other),
-    };
-    if let Some(result) = first {
-        return result;
-    }
-    let n = a.nrows();
-    // A = P (P A P) P = (P Z) T (P Z)ᵀ.
-    if let Ok(rs) = real_schur(&reverse_both(a)) {
-        let z = DMatrix::from_fn(n, n, |i, j| rs.z[(n - 1 - i, j)]);
-        return Ok(RealSchur { t: rs.t, z });
-    }
-    // H = I − 2 v vᵀ / vᵀv with v = (1, 2, …, n): A = H (H A H) H = (H Z) T (H Z)ᵀ.
-    let v = nalgebra::DVector::from_fn(n, |i, _| (i + 1) as f64);
-    let h = DMatrix::identity(n, n) - &v * v.transpose() * (2.0 / v.norm_squared());
-    let rs = real_schur(&(&h * a * &h))?;
-    Ok(RealSchur {
-        z: &h * rs.z,
-        t: rs.t,
-    })
-}
 
 /// Fortran `SIGN(x, y)`: `|x|` with the sign of `y`.
 fn sign(x: f64, y: f64) -> f64 {
@@ -107,8 +75,9 @@ fn standardize_block(rs: &mut RealSchur, j: usize) {
     rot_cols(&mut rs.z, j, j + 1, n, s.cs, s.sn);
 }
 
-/// Bring a real Schur form from nalgebra into Schur *canonical* form: exact zeros below the
-/// block diagonal and every 2×2 block standardized (a 2×2 block with real eigenvalues is split).
+/// Bring a real Schur form into Schur *canonical* form: exact zeros below the block diagonal
+/// and every 2×2 block standardized (a 2×2 block with real eigenvalues is split). A no-op on
+/// [`real_schur`]'s output; [`reorder_schur`] takes any quasi-triangular form, so it checks.
 pub(crate) fn standardize(rs: &mut RealSchur) -> Result<()> {
     let n = rs.t.nrows();
     for j in 0..n {
@@ -439,7 +408,7 @@ pub fn ordered_schur(
     a: &DMatrix<f64>,
     select: impl Fn(Complex64) -> bool,
 ) -> Result<(RealSchur, usize)> {
-    let mut rs = schur_with_retry(a)?;
+    let mut rs = real_schur(a)?;
     let k = reorder_schur(&mut rs, select)?;
     Ok((rs, k))
 }

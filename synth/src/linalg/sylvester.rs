@@ -16,7 +16,7 @@ use nalgebra::DMatrix;
 
 use crate::error::{Result, SynthError};
 use crate::linalg::eig::quasi_triangular_eigenvalues;
-use crate::linalg::schur_reorder::schur_with_retry;
+use crate::linalg::eig::real_schur;
 use crate::types::state_space::{check_finite, check_shape};
 
 /// The equation is declared singular when `min |λᵢ(A) + μⱼ(B)| ≤ SEPARATION_RTOL · scale`, with
@@ -368,8 +368,8 @@ pub fn sylvester(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> Result
     if m == 0 || n == 0 {
         return Ok(DMatrix::zeros(m, n));
     }
-    let sa = schur_with_retry(a)?;
-    let sb = schur_with_retry(b)?;
+    let sa = real_schur(a)?;
+    let sb = real_schur(b)?;
     let ea = quasi_triangular_eigenvalues(&sa.t);
     let eb = quasi_triangular_eigenvalues(&sb.t);
     let sep = ea

@@ -101,7 +101,7 @@ pub const MIN_REL_TOL: f64 = 1e-12;
 /// rounding), [`SynthError::InvalidArgument`] if `rel_tol` is not in (0, 1).
 pub fn hinf_norm(sys: &Ss, rel_tol: f64) -> Result<HinfNorm> {
     let tol = check_tolerance(rel_tol)?;
-    let poles = robust_eigenvalues(sys.a())?;
+    let poles = eigenvalues(sys.a())?;
     check_continuous_stable(sys.a(), &poles)?;
     let mut eval = ResponseEvaluator::new(sys)?;
     let sigma_d = largest_singular_value(&sys.d().map(|v| Complex64::new(v, 0.0)))?;
@@ -166,7 +166,7 @@ pub fn hinf_norm(sys: &Ss, rel_tol: f64) -> Result<HinfNorm> {
 /// rounding).
 pub fn hinf_norm_discrete(sys: &DSs, rel_tol: f64) -> Result<HinfNorm> {
     check_tolerance(rel_tol)?;
-    let poles = robust_eigenvalues(sys.a())?;
+    let poles = eigenvalues(sys.a())?;
     check_discrete_stable(sys.a(), &poles)?;
     let continuous = bilinear_to_continuous(sys)?;
     let result = hinf_norm(&continuous, rel_tol)?;
@@ -365,7 +365,7 @@ fn hamiltonian(sys: &Ss, gamma: f64) -> Result<DMatrix<f64>> {
 /// The frequencies ω ≥ 0 of the (numerically) imaginary-axis eigenvalues of M, sorted.
 fn imaginary_axis_frequencies(m: &DMatrix<f64>) -> Result<Vec<f64>> {
     let tol = IMAGINARY_AXIS_TOL * m.norm();
-    let mut w: Vec<f64> = robust_eigenvalues(m)?
+    let mut w: Vec<f64> = eigenvalues(m)?
         .iter()
         .filter(|l| l.re.abs() <= tol && l.im >= 0.0)
         .map(|l| l.im)
@@ -373,30 +373,6 @@ fn imaginary_axis_frequencies(m: &DMatrix<f64>) -> Result<Vec<f64>> {
     w.sort_by(f64::total_cmp);
     w.dedup();
     Ok(w)
-}
-
-/// Eigenvalues through [`eigenvalues`], with two retries. nalgebra's Francis iteration has no
-/// exceptional shifts and, rarely (about one certification step in a thousand on random
-/// systems), stalls on a Hamiltonian, whose spectrum is symmetric about the imaginary axis. The
-/// same spectrum is then computed from `P M P` (P a fixed Householder reflector, so the
-/// iteration starts from a different Hessenberg form), and last from `Mᵀ`.
-fn robust_eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex64>> {
-    let stalled = |r: &Result<Vec<Complex64>>| matches!(r, Err(SynthError::NoConvergence { .. }));
-    let first = eigenvalues(m);
-    if !stalled(&first) {
-        return first;
-    }
-    let n = m.nrows();
-    // Entries of v from the golden-ratio sequence: fixed, and far from any structure of M.
-    let v = DMatrix::from_fn(n, 1, |i, _| {
-        ((i as f64 + 1.0) * 0.618_033_988_749_895).fract() - 0.5
-    });
-    let p = DMatrix::identity(n, n) - &v * v.transpose() * (2.0 / v.norm_squared());
-    let second = eigenvalues(&(&p * m * &p));
-    if !stalled(&second) {
-        return second;
-    }
-    eigenvalues(&m.transpose())
 }
 
 /// The largest σ̄ at midpoints of consecutive candidate frequencies: (σ̄, ω, interval).

@@ -29,9 +29,10 @@
 use nalgebra::{DMatrix, DVector, SVD};
 
 use crate::error::{Result, SynthError};
+use crate::linalg::eig::real_schur;
 use crate::linalg::hammarling::hammarling_quasi_triangular;
 use crate::linalg::lyapunov::flip_transpose;
-use crate::linalg::schur_reorder::{reorder_schur, schur_with_retry};
+use crate::linalg::schur_reorder::reorder_schur;
 use crate::linalg::sylvester::solve_quasi_triangular;
 use crate::Ss;
 
@@ -86,7 +87,7 @@ fn split_stable(sys: &Ss) -> Result<Split> {
     let a = sys.a();
     let n = a.nrows();
     let margin = STABILITY_MARGIN_RTOL * a.norm();
-    let mut rs = schur_with_retry(a)?;
+    let mut rs = real_schur(a)?;
     let k = reorder_schur(&mut rs, |l| l.re < -margin)?;
     let nu = n - k;
     let bh = rs.z.transpose() * sys.b();
