@@ -517,6 +517,34 @@ fn connect_reports_each_error_by_name() {
     assert!(msg.contains("time domain"), "{msg}");
 }
 
+#[test]
+fn connect_accepts_a_badly_scaled_but_well_posed_algebraic_loop() {
+    // e = r + 1e-11·f, f = 1e8·e: loop gain 1e-3, so e = r / 0.999 exactly, but I − D·M =
+    // [1 −1e-11; −1e8 1] has σ_min/σ_max ≈ 1e-16 unless the signals are rescaled — the shape
+    // of a tiny H∞ controller feedthrough closed through a stiff spring. Well-posedness cannot
+    // depend on units (N against µm), so this must build, and give the exact gain.
+    let g = tf2ss(&tf(&[1.0], &[1.0, 2.0])).unwrap();
+    let mut net = Connection::new();
+    net.sum("e", &[("r", 1.0), ("f", 1e-11)]).unwrap();
+    net.gain("f", 1e8, "e").unwrap();
+    net.block("G", &g, &["e"], &["y"]).unwrap();
+    let sys = net.build(&["r"], &["y", "e"]).unwrap();
+    let want = scale_outputs(&g, &DMatrix::from_element(1, 1, 1.0 / 0.999)).unwrap();
+    assert_same_response(&sys.select(&[0], &[0]).unwrap(), &want, "scaled loop");
+    assert!((sys.d()[(1, 0)] - 1.0 / 0.999).abs() < 1e-12, "{}", sys.d());
+
+    // The same loop at gain exactly 1 (1e-11 · 1e11) is not well posed in any units.
+    let mut net = Connection::new();
+    net.sum("e", &[("r", 1.0), ("f", 1e-11)]).unwrap();
+    net.gain("f", 1e11, "e").unwrap();
+    net.block("G", &g, &["e"], &["y"]).unwrap();
+    let msg = interconnection_msg(net.build(&["r"], &["y"]));
+    assert!(
+        msg.contains("'e'") && msg.contains("'f'") && msg.contains("not well posed"),
+        "{msg}"
+    );
+}
+
 // ---------------------------------------------------------------- minreal
 
 #[test]

@@ -744,7 +744,11 @@ proptest! {
         hk in 0.0f64..300.0, hb in 0.0f64..5.0, hm in 0.0f64..0.3,
         ek in 0.0f64..1000.0, eb in 0.0f64..5.0, em in 0.0f64..0.3,
         n_p in 0.5f64..20.0, n_f in 0.5f64..50.0,
-        t_s in 0.0f64..0.05, order in 1usize..4,
+        // No delay, or 0.1 ms to 50 ms: a shorter delay (a tenth of the 1 ms loop period) is
+        // not worth modelling, and its Padé poles beyond 10⁵ rad/s make the realization so
+        // stiff (‖A‖ ≈ 10⁶ against devices at 10 rad/s) that its frequency response is only
+        // good to ~10⁻⁷ there — a property of the realization, not of the equations checked.
+        t_s in prop_oneof![Just(0.0), 1e-4f64..0.05], order in 1usize..4,
         w in 0.1f64..200.0,
     ) {
         let d = Delay { delay_s: t_s, pade_order: order };

@@ -41,6 +41,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::{Result, SynthError};
+use crate::linalg::balance::balance_scaling;
 use crate::linalg::eig::quasi_triangular_eigenvalues;
 use crate::linalg::lyapunov::{symmetrize, SYMMETRY_RTOL};
 use crate::linalg::schur_reorder::stable_first;
@@ -53,9 +54,6 @@ pub const IMAGINARY_AXIS_RTOL: f64 = 1e-10;
 
 /// `U₁₁` counts as singular when its estimated reciprocal condition number is below this.
 pub const U11_RCOND_TOL: f64 = 1e-12;
-
-/// Sweeps allowed to the diagonal balancing of `|H|` (it converges in a handful).
-const BALANCE_SWEEPS: usize = 100;
 
 /// A solution of a continuous algebraic Riccati equation.
 #[derive(Clone, Debug)]
@@ -77,52 +75,6 @@ fn check_symmetric(name: &str, m: &DMatrix<f64>, n: usize) -> Result<()> {
         )));
     }
     Ok(())
-}
-
-/// LAPACK `dgebal` (scaling only, 2-norms as in LAPACK ≥ 3.5) of a non-negative matrix with zero
-/// diagonal: the powers of two `d` with `diag(d)⁻¹ M diag(d)` balanced.
-fn balance_scaling(m: &DMatrix<f64>) -> Vec<f64> {
-    const RADIX: f64 = 2.0;
-    let n = m.nrows();
-    let mut m = m.clone();
-    let mut d = vec![1.0; n];
-    for _ in 0..BALANCE_SWEEPS {
-        let mut converged = true;
-        for (i, di) in d.iter_mut().enumerate() {
-            let mut c = m.column(i).norm();
-            let mut r = m.row(i).norm();
-            if c == 0.0 || r == 0.0 {
-                continue;
-            }
-            let s = c + r;
-            let mut f = 1.0;
-            let mut g = r / RADIX;
-            while c < g && f < 1e150 {
-                f *= RADIX;
-                c *= RADIX;
-                r /= RADIX;
-                g /= RADIX;
-            }
-            g = c / RADIX;
-            while g >= r && f > 1e-150 {
-                f /= RADIX;
-                c /= RADIX;
-                g /= RADIX;
-                r *= RADIX;
-            }
-            if c + r >= 0.95 * s {
-                continue;
-            }
-            *di *= f;
-            converged = false;
-            m.row_mut(i).scale_mut(1.0 / f);
-            m.column_mut(i).scale_mut(f);
-        }
-        if converged {
-            break;
-        }
-    }
-    d
 }
 
 /// The symplectic scaling `D` (powers of two) for the Hamiltonian of `(A, G, Q)`.

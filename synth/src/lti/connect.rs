@@ -30,6 +30,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use nalgebra::DMatrix;
 
 use crate::error::{Result, SynthError};
+use crate::linalg::balance::balance_scaling;
 use crate::lti::interconnect::WELL_POSED_RCOND;
 use crate::lti::minreal::{range_basis, singular_values};
 use crate::types::{StateSpace, TimeDomain};
@@ -336,27 +337,41 @@ impl<T: TimeDomain> Connection<T> {
     }
 
     /// `(I − D M)⁻¹`, or an error naming the signals of the ill-posed algebraic loop.
+    ///
+    /// Well-posedness must not depend on the signals' units, and a change of units is a
+    /// diagonal similarity of the loop matrix; so the conditioning is judged on the balanced
+    /// `F_b = S⁻¹ (I − D M) S` ([`balance_scaling`], exact powers of two). Unbalanced, a loop
+    /// that is nilpotent but carries large gains (a 10⁻¹¹ controller feedthrough closing a
+    /// path through a 10⁴ N/m stiffness) has σ_min/σ_max ≈ 10⁻¹⁵ while det = 1, and was
+    /// wrongly called ill posed; balanced, its condition is that of the loop itself.
     fn loop_inverse(&self, d: &DMatrix<f64>, m: &DMatrix<f64>) -> Result<DMatrix<f64>> {
         let py = d.nrows();
         let f = DMatrix::identity(py, py) - d * m;
         if py == 0 {
             return Ok(f);
         }
-        let s = singular_values(&f, "algebraic loop I − D·M")?;
+        let mut abs = f.abs();
+        abs.fill_diagonal(0.0);
+        let scale = balance_scaling(&abs);
+        let fb = DMatrix::from_fn(py, py, |i, j| f[(i, j)] * scale[j] / scale[i]);
+        let s = singular_values(&fb, "algebraic loop I − D·M")?;
         let rc = if s.max() > 0.0 {
             s.min() / s.max()
         } else {
             0.0
         };
         if rc >= WELL_POSED_RCOND {
-            if let Some(inv) = f.clone().try_inverse() {
-                return Ok(inv);
+            if let Some(inv_b) = fb.clone().try_inverse() {
+                // F⁻¹ = S F_b⁻¹ S⁻¹.
+                return Ok(DMatrix::from_fn(py, py, |i, j| {
+                    inv_b[(i, j)] * scale[i] / scale[j]
+                }));
             }
         }
-        // A null vector of I − DM is a nonzero y_b that the loop sustains with no input: its
-        // support names the signals on the loop. The trailing columns of the pivoted QR basis of
-        // (I − DM)ᵀ span that null space (the last column if the QR finds full rank).
-        let (basis, rank) = range_basis(&f.transpose(), WELL_POSED_RCOND * s.max());
+        // A null vector of F_b is a nonzero (unit-free) y_b that the loop sustains with no input:
+        // its support names the signals on the loop. The trailing columns of the pivoted QR
+        // basis of F_bᵀ span that null space (the last column if the QR finds full rank).
+        let (basis, rank) = range_basis(&fb.transpose(), WELL_POSED_RCOND * s.max());
         let v = basis.column(rank.min(py - 1));
         let big = v.amax();
         let all: Vec<&str> = self
