@@ -6,11 +6,8 @@
 //!
 //! `cargo bench -p teleop-site --bench put [-- SECONDS]`
 
-// A global allocator is an `unsafe impl`; it only forwards to the system allocator.
-#![allow(unsafe_code, clippy::unwrap_used)]
+#![allow(clippy::unwrap_used)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -20,28 +17,8 @@ use teleop_site::histogram::Histogram;
 use teleop_site::qos::{subscribe, TopicPublisher};
 use teleop_site::{session, CommonArgs, Ticker};
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+#[path = "../../testkit/counting_alloc.rs"]
+mod counting_alloc;
 
 fn main() {
     let seconds = std::env::args()
@@ -94,11 +71,11 @@ fn main() {
     for k in 0..n {
         ticker.wait();
         state.seq = k + 1;
-        let a0 = ALLOCATIONS.with(Cell::get);
+        let a0 = counting_alloc::count();
         let t0 = Instant::now();
         publisher.put(&state).unwrap();
         hist.record(t0.elapsed());
-        allocs += ALLOCATIONS.with(Cell::get) - a0;
+        allocs += counting_alloc::count() - a0;
     }
     std::thread::sleep(Duration::from_millis(100));
     let q = hist.quantiles();

@@ -1,0 +1,55 @@
+//! A counting global allocator for the no-allocation tests and benches: it forwards to the
+//! system allocator and counts the allocations (and reallocations) of the calling thread only,
+//! so other threads (Zenoh's, the test harness's) do not disturb the count.
+//!
+//! One file, included by path where a test or bench needs it (a global allocator must be
+//! declared in the binary itself, so a library crate could not hold it for them):
+//!
+//! ```ignore
+//! #[path = "../../testkit/counting_alloc.rs"]
+//! mod counting_alloc;
+//! use counting_alloc::allocations;
+//! ```
+
+// A global allocator is an `unsafe impl`; it only forwards to the system allocator.
+#![allow(unsafe_code, dead_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+/// The allocator: the system's, counting.
+pub struct Counting;
+
+thread_local! {
+    // `const` initialization: no lazy setup, so using it inside the allocator cannot recurse.
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by this thread so far.
+pub fn count() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+/// Allocations made by this thread while running `f`, and its result.
+pub fn allocations<T>(f: impl FnOnce() -> T) -> (u64, T) {
+    let before = count();
+    let out = f();
+    (count() - before, out)
+}
