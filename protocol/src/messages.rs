@@ -201,6 +201,9 @@ wire_enum!(
         PeerLost = 9,
         /// The slave's state is older than the master accepts.
         StateTimeout = 10,
+        /// The closed loop diverged (a position beyond the workspace, or the controller's
+        /// output pinned at the force limit): the master faded out and stopped.
+        Divergence = 11,
     }
 );
 

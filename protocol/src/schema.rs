@@ -55,6 +55,7 @@ uint8 FAULT_RATE_LIMIT=7
 uint8 FAULT_DEVICE=8
 uint8 FAULT_PEER_LOST=9
 uint8 FAULT_STATE_TIMEOUT=10
+uint8 FAULT_DIVERGENCE=11
 string session # at most 64 characters of [A-Za-z0-9_-]
 uint64 seq # one per slave tick, from 1
 uint64 slave_time_ns # slave clock at sampling
@@ -103,6 +104,7 @@ uint8 FAULT_RATE_LIMIT=7
 uint8 FAULT_DEVICE=8
 uint8 FAULT_PEER_LOST=9
 uint8 FAULT_STATE_TIMEOUT=10
+uint8 FAULT_DIVERGENCE=11
 string session
 uint64 seq
 uint64 slave_time_ns
@@ -133,6 +135,7 @@ uint8 FAULT_RATE_LIMIT=7
 uint8 FAULT_DEVICE=8
 uint8 FAULT_PEER_LOST=9
 uint8 FAULT_STATE_TIMEOUT=10
+uint8 FAULT_DIVERGENCE=11
 string session # at most 64 characters of [A-Za-z0-9_-]
 string site # reporting site, at most 64 characters of [A-Za-z0-9_-]
 uint64 time_ns # site clock at the event

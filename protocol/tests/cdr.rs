@@ -543,6 +543,7 @@ fn schema_constants_match_the_enums() {
         FaultCode::Device,
         FaultCode::PeerLost,
         FaultCode::StateTimeout,
+        FaultCode::Divergence,
     ];
     for schema in [SlaveState::SCHEMA, Event::SCHEMA] {
         let c: Vec<_> = constants(schema)
@@ -643,7 +644,7 @@ fn arb_slave_state(n: usize, name: String) -> impl Strategy<Value = SlaveState> 
         arb_axes(n),
         arb_axes(n),
         0u8..3,
-        0u8..11,
+        0u8..12,
     )
         .prop_map(
             move |(t, x_s, v_s, f_e, f_sa_applied, mode, fault)| SlaveState {
@@ -703,7 +704,7 @@ proptest! {
 
     #[test]
     fn event_round_trip(name in arb_name(), site in arb_name(), reason in "\\PC{0,80}", t: u64,
-                        kind in 0u8..3, fault in 0u8..11) {
+                        kind in 0u8..3, fault in 0u8..12) {
         let e = Event {
             session: SessionName::new(&name).unwrap(),
             site: SiteName::new(&site).unwrap(),
