@@ -1,17 +1,22 @@
 //! The command line: `master-site run | demo | report` (and the hidden `bench` and `pong` the
 //! benchmarks use). Exit status: 0 done, 1 run-time failure, 2 bad flag, config or scenario
-//! (the message names the field) — see `teleop_site::exit`.
+//! (the message names the field) — see `teleop_site::exit` — and 3 ([`EXIT_DIVERGED`]) when
+//! `run` or `demo` caught the closed loop diverging and stopped it (see
+//! [`crate::divergence`]).
 
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
 use crate::cmd;
+use crate::divergence::{Diverged, EXIT_DIVERGED};
 
 /// The master site of a teleop session: runs the controller beside the master device and
 /// closes the force-reflecting loop with `slave-site` over Zenoh.
 #[derive(Parser, Debug)]
-#[command(name = "master-site", version, about, long_about = None)]
+#[command(name = "master-site", version, about, long_about = None,
+          after_help = "Exit status: 0 done, 1 run-time failure, 2 bad flag, configuration or \
+                        scenario, 3 the closed loop diverged and was stopped (run, demo).")]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -40,7 +45,13 @@ pub enum Command {
 pub fn main() -> ExitCode {
     // clap prints help and version (status 0) and flag errors (status 2) itself.
     let cli = Cli::parse();
-    teleop_site::exit::main(|| run(cli))
+    match run(cli) {
+        Err(e) if e.downcast_ref::<Diverged>().is_some() => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(EXIT_DIVERGED)
+        }
+        result => teleop_site::exit::main(|| result),
+    }
 }
 
 /// Runs a parsed command line.

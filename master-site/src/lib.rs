@@ -10,6 +10,7 @@
 //! | [`device`] | the master device trait and the simulated master with its operator |
 //! | [`controller`] | the controllers per axis (H∞, ideal law, position–position PD) |
 //! | [`safety`] | force and rate limits, the fade, the engage logic |
+//! | [`divergence`] | the detector of a closed loop gone unstable (workspace, saturation) |
 //! | [`rtt`] | round-trip times from echoed sequence numbers |
 //! | [`io`] | the Zenoh publishers, the state subscriber and the peer watch |
 //! | [`report`] | the report and plots of a run from its recordings |
@@ -21,6 +22,7 @@ pub mod controller;
 pub mod demo;
 pub mod design_source;
 pub mod device;
+pub mod divergence;
 pub mod io;
 pub mod master_loop;
 pub mod progress;

@@ -6,7 +6,8 @@
 //! 3. let the [`Supervisor`] decide the mode (stale state, peer gone → fade; re-arm → reset
 //!    and engage);
 //! 4. step the controller of each axis (or fade the held feedback), limit both actuator forces
-//!    in magnitude and rate ([`ForceLimiter`]);
+//!    in magnitude and rate ([`ForceLimiter`]), and watch the engaged loop for divergence
+//!    ([`DivergenceDetector`]: a trip fades out, disengages the slave and stops the run);
 //! 5. publish the `SlaveCommand` (sequence number = tick number + 1, send time), then apply
 //!    `f_ma` to the device for the period;
 //! 6. publish and record the `MasterState`.
@@ -33,6 +34,7 @@ use teleop_site::{clock, Shutdown, Ticker};
 
 use crate::controller::ControllerBank;
 use crate::device::{MasterDevice, MasterSample};
+use crate::divergence::{Divergence, DivergenceConfig, DivergenceDetector};
 use crate::io::MasterIo;
 use crate::rtt::RttRing;
 use crate::safety::{ForceLimiter, Health, LimitHits, SafetyConfig, Supervisor, Transition};
@@ -58,6 +60,8 @@ pub struct LoopConfig {
     pub engage_wait: Duration,
     /// Ticks of Disengage sent after the fade when stopping.
     pub stop_ticks: u32,
+    /// Thresholds of the divergence detector.
+    pub divergence: DivergenceConfig,
 }
 
 /// Counts of limit hits per actuator.
@@ -100,11 +104,15 @@ pub struct LoopSummary {
     pub faults: u64,
     /// Times the slave's liveliness token disappeared.
     pub peer_disappearances: u64,
+    /// Times the divergence detector tripped (0 or 1: a trip stops the run).
+    pub divergence_trips: u64,
+    /// What tripped it, if it tripped.
+    pub divergence: Option<Divergence>,
     /// Limit hits.
     pub limit_hits: LimitCounts,
     /// Scenario time run, s.
     pub scenario_time_s: f64,
-    /// Why the loop ended: `duration`, `stop request`.
+    /// Why the loop ended: `duration`, `stop request`, `divergence`.
     pub stopped_by: String,
 }
 
@@ -130,6 +138,9 @@ pub struct MasterLoop<'a> {
     axes: Vec<AxisState>,
     f_ma_buf: [f64; MAX_AXES],
     supervisor: Supervisor,
+    detector: DivergenceDetector,
+    n_p: f64,
+    tripped: Option<Divergence>,
     ring: RttRing,
     rtt: Histogram,
     period: Histogram,
@@ -187,6 +198,9 @@ impl<'a> MasterLoop<'a> {
             .collect();
         Ok(Self {
             supervisor: Supervisor::new(cfg.safety),
+            detector: DivergenceDetector::new(cfg.divergence, ts_s),
+            n_p: bank.info().n_p,
+            tripped: None,
             cfg,
             io,
             device,
@@ -270,15 +284,16 @@ impl<'a> MasterLoop<'a> {
     ) -> Result<()> {
         if reset {
             self.bank.reset();
+            self.detector.reset();
         }
         for (i, ax) in self.axes.iter_mut().enumerate() {
+            let (x_s, f_e) = received.map_or((0.0, 0.0), |r| {
+                (
+                    r.state.x_s.as_slice().get(i).copied().unwrap_or(0.0),
+                    r.state.f_e.as_slice().get(i).copied().unwrap_or(0.0),
+                )
+            });
             let (f_ma_want, f_sa_want) = if run {
-                let (x_s, f_e) = received.map_or((0.0, 0.0), |r| {
-                    (
-                        r.state.x_s.as_slice().get(i).copied().unwrap_or(0.0),
-                        r.state.f_e.as_slice().get(i).copied().unwrap_or(0.0),
-                    )
-                });
                 let (f_ma, f_sa) = self.bank.step(i, &ax.sample, x_s, f_e)?;
                 ax.f_ma_hold = f_ma;
                 (f_ma, f_sa)
@@ -290,8 +305,41 @@ impl<'a> MasterLoop<'a> {
             count_hits(&mut self.summary.limit_hits, h_ma, h_sa);
             ax.f_ma = f_ma;
             ax.f_sa = f_sa;
+            if run {
+                let saturated = h_ma.force || h_sa.force;
+                let trip = self
+                    .detector
+                    .axis(i, ax.sample.x_m, self.n_p * x_s, saturated);
+                if self.tripped.is_none() {
+                    self.tripped = trip;
+                }
+            }
+        }
+        if run && self.tripped.is_none() {
+            self.tripped = self.detector.end_tick();
         }
         Ok(())
+    }
+
+    /// A divergence trip: fade out with fault `Divergence` (the slave is sent Disengage from
+    /// the next tick), record it loudly, and never re-engage; the run then stops.
+    fn on_divergence(&mut self, d: Divergence, now_ns: u64) {
+        if self.summary.divergence_trips > 0 {
+            return;
+        }
+        if let Some(t) = self.supervisor.diverge(now_ns, "the closed loop diverged") {
+            self.on_transition(&t);
+        }
+        self.summary.divergence_trips += 1;
+        self.summary.divergence = Some(d);
+        self.events.emit(
+            now_ns,
+            EventKind::Fault,
+            FaultCode::Divergence,
+            format_args!(
+                "DIVERGENCE: {d}; fading out, disengaging the slave and stopping (no re-engage)"
+            ),
+        );
     }
 
     fn publish(
@@ -369,6 +417,9 @@ impl<'a> MasterLoop<'a> {
                 decision.feedback_gain,
                 received,
             )?;
+            if let Some(d) = self.tripped.take() {
+                self.on_divergence(d, wake_ns);
+            }
             self.publish(seq, wake_ns, decision.mode, decision.command, received)?;
             for (dst, a) in self.f_ma_buf.iter_mut().zip(&self.axes) {
                 *dst = a.f_ma;
@@ -386,11 +437,7 @@ impl<'a> MasterLoop<'a> {
                         .duration_s
                         .is_some_and(|d| self.device.scenario_time_s() >= d);
                 let requested = shutdown.requested();
-                if done || requested {
-                    self.summary.stopped_by = if done { "duration" } else { "stop request" }.into();
-                    if let Some(t) = self.supervisor.stop(wake_ns) {
-                        self.on_transition(&t);
-                    }
+                if self.begin_stop(done, requested, wake_ns) {
                     stop_tick = Some(tick.index);
                 }
                 let waited = Duration::from_nanos(wake_ns.saturating_sub(started_at));
@@ -418,6 +465,28 @@ impl<'a> MasterLoop<'a> {
         Ok(self.finish(&ticker))
     }
 
+    /// Starts stopping when the scenario is `done`, a stop was `requested` or the loop
+    /// diverged: the reason goes into the summary, an engaged loop fades out. Whether it
+    /// started.
+    fn begin_stop(&mut self, done: bool, requested: bool, now_ns: u64) -> bool {
+        let diverged = self.summary.divergence_trips > 0;
+        if !(done || requested || diverged) {
+            return false;
+        }
+        self.summary.stopped_by = if diverged {
+            "divergence"
+        } else if done {
+            "duration"
+        } else {
+            "stop request"
+        }
+        .into();
+        if let Some(t) = self.supervisor.stop(now_ns) {
+            self.on_transition(&t);
+        }
+        true
+    }
+
     fn finish(mut self, ticker: &Ticker) -> LoopSummary {
         let c = &self.io.state_counters;
         self.summary.states_received = c.accepted.load(std::sync::atomic::Ordering::Relaxed);
@@ -439,12 +508,14 @@ impl<'a> MasterLoop<'a> {
             EventKind::Transition,
             FaultCode::None,
             format_args!(
-                "stopped ({}): ticks={} commands_sent={} states_received={} deadline_misses={}",
+                "stopped ({}): ticks={} commands_sent={} states_received={} deadline_misses={} \
+                 divergence_trips={}",
                 self.summary.stopped_by,
                 self.summary.ticks,
                 self.summary.commands_sent,
                 self.summary.states_received,
-                self.summary.deadline_misses
+                self.summary.deadline_misses,
+                self.summary.divergence_trips
             ),
         );
         self.summary

@@ -9,6 +9,7 @@
 //!   Idle ───────────────────────────────────────────────▶ Engaged   (controller reset, cmd Engage)
 //!   Safe ───────────────────────────────────────────────▶ Engaged
 //!   Engaged ── stale state │ peer gone │ slave fell to safe ──▶ Fading (cmd Disengage, f_ma fades)
+//!   Engaged ── divergence (crate::divergence) ──▶ Fading, and never re-engages
 //!   Fading ── fade over ──▶ Safe                                (f_ma = 0, cmd Disengage)
 //! ```
 //!
@@ -243,9 +244,23 @@ impl Supervisor {
         Some(self.go(MasterMode::Fading, FaultCode::None, "stopping"))
     }
 
-    /// Whether [`Supervisor::stop`] was called.
+    /// Whether [`Supervisor::stop`] (or [`Supervisor::diverge`]) was called.
     pub fn stopping(&self) -> bool {
         self.stopping
+    }
+
+    /// The loop diverged (see [`crate::divergence`]): an engaged loop fades out with fault
+    /// `Divergence`, and nothing re-engages afterwards — the controller that diverged would
+    /// only diverge again. Returns the transition, if the mode changed.
+    pub fn diverge(&mut self, now_ns: u64, reason: &'static str) -> Option<Transition> {
+        self.stopping = true;
+        if self.mode != MasterMode::Engaged {
+            return None;
+        }
+        self.faults += 1;
+        self.fade_start_ns = now_ns;
+        self.healthy_ticks = 0;
+        Some(self.go(MasterMode::Fading, FaultCode::Divergence, reason))
     }
 
     /// One tick at `now_ns` (master clock).
@@ -448,6 +463,46 @@ mod tests {
             s.tick(&fresh(SlaveMode::Idle), 201 * MS).mode,
             MasterMode::Fading
         );
+    }
+
+    #[test]
+    fn divergence_fades_out_with_its_fault_and_latches() {
+        let mut s = Supervisor::new(SafetyConfig {
+            rearm_ticks: 0,
+            ..config()
+        });
+        assert_eq!(
+            s.diverge(MS, "diverged"),
+            None,
+            "not engaged: no transition"
+        );
+        let mut s = Supervisor::new(SafetyConfig {
+            rearm_ticks: 0,
+            ..config()
+        });
+        s.tick(&fresh(SlaveMode::Idle), MS);
+        s.tick(&fresh(SlaveMode::Engaged), 2 * MS);
+        let t = s.diverge(3 * MS, "diverged").unwrap();
+        assert_eq!(
+            (t.from, t.to, t.fault),
+            (
+                MasterMode::Engaged,
+                MasterMode::Fading,
+                FaultCode::Divergence
+            )
+        );
+        let d = s.tick(&fresh(SlaveMode::Idle), 4 * MS);
+        assert_eq!(
+            (d.mode, d.command),
+            (MasterMode::Fading, CommandMode::Disengage)
+        );
+        assert!(!d.run_controller);
+        // A healthy, idle slave for a long time: still no re-engage.
+        for k in 0..500 {
+            assert!(!s.tick(&fresh(SlaveMode::Idle), (5 + k) * MS).run_controller);
+        }
+        assert_eq!(s.mode(), MasterMode::Safe);
+        assert_eq!((s.engagements(), s.faults()), (1, 1));
     }
 
     #[test]

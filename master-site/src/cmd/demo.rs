@@ -107,5 +107,8 @@ pub fn main(args: &DemoArgs) -> Result<()> {
     std::fs::write(&path, serde_json::to_string_pretty(&summaries)?)
         .with_context(|| format!("writing {}", path.display()))?;
     crate::cli::print_stdout(&report::human(&rep, &args.out, &files))?;
-    Ok(())
+    match run.master.run.divergence {
+        Some(d) => Err(crate::divergence::Diverged(d).into()),
+        None => Ok(()),
+    }
 }

@@ -26,6 +26,7 @@ use teleop_synth::sim::Scenario;
 use crate::controller::{self, ControllerBank, ControllerInfo, ControllerKind, PdGains};
 use crate::design_source::{self, DesignRequest};
 use crate::device::SimMaster;
+use crate::divergence::{Diverged, DivergenceConfig};
 use crate::io::MasterIo;
 use crate::master_loop::{LoopConfig, LoopSummary, MasterLoop};
 use crate::safety::SafetyConfig;
@@ -79,6 +80,23 @@ pub struct RunArgs {
     /// Fresh states needed before (re-)engaging, ms.
     #[arg(long, value_name = "MS", default_value_t = 20.0)]
     pub rearm_ms: f64,
+
+    /// After engaging, the slave must report Engaged within this long, ms (the engage crosses
+    /// the link and its state comes back: a round trip; 500 ms covers one-way delays up to
+    /// about 200 ms).
+    #[arg(long, value_name = "MS", default_value_t = 500.0)]
+    pub engage_timeout_ms: f64,
+
+    /// Divergence: |x_m| or |n_p·x_s| beyond this while engaged means the loop diverged:
+    /// fade out, disengage, stop, exit status 3 (default: a desktop device's whole travel), m.
+    #[arg(long, value_name = "M", default_value_t = DivergenceConfig::default().workspace_m)]
+    pub divergence_workspace_m: f64,
+
+    /// Divergence: a controller output beyond the force limit for more than half of a window
+    /// of this length (exponential average) means the loop diverged, ms ("inf": never).
+    #[arg(long, value_name = "MS",
+          default_value_t = DivergenceConfig::default().saturation_window_s * 1e3)]
+    pub divergence_saturation_ms: f64,
 
     /// Magnitude limit of both actuator forces, N (the scenario's force_limit_n if lower).
     #[arg(long, value_name = "N", default_value_t = 50.0)]
@@ -154,6 +172,15 @@ impl From<RecorderStats> for RecorderCounts {
 
 fn config_err(field: &str, message: impl Into<String>) -> anyhow::Error {
     SiteError::config(field, message).into()
+}
+
+/// A threshold that may be switched off with "inf".
+fn positive_or_inf(field: &str, v: f64) -> Result<f64> {
+    if v == f64::INFINITY {
+        Ok(v)
+    } else {
+        positive(field, v)
+    }
 }
 
 fn positive(field: &str, v: f64) -> Result<f64> {
@@ -247,6 +274,14 @@ fn loop_config(args: &RunArgs, scenario: &Scenario) -> Result<LoopConfig> {
     let stale_ns = ms("--stale-ms", args.stale_ms)?;
     let fade_ns = ms("--fade-ms", args.fade_ms)?;
     let rearm_ns = ms("--rearm-ms", args.rearm_ms)?;
+    let engage_timeout_ns = ms("--engage-timeout-ms", args.engage_timeout_ms)?;
+    let divergence = DivergenceConfig {
+        workspace_m: positive_or_inf("--divergence-workspace-m", args.divergence_workspace_m)?,
+        saturation_window_s: positive_or_inf(
+            "--divergence-saturation-ms",
+            args.divergence_saturation_ms,
+        )? * 1e-3,
+    };
     let mut force_limit_n = positive("--force-limit-n", args.force_limit_n)?;
     if let Some(l) = scenario.force_limit_n {
         force_limit_n = force_limit_n.min(l);
@@ -263,14 +298,14 @@ fn loop_config(args: &RunArgs, scenario: &Scenario) -> Result<LoopConfig> {
             stale_ns,
             fade_ns,
             rearm_ticks: (rearm_ns as f64 / (ts_s * 1e9)).ceil() as u32,
-            // The engage travels one way and the state back: twice the stale limit is ample.
-            engage_timeout_ns: 2 * stale_ns,
+            engage_timeout_ns,
         },
         force_limit_n,
         rate_limit_n_per_s: positive("--rate-limit-n-per-s", args.rate_limit_n_per_s)?,
         duration_s,
         engage_wait: Duration::from_secs_f64(positive("--engage-wait-s", args.engage_wait_s)?),
         stop_ticks: 20,
+        divergence,
     })
 }
 
@@ -376,7 +411,8 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
     })
 }
 
-/// `master-site run`.
+/// `master-site run`. After a divergence the summary is printed as always, then the run
+/// fails with [`Diverged`] (exit status 3).
 pub fn main(args: &RunArgs) -> Result<()> {
     let shutdown = Shutdown::install()?;
     let summary = execute(args, &shutdown)?;
@@ -385,5 +421,8 @@ pub fn main(args: &RunArgs) -> Result<()> {
         std::fs::write(path, &json).with_context(|| format!("writing {}", path.display()))?;
     }
     crate::cli::print_stdout(&json)?;
-    Ok(())
+    match summary.run.divergence {
+        Some(d) => Err(Diverged(d).into()),
+        None => Ok(()),
+    }
 }

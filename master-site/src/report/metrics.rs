@@ -95,8 +95,12 @@ pub struct Report {
     pub duration_s: f64,
     /// Time spent engaged, s.
     pub engaged_s: f64,
-    /// Times the master left Engaged for a fault (stale state, peer lost, slave safe).
+    /// Times the master left Engaged for a fault (stale state, peer lost, slave safe,
+    /// divergence).
     pub master_faults: u64,
+    /// Times the master's divergence detector caught the closed loop diverging (its
+    /// transitions into Fading with fault `Divergence`); each stopped the run.
+    pub divergence_trips: u64,
     /// The slave's side, when its recording was given.
     pub slave: Option<SlaveSide>,
     /// Whether a recording ended early (killed process), per site.
@@ -265,6 +269,23 @@ fn slave_side(s: &SlaveData) -> SlaveSide {
     }
 }
 
+/// The master's faults (its transitions out of Engaged, other than stopping) and, of them,
+/// the divergence trips.
+fn fault_counts(m: &MasterData) -> (u64, u64) {
+    let faults = m.events.iter().filter(|e| {
+        let r = e.msg.reason.as_str();
+        e.msg.kind == EventKind::Transition
+            && r.starts_with("Engaged -> Fading")
+            && !r.ends_with("stopping")
+    });
+    let (mut all, mut diverged) = (0, 0);
+    for e in faults {
+        all += 1;
+        diverged += u64::from(e.msg.fault == FaultCode::Divergence);
+    }
+    (all, diverged)
+}
+
 /// The report of a run from its master recording and, optionally, the slave's.
 pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
     let n_p = m.meta_f64("n_p").unwrap_or(10.0);
@@ -308,16 +329,7 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
     if let Some(t) = s.and_then(|s| s.truncated.clone()) {
         truncated.insert("slave".into(), t);
     }
-    let master_faults = m
-        .events
-        .iter()
-        .filter(|e| {
-            let r = e.msg.reason.as_str();
-            e.msg.kind == EventKind::Transition
-                && r.starts_with("Engaged -> Fading")
-                && !r.ends_with("stopping")
-        })
-        .count() as u64;
+    let (master_faults, divergence_trips) = fault_counts(m);
     Ok(Report {
         rtt_ms: Spread::of(&rtt_ms),
         transport_rtt_ms,
@@ -342,6 +354,7 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
         duration_s: span,
         engaged_s,
         master_faults,
+        divergence_trips,
         slave,
         truncated,
     })

@@ -78,8 +78,17 @@ pub fn human(r: &Report, out: &Path, files: &[std::path::PathBuf]) -> String {
         .transport_rtt_ms
         .map(|t| format!(" (network and stacks: p50 {:.3} ms)", t.p50))
         .unwrap_or_default();
+    let alarm = if r.divergence_trips > 0 {
+        format!(
+            "  DIVERGENCE: the closed loop diverged ({} trip(s)): the master faded out, \
+             disengaged the slave and stopped the run\n",
+            r.divergence_trips
+        )
+    } else {
+        String::new()
+    };
     format!(
-        "teleop run: {controller}, {link}\n\
+        "{alarm}teleop run: {controller}, {link}\n\
          \x20 duration        {dur:.2} s ({engaged:.2} s engaged, {faults} fault(s))\n\
          \x20 round trip      p50 {r50:.3} ms  p99 {r99:.3} ms  max {rmax:.3} ms{transport}\n\
          \x20 loop period     p50 {p50:.1} µs  p99 {p99:.1} µs  max {pmax:.1} µs  deadline misses {misses}\n\
