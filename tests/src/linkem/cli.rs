@@ -22,7 +22,8 @@ use super::error::{LinkemError, Result};
     after_help = "Directions: a_to_b = client -> target, b_to_a = target -> client. \
                   Flags without a direction set both; --a-to-b-*/--b-to-a-* override them.\n\
                   On SIGINT/SIGTERM the counters are printed as JSON on stdout (exit 0); once \
-                  listening, one JSON line with the bound addresses is printed on stderr. \
+                  listening, one JSON line with the bound addresses and the start time \
+                  (started_unix_ns, the origin of --outage) is printed on stderr. \
                   Bad configuration exits with status 2."
 )]
 pub struct Args {

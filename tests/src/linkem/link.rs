@@ -260,6 +260,11 @@ impl Linkem {
         self.control
     }
 
+    /// When the emulator started: the origin of the scheduled outage windows.
+    pub fn started(&self) -> Instant {
+        self.shared.outage.started()
+    }
+
     /// The counters now.
     pub fn stats(&self) -> LinkSnapshot {
         self.shared.snapshot()

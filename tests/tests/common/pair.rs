@@ -1,0 +1,320 @@
+//! One networked run of both sites, as the demo does it but with the test in charge: slave-site
+//! listens, linkem (for a delay) sits between the two sites' Zenoh endpoints, `master-site run`
+//! connects and runs the scenario to its end. A hook runs while the master is running (to open
+//! an outage, switch loss on, …). Returns both summaries, both recordings and the report.
+
+use std::path::PathBuf;
+use std::process::ExitStatus;
+use std::time::Duration;
+
+use super::*;
+
+/// How the sites are linked.
+#[derive(Clone, Debug)]
+pub enum Link {
+    /// The master connects to the slave's TCP endpoint.
+    Direct,
+    /// Through linkem over TCP, `delay_ms` each way, with these extra linkem flags.
+    Tcp {
+        /// One-way delay, ms.
+        delay_ms: f64,
+        /// More linkem flags (`--outage-mode reset`, …).
+        flags: Vec<String>,
+    },
+    /// The sites' Zenoh over UDP (`udp/` endpoints) through linkem's UDP proxy, `delay_ms`
+    /// each way; loss and jitter can be switched on through the control port later.
+    Udp {
+        /// One-way delay, ms.
+        delay_ms: f64,
+    },
+}
+
+impl Link {
+    /// The one-way delay emulated, ms.
+    pub fn delay_ms(&self) -> f64 {
+        match self {
+            Link::Direct => 0.0,
+            Link::Tcp { delay_ms, .. } | Link::Udp { delay_ms } => *delay_ms,
+        }
+    }
+}
+
+/// The control law the master runs.
+#[derive(Clone, Debug)]
+pub enum Law {
+    /// H∞ designed from a plant preset for a one-way delay (0: none) with a Padé order.
+    Hinf {
+        /// Preset name (`kappa1`, …).
+        preset: String,
+        /// One-way delay designed for, ms.
+        design_delay_ms: f64,
+        /// Padé order of that delay.
+        pade_order: usize,
+    },
+    /// The position–position PD baseline.
+    Pd {
+        /// Stiffness, N/m.
+        kp_n_per_m: f64,
+        /// Damping, N·s/m.
+        kd_n_s_per_m: f64,
+    },
+}
+
+impl Law {
+    /// The H∞ design the demo makes for a link of `delay_ms` (`master_site::demo`).
+    pub fn demo_design(delay_ms: f64) -> Self {
+        let (preset, pade_order) = master_site::demo::preset_for_delay(delay_ms);
+        Law::Hinf {
+            preset: preset.into(),
+            design_delay_ms: delay_ms,
+            pade_order,
+        }
+    }
+
+    fn flags(&self) -> Vec<String> {
+        let s = |v: &str| v.to_owned();
+        match self {
+            Law::Hinf {
+                preset,
+                design_delay_ms,
+                pade_order,
+            } => {
+                // The Padé order always: it is part of the design cache's key.
+                let mut v = vec![
+                    s("--preset"),
+                    preset.clone(),
+                    s("--cache-dir"),
+                    cache_dir().display().to_string(),
+                    s("--pade-order"),
+                    pade_order.to_string(),
+                ];
+                if *design_delay_ms > 0.0 {
+                    v.extend([s("--delay-ms"), design_delay_ms.to_string()]);
+                }
+                v
+            }
+            Law::Pd {
+                kp_n_per_m,
+                kd_n_s_per_m,
+            } => vec![
+                s("--controller-kind"),
+                s("pd"),
+                s("--pd-kp"),
+                kp_n_per_m.to_string(),
+                s("--pd-kd"),
+                kd_n_s_per_m.to_string(),
+            ],
+        }
+    }
+
+    /// The controller file the master used (from the shared cache), for H∞.
+    pub fn controller_file(&self) -> Option<teleop_protocol::ControllerFile> {
+        let Law::Hinf {
+            preset,
+            design_delay_ms,
+            pade_order,
+        } = self
+        else {
+            return None;
+        };
+        let req = master_site::design_source::DesignRequest {
+            preset: preset.clone(),
+            ts_s: 1e-3,
+            delay_s: design_delay_ms * 1e-3,
+            pade_order: *pade_order,
+        };
+        let path = master_site::design_source::cache_path(&cache_dir(), &req).unwrap();
+        Some(teleop_protocol::ControllerFile::load(path).unwrap())
+    }
+}
+
+/// What to run.
+#[derive(Clone, Debug)]
+pub struct PairSpec {
+    /// Names the directory and the session.
+    pub name: String,
+    /// The master's control law.
+    pub law: Law,
+    /// The link.
+    pub link: Link,
+    /// Scenario time, s.
+    pub duration_s: f64,
+    /// More flags for `master-site run`.
+    pub master_flags: Vec<String>,
+    /// More flags for `slave-site`.
+    pub slave_flags: Vec<String>,
+}
+
+impl PairSpec {
+    /// The free-then-wall scenario for `duration_s` with `law` over `link`.
+    pub fn new(name: &str, law: Law, link: Link, duration_s: f64) -> Self {
+        Self {
+            name: name.to_owned(),
+            law,
+            link,
+            duration_s,
+            master_flags: Vec::new(),
+            slave_flags: Vec::new(),
+        }
+    }
+}
+
+/// What the hook sees while the master runs.
+#[derive(Debug)]
+pub struct Live<'a> {
+    /// The run's directory (recordings flushed every 500 ms).
+    pub dir: &'a Path,
+    /// The session name.
+    pub session: &'a str,
+    /// The slave's own endpoint.
+    pub slave_endpoint: &'a str,
+    /// The link emulator, if any.
+    pub linkem: Option<&'a Linkem>,
+}
+
+impl Live<'_> {
+    /// Waits until the master's recording shows `ticks` engaged ticks.
+    pub fn wait_engaged(&self, ticks: usize) {
+        poll(Duration::from_secs(60), "the master to engage", || {
+            let m = master_data(self.dir)?;
+            let n = m
+                .ticks
+                .iter()
+                .filter(|t| t.msg.mode == teleop_protocol::MasterMode::Engaged)
+                .count();
+            (n >= ticks).then_some(())
+        });
+    }
+}
+
+/// What a run gave.
+#[derive(Debug)]
+pub struct PairRun {
+    /// The run's directory.
+    pub dir: PathBuf,
+    /// The master's exit status.
+    pub master_status: ExitStatus,
+    /// The master's JSON summary.
+    pub master: serde_json::Value,
+    /// The slave's JSON summary.
+    pub slave: serde_json::Value,
+    /// The master's recording.
+    pub m: MasterData,
+    /// The slave's recording.
+    pub s: SlaveData,
+    /// The report of both recordings (as `master-site report` computes it).
+    pub report: master_site::report::Report,
+    /// linkem's counters, if it ran.
+    pub link_stats: Option<serde_json::Value>,
+}
+
+/// A stall of any process longer than this (ms) makes a run say nothing about the link or
+/// the controller: the loops run at 1 kHz, their longest periods are 2–9 ms on the shared
+/// 2-core machine, and the sites' safety timeouts are 50 ms.
+pub const STALL_LIMIT_MS: f64 = 20.0;
+
+/// The longest stall of the sites, ms: the master's longest loop period, the slave's longest
+/// gap between two states it sent, less a period. (linkem's own lateness is not counted: it
+/// runs SCHED_FIFO, and during an outage it holds data on purpose.)
+pub fn host_stall_ms(run: &PairRun) -> f64 {
+    let master = run.master["loop_period_us"]["max"].as_f64().unwrap_or(0.0) * 1e-3;
+    let slave = run
+        .s
+        .states
+        .windows(2)
+        .map(|w| (w[1].log_ns - w[0].log_ns) as f64 * 1e-6)
+        .fold(0.0, f64::max);
+    master.max(slave) - 1.0
+}
+
+/// Attempts at a run that no stall spoiled.
+const ATTEMPTS: usize = 3;
+
+/// Runs `spec`; `during` runs once the master has started. When a site stalled beyond
+/// [`STALL_LIMIT_MS`] (a loaded host, not the system under test) the run is repeated, saying
+/// so, up to [`ATTEMPTS`] runs; the last is returned as it is, for the test to judge.
+pub fn run_pair(spec: &PairSpec, during: impl Fn(&Live<'_>)) -> PairRun {
+    let mut attempt = 1;
+    loop {
+        let run = run_once(spec, &during);
+        let stall = host_stall_ms(&run);
+        if stall <= STALL_LIMIT_MS || attempt == ATTEMPTS {
+            if stall > STALL_LIMIT_MS {
+                eprintln!(
+                    "{}: a site stalled {stall:.0} ms in every attempt",
+                    spec.name
+                );
+            }
+            return run;
+        }
+        eprintln!(
+            "{}: a site stalled {stall:.0} ms (the master's longest period {} µs): the host, \
+             not the link; running it again",
+            spec.name, run.master["loop_period_us"]["max"]
+        );
+        attempt += 1;
+    }
+}
+
+fn run_once(spec: &PairSpec, during: &dyn Fn(&Live<'_>)) -> PairRun {
+    let dir = test_dir(&spec.name);
+    let name = session(&spec.name);
+    scenario_file(&dir, spec.duration_s.max(1.0) + 30.0);
+    let udp = matches!(spec.link, Link::Udp { .. });
+    let proto = if udp { "udp" } else { "tcp" };
+    let slave_port = if udp { free_udp_port() } else { free_port() };
+    let slave_ep = format!("{proto}/127.0.0.1:{slave_port}");
+    let slave_flags: Vec<&str> = spec.slave_flags.iter().map(String::as_str).collect();
+    let mut slave = spawn_slave(&name, &[slave_ep.as_str()], &dir, "slave", &slave_flags);
+    let delay = spec.link.delay_ms().to_string();
+    let linkem = match &spec.link {
+        Link::Direct => None,
+        Link::Tcp { flags, .. } => {
+            let mut f: Vec<&str> = vec!["--delay-ms", &delay];
+            f.extend(flags.iter().map(String::as_str));
+            let listen = format!("tcp/127.0.0.1:{}", free_port());
+            Some(Linkem::start(&listen, &slave_ep, &f))
+        }
+        Link::Udp { .. } => {
+            let listen = format!("udp/127.0.0.1:{}", free_udp_port());
+            Some(Linkem::start(&listen, &slave_ep, &["--delay-ms", &delay]))
+        }
+    };
+    let connect = linkem
+        .as_ref()
+        .map_or_else(|| slave_ep.clone(), |l| l.listen.clone());
+    let mut flags = spec.law.flags();
+    flags.extend(["--duration-s".into(), spec.duration_s.to_string()]);
+    flags.extend(spec.master_flags.iter().cloned());
+    let flags: Vec<&str> = flags.iter().map(String::as_str).collect();
+    let mut master = spawn_master(&name, &[connect.as_str()], &dir, &flags);
+    during(&Live {
+        dir: &dir,
+        session: &name,
+        slave_endpoint: &slave_ep,
+        linkem: linkem.as_ref(),
+    });
+    let master_status = wait_exit(
+        &mut master,
+        Duration::from_secs_f64(spec.duration_s + 90.0),
+        "master-site run",
+    );
+    assert!(
+        interrupt(&mut slave, Duration::from_secs(5), "slave-site").success(),
+        "slave-site did not stop cleanly"
+    );
+    let link_stats = linkem.map(Linkem::stop);
+    let m = master_data(&dir).expect("the master's recording");
+    let s = slave_data(&dir, "slave.mcap").expect("the slave's recording");
+    let report = master_site::report::compute(&m, Some(&s)).unwrap();
+    PairRun {
+        master: json(&dir.join("master.json")),
+        slave: json(&dir.join("slave.json")),
+        dir,
+        master_status,
+        m,
+        s,
+        report,
+        link_stats,
+    }
+}

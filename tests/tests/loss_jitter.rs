@@ -1,0 +1,177 @@
+//! 10 % loss with 5 ms jitter at 20 ms each way: the loop stays stable and tracks no worse than
+//! twice the clean 20 ms run, both measured here over the same stretch of the scenario.
+//!
+//! **Why UDP, and how.** Loss only exists on UDP in linkem (a lost chunk of a TCP byte stream
+//! would corrupt it, not emulate a link), so both sites speak Zenoh over `udp/` endpoints
+//! through linkem's UDP proxy. Zenoh 1.10 has no retransmission on UDP: a lost declaration
+//! (subscriber, liveliness token) would cut a stream for good, so the run starts loss-free and
+//! the loss and jitter are switched on through linkem's control port once the master has
+//! engaged — by then every declaration has crossed both ways (an engage needs the slave's
+//! states at the master and the master's commands at the slave), and the sites declare nothing
+//! later. What follows is what the control streams see on a lossy link: each command and each
+//! state lost with probability 0.1, delays uniform in 20 ± 5 ms (order preserved: a packet never
+//! overtakes its predecessor, so the effective jitter is one-sided and bunched).
+//!
+//! (The alternative, the control streams on a UDP link and everything else on a TCP link to the
+//! same peer, is Zenoh's multilink: `transport/unicast/max_links: 2` and a `udp/…?prio=1-1;rel=1`
+//! endpoint, which zenoh-transport's link selection (`unicast/universal/tx.rs`) matches to
+//! `RealTime` messages while declarations (priority `Control`) take the TCP link. It needs
+//! zenoh's `transport_multilink` cargo feature, off in this workspace; without it the second link
+//! is refused and everything stays on TCP, as tried. A best-effort publisher reliability would
+//! further need zenoh's `unstable` feature.)
+//!
+//! The bound: 2× the clean run's tracking RMS (x_m − n_p·x_s, x_s as the master received it)
+//! over the ticks after the switch. Losing 10 % of the samples holds the previous value one
+//! more period (latest-value delivery), and the jitter adds up to 5 ms of delay each way; the
+//! kappa5 design for 20 ms tracks 4.1 mm RMS clean where the delay-free run tracks 3.9 mm
+//! (`master-site demo`), so a few more ms cost little, and twice the clean error is a loop that
+//! has clearly degraded.
+
+// Test helpers fail by panicking, with the reason.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use std::cell::Cell;
+
+use common::pair::{run_pair, Law, Link, PairRun, PairSpec};
+use common::*;
+use teleop_protocol::{MasterMode, SlaveMode};
+
+const DELAY_MS: f64 = 20.0;
+
+/// Runs the 20 ms UDP pair for `duration_s`; with `impaired`, switches 10 % loss and 5 ms
+/// jitter on once the master has engaged. Returns the run and the master tick from which the
+/// impairment applied (the same tick of scenario time is used for the clean run).
+fn run(name: &str, duration_s: f64, impaired: bool) -> (PairRun, Option<(u64, serde_json::Value)>) {
+    let spec = PairSpec::new(
+        name,
+        Law::demo_design(DELAY_MS),
+        Link::Udp { delay_ms: DELAY_MS },
+        duration_s,
+    );
+    let switched = Cell::new(None);
+    let run = run_pair(&spec, |live| {
+        live.wait_engaged(200);
+        if impaired {
+            let link = live.linkem.unwrap();
+            let before = link.control("stats");
+            link.control("loss both 0.1");
+            link.control("jitter both 5");
+            switched.set(Some((wall_ns(), before)));
+        }
+    });
+    let at = switched.into_inner().map(|(t_ns, before)| {
+        let tick = run
+            .m
+            .ticks
+            .iter()
+            .find(|t| t.log_ns >= t_ns)
+            .expect("ticks after the switch");
+        (tick.msg.seq, before)
+    });
+    (run, at)
+}
+
+/// The first engaged tick's sequence number.
+fn first_engaged(r: &PairRun) -> u64 {
+    r.m.ticks
+        .iter()
+        .find(|t| t.msg.mode == MasterMode::Engaged)
+        .unwrap()
+        .msg
+        .seq
+}
+
+/// Tracking RMS (x_m − n_p·x_s as received) over engaged ticks from scenario tick `from` on.
+fn tracking_rms_from(r: &PairRun, from: u64) -> f64 {
+    let k0 = first_engaged(r);
+    let n_p = r.report.n_p;
+    rms(r.m.ticks.iter().filter_map(|t| {
+        let s = t.msg.slave_state?;
+        (t.msg.mode == MasterMode::Engaged && t.msg.seq >= k0 + from)
+            .then(|| t.msg.x_m.as_slice()[0] - n_p * s.x_s.as_slice()[0])
+    }))
+}
+
+fn assert_stable(r: &PairRun, what: &str) {
+    assert!(
+        r.master_status.success(),
+        "{what}: master exit {:?}",
+        r.master_status
+    );
+    assert_eq!(r.report.master_faults, 0, "{what}: {}", r.master);
+    assert_eq!(r.report.watchdog_trips, 0, "{what}");
+    assert_eq!(r.report.divergence_trips, 0, "{what}");
+    assert_eq!(r.slave["safe_entries"], 0, "{what}: {}", r.slave);
+    assert!(r.s.states.iter().all(|s| s.msg.mode != SlaveMode::Safe));
+    let x_m = max_abs(r.m.ticks.iter().map(|t| t.msg.x_m.as_slice()[0]));
+    // The hand's reference spans 4 cm; the master moves at most 9 mm with these devices.
+    assert!(x_m < 0.02, "{what}: max |x_m| = {x_m} m");
+}
+
+/// linkem's drop counters between two `stats` answers: (in, lost) per direction.
+fn lost(before: &serde_json::Value, after: &serde_json::Value) -> [(u64, u64); 2] {
+    ["a_to_b", "b_to_a"].map(|d| {
+        let n = |v: &serde_json::Value, k: &str| v[d][k].as_u64().unwrap();
+        (
+            n(after, "packets_in") - n(&before["stats"], "packets_in"),
+            n(after, "dropped_loss") - n(&before["stats"], "dropped_loss"),
+        )
+    })
+}
+
+fn compare(duration_s: f64) {
+    let _guard = serial();
+    let (clean, _) = run("loss-clean", duration_s, false);
+    let (lossy, at) = run("loss-lossy", duration_s, true);
+    let (switch_seq, before) = at.unwrap();
+    assert_stable(&clean, "clean");
+    assert_stable(&lossy, "lossy");
+    // The impairment really applied: about 10 % of each direction's datagrams lost after the
+    // switch (±4.5 binomial standard deviations).
+    for (dir, (n, l)) in ["a_to_b", "b_to_a"]
+        .iter()
+        .zip(lost(&before, lossy.link_stats.as_ref().unwrap()))
+    {
+        let sd = (n as f64 * 0.1 * 0.9).sqrt();
+        assert!(
+            (l as f64 - 0.1 * n as f64).abs() <= 4.5 * sd,
+            "{dir}: {l} of {n} lost"
+        );
+        eprintln!("{dir}: {l} of {n} datagrams lost after the switch");
+    }
+    let from = switch_seq - first_engaged(&lossy);
+    let (rc, rl) = (
+        tracking_rms_from(&clean, from),
+        tracking_rms_from(&lossy, from),
+    );
+    eprintln!(
+        "tracking rms from scenario {:.2} s: clean {:.3} mm, 10 % loss + 5 ms jitter {:.3} mm \
+         (ratio {:.2}); rtt p50/p99 clean {:.2}/{:.2} ms, lossy {:.2}/{:.2} ms",
+        from as f64 * 1e-3,
+        rc * 1e3,
+        rl * 1e3,
+        rl / rc,
+        clean.report.rtt_ms.p50,
+        clean.report.rtt_ms.p99,
+        lossy.report.rtt_ms.p50,
+        lossy.report.rtt_ms.p99
+    );
+    assert!(rl <= 2.0 * rc, "lossy tracking {rl} > 2 × clean {rc}");
+}
+
+#[test]
+fn loss_and_jitter_at_20_ms_stay_stable_and_track_within_twice_the_clean_run() {
+    compare(6.0);
+}
+
+/// The soak: ten minutes of the same (after the scenario's 5 s script the hand holds the
+/// master at rest; the loop keeps closing through the lossy link). Run it with
+/// `cargo test --workspace --release --test loss_jitter -- --ignored --nocapture` (about 21
+/// minutes: a clean and a lossy run).
+#[test]
+#[ignore = "10-minute soak; run with --ignored"]
+fn soak_ten_minutes_of_loss_and_jitter() {
+    compare(600.0);
+}
