@@ -13,9 +13,10 @@
 //! sim's loop settles into a limit cycle: the master's command saturated 99 % of the time, the
 //! slave ±12 cm from rest — the silent failure a run without the detector would end in.
 //!
-//! [`assert_divergence_caught`] takes any law and delay: the delay-free κ₁ design at the delay
-//! where the analysis says it fails (a "soft devices" preset) plugs in as
-//! `Law::Hinf { preset, design_delay_ms: 0.0, .. }`.
+//! [`assert_divergence_caught`] takes any law, scenario and delay: the delay-free κ₁ design at
+//! the delay where the analysis says it fails (a "soft devices" preset) plugs in as
+//! `Law::Hinf { preset, design_delay_ms: 0.0, pade_order: 0 }` with a scenario whose `master`
+//! and `slave` are that preset's devices.
 
 // Test helpers fail by panicking, with the reason.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -25,25 +26,34 @@ mod common;
 use common::pair::{run_pair, Law, Link, PairRun, PairSpec};
 use common::*;
 use teleop_protocol::{CommandMode, EventKind, FaultCode, MasterMode, SlaveMode};
+use teleop_synth::sim::Scenario;
 
 const FADE_MS: f64 = 100.0;
 const RAMP_MS: f64 = 20.0;
 
-/// The simulator's verdict on `law` at a loop delay of `d` samples without actuator limits:
-/// when it diverged, if it did.
-fn diverges_offline(law: &Law, d: i64) -> Option<f64> {
-    let mut sc = sim::scenario(8.0);
+/// The simulator's verdict on `law` in `scenario` at a loop delay of `d` samples without
+/// actuator limits: when it diverged, if it did.
+fn diverges_offline(law: &Law, scenario: &Scenario, d: i64) -> Option<f64> {
+    let mut sc = scenario.clone();
+    sc.duration_s = 8.0;
     sc.force_limit_n = None;
     sim::simulate_law(law, &sc, d).diverged_at_s
 }
 
-/// Runs `law` over linkem at `delay_ms` each way and checks the divergence is caught: first
-/// that the simulator calls the loop unstable at that delay, then every outcome of the catch.
-pub fn assert_divergence_caught(name: &str, law: Law, delay_ms: f64) -> PairRun {
+/// Runs `law` in `scenario` over linkem at `delay_ms` each way and checks the divergence is
+/// caught: first that the simulator calls the loop unstable at that delay, then every outcome
+/// of the catch. The sites simulate the scenario's devices: for a preset with other devices
+/// than the paper's, give a scenario with the preset's `master` and `slave`.
+pub fn assert_divergence_caught(
+    name: &str,
+    law: Law,
+    scenario: Scenario,
+    delay_ms: f64,
+) -> PairRun {
     let loop_delay = (2.0 * delay_ms).round() as i64;
     for d in loop_delay..=loop_delay + 3 {
         assert!(
-            diverges_offline(&law, d).is_some(),
+            diverges_offline(&law, &scenario, d).is_some(),
             "{law:?} is stable offline at a loop delay of {d} samples: not a divergence test"
         );
     }
@@ -53,6 +63,7 @@ pub fn assert_divergence_caught(name: &str, law: Law, delay_ms: f64) -> PairRun 
         flags: vec![],
     };
     let mut spec = PairSpec::new(name, law, link, 10.0);
+    spec.scenario = scenario;
     spec.master_flags = vec!["--fade-ms".into(), FADE_MS.to_string()];
     spec.slave_flags = vec!["--ramp-ms".into(), RAMP_MS.to_string()];
     let run = run_pair(&spec, |_| {});
@@ -153,9 +164,14 @@ fn unstable_pd_at_20_ms_is_caught_by_the_divergence_detector() {
         kp_n_per_m: 1500.0,
         kd_n_s_per_m: 5.0,
     };
+    let scenario = sim::scenario(10.0);
     // The contrast offline: the same gains without delay are stable.
     for d in 0..=2 {
-        assert_eq!(diverges_offline(&law, d), None, "stable at {d} samples");
+        assert_eq!(
+            diverges_offline(&law, &scenario, d),
+            None,
+            "stable at {d} samples"
+        );
     }
-    assert_divergence_caught("diverge-pd20", law, 20.0);
+    assert_divergence_caught("diverge-pd20", law, scenario, 20.0);
 }

@@ -118,3 +118,24 @@ pub fn human(r: &Report, out: &Path, files: &[std::path::PathBuf]) -> String {
         names = names.join(", "),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{human, Report};
+
+    #[test]
+    fn a_divergence_heads_the_summary_and_a_clean_run_says_nothing_of_it() {
+        let out = std::path::Path::new("out");
+        let clean = human(&Report::default(), out, &[]);
+        assert!(!clean.contains("DIVERGENCE"), "{clean}");
+        let diverged = Report {
+            divergence_trips: 1,
+            ..Report::default()
+        };
+        let text = human(&diverged, out, &[]);
+        assert!(
+            text.starts_with("  DIVERGENCE: the closed loop diverged (1 trip(s))"),
+            "{text}"
+        );
+    }
+}

@@ -143,6 +143,9 @@ pub struct PairSpec {
     pub master_flags: Vec<String>,
     /// More flags for `slave-site`.
     pub slave_flags: Vec<String>,
+    /// The scenario: the slave site simulates its slave device and environment, the master
+    /// site its master device and operator (default: the demo's free-then-wall).
+    pub scenario: teleop_synth::sim::Scenario,
 }
 
 impl PairSpec {
@@ -155,6 +158,7 @@ impl PairSpec {
             duration_s,
             master_flags: Vec::new(),
             slave_flags: Vec::new(),
+            scenario: master_site::demo::scenario("free-then-wall").unwrap(),
         }
     }
 }
@@ -259,7 +263,14 @@ pub fn run_pair(spec: &PairSpec, during: impl Fn(&Live<'_>)) -> PairRun {
 fn run_once(spec: &PairSpec, during: &dyn Fn(&Live<'_>)) -> PairRun {
     let dir = test_dir(&spec.name);
     let name = session(&spec.name);
-    scenario_file(&dir, spec.duration_s.max(1.0) + 30.0);
+    // The master runs `--duration-s`; the slave reads only the environment and device.
+    let mut scenario = spec.scenario.clone();
+    scenario.duration_s = spec.duration_s + 30.0;
+    std::fs::write(
+        dir.join("scenario.toml"),
+        toml::to_string(&scenario).unwrap(),
+    )
+    .unwrap();
     let udp = matches!(spec.link, Link::Udp { .. });
     let proto = if udp { "udp" } else { "tcp" };
     let slave_port = if udp { free_udp_port() } else { free_port() };
