@@ -175,3 +175,40 @@ fn unstable_pd_at_20_ms_is_caught_by_the_divergence_detector() {
     }
     assert_divergence_caught("diverge-pd20", law, scenario, 20.0);
 }
+
+/// The soft1 devices' free-then-wall scenario (synth/scenarios/soft1-free-then-wall.toml),
+/// stretched to `duration_s`.
+fn soft1_scenario(duration_s: f64) -> Scenario {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../synth/scenarios/soft1-free-then-wall.toml"
+    );
+    let mut s = Scenario::from_toml_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    s.duration_s = duration_s;
+    s
+}
+
+/// The case: the delay-free κ₁ design run at the delay where the analysis says it
+/// fails. With the assumed paper devices nothing fails at any delay (README, "Results"); on the
+/// floating devices of `soft1` (κ₁'s weights, local PD loops at 3 rad/s) the delay-free design
+/// loses stability at 25.1 ms one way continuous, 23 ms discrete (synth/tests/soft_devices.rs,
+/// README "Soft devices"), so at 30 ms each way it must diverge across the network — and be
+/// caught. Offline the same controller is stable at the 0–2 samples of loop delay a direct
+/// link gives, so it is the delay that breaks it.
+#[test]
+fn delay_free_soft_kappa1_at_30_ms_is_caught_by_the_divergence_detector() {
+    let law = Law::Hinf {
+        preset: "soft1".into(),
+        design_delay_ms: 0.0,
+        pade_order: 0,
+    };
+    let scenario = soft1_scenario(10.0);
+    for d in 0..=2 {
+        assert_eq!(
+            diverges_offline(&law, &scenario, d),
+            None,
+            "stable at {d} samples"
+        );
+    }
+    assert_divergence_caught("diverge-soft1-30", law, scenario, 30.0);
+}

@@ -107,7 +107,8 @@ impl Law {
         }
     }
 
-    /// The controller file the master used (from the shared cache), for H∞.
+    /// The controller file the master uses (from the shared cache, designed into it first if
+    /// no run has yet), for H∞.
     pub fn controller_file(&self) -> Option<teleop_protocol::ControllerFile> {
         let Law::Hinf {
             preset,
@@ -123,8 +124,7 @@ impl Law {
             delay_s: design_delay_ms * 1e-3,
             pade_order: *pade_order,
         };
-        let path = master_site::design_source::cache_path(&cache_dir(), &req).unwrap();
-        Some(teleop_protocol::ControllerFile::load(path).unwrap())
+        Some(master_site::design_source::cached_design(&req, Some(&cache_dir())).unwrap())
     }
 }
 
