@@ -68,7 +68,7 @@ impl RtGuard {
     /// is not an error: it is reported in [`RtGuard::scheduling`] and once on stderr, naming
     /// `site` and what would grant the permission.
     pub fn enter(site: &str, priority: u8) -> Self {
-        let scheduling = match promote(priority) {
+        let scheduling = match promote_current_thread(priority) {
             Ok(()) if priority == 0 => Scheduling::Normal,
             Ok(()) => Scheduling::Fifo { priority },
             Err(reason) => {
@@ -104,8 +104,10 @@ impl Drop for RtGuard {
     }
 }
 
-/// SCHED_FIFO at `priority` for the calling thread; 0 does nothing.
-fn promote(priority: u8) -> Result<(), String> {
+/// SCHED_FIFO at `priority` for the calling thread; 0 does nothing. The error is the
+/// operating system's reason (usually missing permission). [`RtGuard`] is the sites' way in;
+/// the link emulator's timing threads call this directly (they keep the policy to the end).
+pub fn promote_current_thread(priority: u8) -> Result<(), String> {
     if priority == 0 {
         return Ok(());
     }

@@ -277,10 +277,13 @@ fn parse_outage_mode(text: Option<&str>) -> Result<OutageMode> {
 fn parse_rt_priority(value: Option<i64>) -> Result<u8> {
     let v = value.unwrap_or(i64::from(DEFAULT_PRIORITY));
     match u8::try_from(v) {
-        Ok(p) if p <= 99 => Ok(p),
+        Ok(p) if p <= teleop_site::realtime::MAX_PRIORITY => Ok(p),
         _ => Err(LinkemError::config(
             "rt_priority",
-            format!("{v}: must be 0 (normal scheduling) or a SCHED_FIFO priority 1..=99"),
+            format!(
+                "{v}: must be 0 (normal scheduling) or a SCHED_FIFO priority 1..={}",
+                teleop_site::realtime::MAX_PRIORITY
+            ),
         )),
     }
 }

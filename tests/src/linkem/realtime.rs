@@ -13,29 +13,13 @@
 
 use nix::sched::{sched_getaffinity, sched_setaffinity, CpuSet};
 use nix::unistd::Pid;
-use thread_priority::{
-    set_thread_priority_and_policy, thread_native_id, RealtimeThreadSchedulePolicy, ThreadPriority,
-    ThreadPriorityValue, ThreadSchedulePolicy,
-};
 
-/// Default SCHED_FIFO priority (1 lowest, 99 highest): above every ordinary thread, below
-/// the kernel's own real-time threads (priority 50 and up).
-pub const DEFAULT_PRIORITY: u8 = 10;
+/// Default SCHED_FIFO priority of the emulator's threads: the sites' (see
+/// `teleop_site::realtime`), above every ordinary thread.
+pub const DEFAULT_PRIORITY: u8 = teleop_site::realtime::DEFAULT_PRIORITY;
 
-/// Moves the calling thread to SCHED_FIFO at `priority` (1..=99); 0 leaves it as it is.
-/// The error is the OS's reason (usually missing permission).
-pub fn promote_current_thread(priority: u8) -> Result<(), String> {
-    if priority == 0 {
-        return Ok(());
-    }
-    let value = ThreadPriorityValue::try_from(priority)?;
-    set_thread_priority_and_policy(
-        thread_native_id(),
-        ThreadPriority::Crossplatform(value),
-        ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
-    )
-    .map_err(|e| format!("{e:?}"))
-}
+/// Moves the calling thread to SCHED_FIFO at `priority` (1..=98); 0 leaves it as it is.
+pub use teleop_site::realtime::promote_current_thread;
 
 /// The CPUs this process may run on, in increasing order (empty if they cannot be read).
 pub fn allowed_cpus() -> Vec<usize> {
