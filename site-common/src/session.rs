@@ -8,8 +8,14 @@
 //! retrying in the background (every 100 ms to 1 s with the default config), so either site may
 //! start first. A `--listen` endpoint that cannot be bound fails [`open`], naming the endpoint and
 //! the operating system's reason.
+//!
+//! Certificate and key paths in a config file's `transport/link/tls` section that are relative
+//! are taken relative to the directory of that file (not the working directory), so
+//! `--config /etc/teleop/master-tls.json5` finds `certs/ca.pem` in `/etc/teleop/certs/`
+//! wherever the site is started from (see `deploy/README.md`).
 
 use std::net::{TcpListener, ToSocketAddrs, UdpSocket};
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use zenoh::config::EndPoint;
@@ -31,33 +37,86 @@ fn endpoints_json(flag: &str, endpoints: &[String]) -> Result<String> {
     serde_json::to_string(endpoints).map_err(|e| SiteError::config(flag, e.to_string()))
 }
 
+/// The `transport/link/tls` entries that name files.
+const TLS_FILE_KEYS: [&str; 5] = [
+    "root_ca_certificate",
+    "listen_private_key",
+    "listen_certificate",
+    "connect_private_key",
+    "connect_certificate",
+];
+
+fn insert(config: &mut Config, flag: &str, key: &str, value: &str) -> Result<()> {
+    config
+        .insert_json5(key, value)
+        .map_err(|e| SiteError::config(flag, format!("{key} = {value}: {e}")))
+}
+
+/// Reads the json5 configuration file `path` (the `--config` flag); relative TLS certificate
+/// and key paths in it are made relative to the file's directory, and each must be readable.
+pub fn load_config_file(path: &Path) -> Result<Config> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        SiteError::config("--config", format!("cannot read {}: {e}", path.display()))
+    })?;
+    let mut config = Config::from_json5(&text)
+        .map_err(|e| SiteError::config("--config", format!("{}: {e}", path.display())))?;
+    let dir = path.parent().unwrap_or(Path::new(""));
+    for name in TLS_FILE_KEYS {
+        let key = format!("transport/link/tls/{name}");
+        let Ok(json) = config.get_json(&key) else {
+            continue;
+        };
+        let Ok(Some(file)) = serde_json::from_str::<Option<String>>(&json) else {
+            continue;
+        };
+        let resolved = if Path::new(&file).is_relative() {
+            dir.join(&file)
+        } else {
+            PathBuf::from(&file)
+        };
+        // Zenoh reads these files only when a link opens, and a client retries a failing link
+        // without saying why: a missing or unreadable file is better reported now.
+        if let Err(e) = std::fs::File::open(&resolved) {
+            return Err(SiteError::config(
+                "--config",
+                format!(
+                    "{}: {key}: cannot read {}: {e}",
+                    path.display(),
+                    resolved.display()
+                ),
+            ));
+        }
+        let value = serde_json::to_string(&resolved.to_string_lossy())
+            .map_err(|e| SiteError::config("--config", e.to_string()))?;
+        insert(&mut config, "--config", &key, &value)?;
+    }
+    Ok(config)
+}
+
+/// Replaces the config's `listen` (`--listen`) or `connect` (`--connect`) endpoints with
+/// `endpoints`, checked first; nothing changes when `endpoints` is empty.
+pub fn set_endpoints(config: &mut Config, flag: &str, endpoints: &[String]) -> Result<()> {
+    if endpoints.is_empty() {
+        return Ok(());
+    }
+    let key = match flag {
+        "--listen" => "listen/endpoints",
+        _ => "connect/endpoints",
+    };
+    let v = endpoints_json(flag, endpoints)?;
+    insert(config, flag, key, &v)
+}
+
 /// The Zenoh configuration the flags describe (without opening anything).
 pub fn config(args: &CommonArgs) -> Result<Config> {
     args.validate()?;
     let mut config = match &args.config {
         None => Config::from_json5(DEFAULT_CONFIG_JSON5)
             .map_err(|e| SiteError::config("--config", format!("embedded default: {e}")))?,
-        Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| {
-                SiteError::config("--config", format!("cannot read {}: {e}", path.display()))
-            })?;
-            Config::from_json5(&text)
-                .map_err(|e| SiteError::config("--config", format!("{}: {e}", path.display())))?
-        }
+        Some(path) => load_config_file(path)?,
     };
-    let insert = |config: &mut Config, flag: &str, key: &str, value: &str| {
-        config
-            .insert_json5(key, value)
-            .map_err(|e| SiteError::config(flag, format!("{key} = {value}: {e}")))
-    };
-    if !args.listen.is_empty() {
-        let v = endpoints_json("--listen", &args.listen)?;
-        insert(&mut config, "--listen", "listen/endpoints", &v)?;
-    }
-    if !args.connect.is_empty() {
-        let v = endpoints_json("--connect", &args.connect)?;
-        insert(&mut config, "--connect", "connect/endpoints", &v)?;
-    }
+    set_endpoints(&mut config, "--listen", &args.listen)?;
+    set_endpoints(&mut config, "--connect", &args.connect)?;
     if args.no_multicast_scouting {
         insert(
             &mut config,
@@ -88,7 +147,7 @@ pub fn open(args: &CommonArgs) -> Result<Session> {
 
 /// After a failed open: the first `--listen` endpoint that the operating system refuses to
 /// bind, with its reason (Zenoh's own message does not always say which endpoint failed).
-fn listen_failure(listen: &[String]) -> Option<SiteError> {
+pub fn listen_failure(listen: &[String]) -> Option<SiteError> {
     listen.iter().find_map(|e| {
         let reason = bind_check(e)?;
         Some(SiteError::Endpoint {
