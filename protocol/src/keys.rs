@@ -7,6 +7,7 @@
 //! | `teleop/<session>/master` | [`MasterState`](crate::MasterState), for observers |
 //! | `teleop/<session>/events` | [`Event`](crate::Event), from both sites |
 //! | `teleop/<session>/alive/<site>` | liveliness token of a site |
+//! | `teleop/*/alive/*` | every site's token (what `teleop-router` watches) |
 //!
 //! Session and site names are 1 to 64 characters of `[A-Za-z0-9_-]`: no `/` (the separator),
 //! no `*`, `$`, `?` or `#` (wildcards and Zenoh's reserved characters), so a name can never widen
@@ -186,6 +187,12 @@ pub fn alive(session: &SessionName, site: &SiteName) -> String {
 /// `teleop/<session>/alive/*`: matches the liveliness tokens of every site of `session`.
 pub fn alive_any(session: &SessionName) -> String {
     format!("{ROOT}/{session}/alive/*")
+}
+
+/// `teleop/*/alive/*`: matches the liveliness tokens of every site of every session (a router
+/// watching who is there).
+pub fn alive_all() -> String {
+    format!("{ROOT}/*/alive/*")
 }
 
 fn bad_key(key: &str, reason: &'static str) -> ProtocolError {

@@ -9,7 +9,8 @@
 //! - [`peer::PeerWatch`]: this site's liveliness token and a watch on the peer's;
 //! - [`clock`]: the site clock ([`clock::now_ns`]) and wall time;
 //! - [`exit`]: exit codes, Ctrl-C/SIGTERM handling, the error report of `main`;
-//! - [`ratelog::RateLimitedLog`]: at most one log line per interval and reason.
+//! - [`ratelog::RateLimitedLog`]: at most one log line per interval and reason;
+//! - [`router`]: the `teleop-router` binary's Zenoh router (routed multi-site operation).
 //!
 //! The loops of both sites follow one rule: after start-up they never allocate, lock or block
 //! on I/O. Zenoh callbacks run on Zenoh's threads and write into [`slot::LatestSlot`]s; the loop
@@ -24,6 +25,7 @@ pub mod histogram;
 pub mod peer;
 pub mod qos;
 pub mod ratelog;
+pub mod router;
 pub mod session;
 pub mod slot;
 pub mod ticker;

@@ -1,0 +1,153 @@
+//! `teleop-router` as a real process: it routes between a Zenoh client (deploy/client.json5)
+//! and a peer (the sites' default configuration), prints its endpoints and the sites whose
+//! liveliness tokens appear, stops cleanly on SIGINT, and refuses bad flags with status 2.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use teleop_protocol::{SessionName, SiteName, Topic};
+use teleop_site::qos::{subscribe, TopicPublisher};
+use teleop_site::{session, CommonArgs, PeerWatch};
+
+const BIN: &str = env!("CARGO_BIN_EXE_teleop-router");
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn client_json5() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/client.json5")
+}
+
+fn wait_exit(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
+    let deadline = Instant::now() + limit;
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("teleop-router did not exit within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+fn eventually(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let end = Instant::now() + timeout;
+    while Instant::now() < end {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    cond()
+}
+
+#[test]
+fn routes_between_a_client_and_a_peer_and_stops_on_sigint() {
+    let port = free_port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut router = Command::new(BIN)
+        .args(["--listen", &endpoint])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    assert!(
+        eventually(Duration::from_secs(10), || {
+            std::net::TcpStream::connect(("127.0.0.1", port)).is_ok()
+        }),
+        "the router never listened on {endpoint}"
+    );
+    let name: SessionName = format!("router-{}", std::process::id()).parse().unwrap();
+    // The slave side: a peer (the sites' default config) connecting to the router.
+    let mut peer = CommonArgs::new(name);
+    peer.connect = vec![endpoint.clone()];
+    let zp = session::open(&peer).unwrap();
+    // The master side: a client (deploy/client.json5).
+    let mut client = CommonArgs::new(name);
+    client.config = Some(client_json5());
+    client.connect = vec![endpoint.clone()];
+    let zc = session::open(&client).unwrap();
+
+    let got = Arc::new(AtomicU64::new(0));
+    let seen = Arc::clone(&got);
+    let _sub = subscribe(&zp, &name, Topic::Cmd, move |_| {
+        seen.fetch_add(1, Ordering::Relaxed);
+    })
+    .unwrap();
+    let slave = SiteName::new("slave").unwrap();
+    let master = SiteName::new("master").unwrap();
+    let watch_master = PeerWatch::start(&zp, &name, &slave, &master).unwrap();
+    let watch_slave = PeerWatch::start(&zc, &name, &master, &slave).unwrap();
+    let mut publisher = TopicPublisher::declare(&zc, &name, Topic::Cmd).unwrap();
+    assert!(
+        eventually(Duration::from_secs(5), || {
+            let _ = publisher.put_bytes(b"through the router");
+            got.load(Ordering::Relaxed) > 10
+        }),
+        "nothing crossed the router"
+    );
+    assert!(eventually(Duration::from_secs(5), || {
+        watch_master.peer_alive() && watch_slave.peer_alive()
+    }));
+    drop((watch_master, watch_slave, publisher));
+    drop((zc, zp));
+
+    let pid = rustix::process::Pid::from_child(&router);
+    rustix::process::kill_process(pid, rustix::process::Signal::INT).unwrap();
+    let status = wait_exit(&mut router, Duration::from_secs(10));
+    assert!(status.success(), "{status}");
+    let mut log = String::new();
+    router
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut log)
+        .unwrap();
+    assert!(
+        log.contains(&format!("listening on [\"{endpoint}\"]")),
+        "{log}"
+    );
+    for site in ["master", "slave"] {
+        let line = format!("site {site} of session {name} present");
+        assert!(log.contains(&line), "no {line:?} in:\n{log}");
+    }
+    assert!(log.contains("stopping"), "{log}");
+}
+
+#[test]
+fn bad_flags_and_configs_exit_2_naming_them() {
+    let cases: [(&[&str], &str); 3] = [
+        (&["--listen", "nonsense"], "--listen"),
+        (&["--config", "/nonexistent/router.json5"], "--config"),
+        (&["--bogus"], "--bogus"),
+    ];
+    for (args, named) in cases {
+        let out = Command::new(BIN).args(args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(named), "{args:?}: {stderr}");
+    }
+    // A peer configuration cannot route.
+    let peer = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/peer-loopback.json5");
+    let out = Command::new(BIN)
+        .arg("--config")
+        .arg(&peer)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("must be \"router\""), "{stderr}");
+}
