@@ -1,0 +1,311 @@
+//! The mutual-TLS and access-control deployment (deploy/slave-tls.json5, master-tls.json5,
+//! certificates from deploy/gen-certs.sh) against attackers, with the real binaries on loopback.
+//!
+//! One slave-site listens on TLS; while it runs:
+//! (a) a `master-site run` with no client certificate, and a Zenoh client with none, get no
+//!     session at all;
+//! (d) a Zenoh client on a plain `tcp/` endpoint gets no session, and a raw TCP connection is
+//!     closed by the TLS listener;
+//! (b) a `master-site run` with a valid certificate of another name (teleop-intruder), sending
+//!     a valid Engage and commands, never engages; a Zenoh client with that certificate opens a
+//!     session (so TLS let it in and the access control stopped it), puts Engage commands that
+//!     the slave never sees, and receives none of the slave's states;
+//! (c) then the real master, with its own certificate, engages and its commands are applied,
+//!     and a client with the master's certificate does receive the slave's states.
+//! The slave's summary and recording show that nothing before (c) reached it: every command it
+//! received, and every state in which it was engaged or had applied a command, is later than
+//! the start of the real master.
+
+// Test helpers fail the test on error, with a location.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod deploy_support;
+
+use std::io::{ErrorKind, Read, Write};
+use std::net::TcpStream;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use deploy_support::*;
+use teleop_protocol::reader::McapReader;
+use teleop_protocol::{
+    Axes, CdrMessage, CommandMode, Message, SessionName, SlaveCommand, SlaveMode,
+};
+use teleop_site::zenoh::{self, Wait};
+
+/// How long an attacking master waits for the slave to engage, s.
+const ATTACK_ENGAGE_WAIT_S: &str = "1.5";
+
+/// An attacker's own Zenoh configuration: trusts the CA (so it could verify the slave) but has
+/// no certificate of its own.
+fn no_cert_config(certs: &Path) -> String {
+    format!(
+        r#"{{ mode: "peer",
+  connect: {{ endpoints: [], retry: {{ period_init_ms: 100, period_max_ms: 500 }} }},
+  scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
+  transport: {{ link: {{ tls: {{ root_ca_certificate: "{}" }} }} }} }}"#,
+        certs.join("ca.pem").display()
+    )
+}
+
+/// An attacker with a valid certificate of another name, and no access control of its own.
+fn intruder_config(certs: &Path) -> String {
+    let c = |f: &str| certs.join(f).display().to_string();
+    format!(
+        r#"{{ mode: "peer",
+  connect: {{ endpoints: [], retry: {{ period_init_ms: 100, period_max_ms: 500 }} }},
+  scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
+  transport: {{ link: {{ tls: {{ root_ca_certificate: "{}",
+    connect_certificate: "{}", connect_private_key: "{}", enable_mtls: true }} }} }} }}"#,
+        c("ca.pem"),
+        c("teleop-intruder.pem"),
+        c("teleop-intruder.key")
+    )
+}
+
+/// A Zenoh client of `endpoint` from the json5 config `text` (connect list and a short connect
+/// timeout set here): `Err` if it gets no session within the timeout.
+fn client(text: &str, endpoint: &str) -> Result<zenoh::Session, String> {
+    let mut c = zenoh::Config::from_json5(text).unwrap();
+    c.insert_json5("mode", r#""client""#).unwrap();
+    c.insert_json5("connect/endpoints", &format!(r#"["{endpoint}"]"#))
+        .unwrap();
+    c.insert_json5("connect/timeout_ms", "1500").unwrap();
+    zenoh::open(c).wait().map_err(|e| e.to_string())
+}
+
+/// Counts the slave's states a session receives in `window`.
+fn states_seen(z: &zenoh::Session, session: &SessionName, window: Duration) -> u64 {
+    let n = Arc::new(AtomicU64::new(0));
+    let seen = Arc::clone(&n);
+    let sub = z
+        .declare_subscriber(teleop_protocol::keys::state(session))
+        .callback(move |_| {
+            seen.fetch_add(1, Ordering::Relaxed);
+        })
+        .wait()
+        .unwrap();
+    std::thread::sleep(window);
+    drop(sub);
+    n.load(Ordering::Relaxed)
+}
+
+/// Puts `n` valid Engage commands for `session` at 1 kHz.
+fn put_engage_commands(z: &zenoh::Session, session: &SessionName, n: u64) {
+    let publisher = z
+        .declare_publisher(teleop_protocol::keys::cmd(session))
+        .wait()
+        .unwrap();
+    let mut buf = Vec::new();
+    for seq in 1..=n {
+        let cmd = SlaveCommand {
+            session: *session,
+            seq,
+            send_time_ns: unix_ns(),
+            mode: CommandMode::Engage,
+            f_sa: Axes::zeros(1).unwrap(),
+        };
+        cmd.encode_into(&mut buf);
+        publisher.put(buf.as_slice()).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// `master-site run` against the slave with `config`; returns the process.
+fn spawn_master(dir: &Path, name: &str, session: &str, config: &Path, port: u16) -> Child {
+    Command::new(bin("master-site"))
+        .args([
+            "run",
+            "--quiet",
+            "--controller-kind",
+            "pd",
+            "--session",
+            session,
+        ])
+        .arg("--config")
+        .arg(config)
+        .args(["--connect", &format!("tls/127.0.0.1:{port}")])
+        .args([
+            "--duration-s",
+            "1.5",
+            "--engage-wait-s",
+            ATTACK_ENGAGE_WAIT_S,
+        ])
+        .arg("--summary")
+        .arg(dir.join(format!("{name}.json")))
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.join(format!("{name}.log"))).unwrap())
+        .spawn()
+        .unwrap()
+}
+
+/// Runs an attacking master to its end: it must fail for want of an engaged slave.
+fn attack_with_master(dir: &Path, name: &str, session: &str, config: &Path, port: u16) {
+    let mut m = spawn_master(dir, name, session, config, port);
+    let status = wait_exit(&mut m, Duration::from_secs(20), name);
+    let log = std::fs::read_to_string(dir.join(format!("{name}.log"))).unwrap();
+    assert_eq!(status.code(), Some(1), "{name}: {status}\n{log}");
+    assert!(
+        log.contains("no usable state from the slave"),
+        "{name} failed for another reason:\n{log}"
+    );
+    assert!(
+        !dir.join(format!("{name}.json")).exists(),
+        "{name} wrote a summary"
+    );
+}
+
+/// A raw TCP connection to the TLS endpoint is closed (after at most a TLS alert).
+fn raw_tcp_is_closed(port: u16) {
+    let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    // Not a TLS ClientHello: something a plain-TCP Zenoh peer or a scanner might send.
+    let _ = s.write_all(b"\x00\x0bhello zenoh\r\n\r\n");
+    let mut got = Vec::new();
+    let mut buf = [0u8; 256];
+    let start = Instant::now();
+    loop {
+        match s.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => got.extend_from_slice(&buf[..n]),
+            Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                panic!(
+                    "the TLS endpoint kept a plain TCP connection open for {:?}",
+                    start.elapsed()
+                )
+            }
+            Err(_) => break, // reset
+        }
+    }
+    // Anything it sent is a TLS alert record (content type 21), never Zenoh.
+    assert!(
+        got.is_empty() || got[0] == 0x15,
+        "unexpected reply to plain TCP: {got:02x?}"
+    );
+}
+
+fn copy_config(dir: &Path, name: &str) -> PathBuf {
+    let to = dir.join(name);
+    std::fs::copy(deploy(name), &to).unwrap();
+    to
+}
+
+#[test]
+#[allow(clippy::too_many_lines)]
+fn only_the_masters_certificate_can_command_the_slave() {
+    let dir = test_dir("security");
+    let certs = gen_certs(&dir.join("certs"));
+    let slave_cfg = copy_config(&dir, "slave-tls.json5");
+    let master_cfg = copy_config(&dir, "master-tls.json5");
+    let no_cert = dir.join("no-cert.json5");
+    std::fs::write(&no_cert, no_cert_config(&certs)).unwrap();
+    let intruder = dir.join("intruder.json5");
+    std::fs::write(&intruder, intruder_config(&certs)).unwrap();
+    let name = format!("security-{}", std::process::id());
+    let session = SessionName::new(&name).unwrap();
+    let port = free_port();
+    let tls = format!("tls/127.0.0.1:{port}");
+
+    let mut slave = Command::new(bin("slave-site"))
+        .args(["--session", &name, "--listen", &tls])
+        .arg("--config")
+        .arg(&slave_cfg)
+        .arg("--scenario")
+        .arg(deploy("scenario-wall.toml"))
+        .arg("--record")
+        .arg(dir.join("slave.mcap"))
+        .arg("--summary")
+        .arg(dir.join("slave.json"))
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.join("slave.log")).unwrap())
+        .spawn()
+        .unwrap();
+    wait_listening(port, "slave-site's TLS listener");
+
+    // (a) No certificate: no session, so no command can even be sent.
+    attack_with_master(&dir, "attacker-no-cert", &name, &no_cert, port);
+    let e = client(&no_cert_config(&certs), &tls).err();
+    assert!(e.is_some(), "a client without a certificate got a session");
+
+    // (d) Plain TCP to the TLS endpoint.
+    let e = client(&no_cert_config(&certs), &format!("tcp/127.0.0.1:{port}")).err();
+    assert!(e.is_some(), "a plain-TCP Zenoh client got a session");
+    raw_tcp_is_closed(port);
+
+    // (b) A valid certificate of another name: TLS admits it, access control does not.
+    attack_with_master(&dir, "attacker-intruder", &name, &intruder, port);
+    let z = client(&intruder_config(&certs), &tls).expect("the intruder's TLS link (mTLS)");
+    put_engage_commands(&z, &session, 200);
+    let stolen = states_seen(&z, &session, Duration::from_millis(500));
+    z.close().wait().unwrap();
+    assert_eq!(stolen, 0, "the intruder received the slave's states");
+
+    // (c) The real master.
+    let master_start_ns = unix_ns();
+    let mut master = spawn_master(&dir, "master", &name, &master_cfg, port);
+    let status = wait_exit(&mut master, Duration::from_secs(30), "the real master");
+    let log = std::fs::read_to_string(dir.join("master.log")).unwrap();
+    assert!(status.success(), "the real master failed: {status}\n{log}");
+    let m = json(&dir.join("master.json"));
+    assert!(m["states_received"].as_u64().unwrap() > 500, "{m}");
+    // The positive control of (b)'s subscriber: the master's certificate does get states.
+    let text = std::fs::read_to_string(&master_cfg).unwrap();
+    let mut c = teleop_site::session::load_config_file(&master_cfg).unwrap();
+    c.insert_json5("connect/endpoints", &format!(r#"["{tls}"]"#))
+        .unwrap();
+    assert!(text.contains("teleop-master.pem"));
+    let z = zenoh::open(c).wait().expect("the master's certificate");
+    let seen = states_seen(&z, &session, Duration::from_millis(500));
+    z.close().wait().unwrap();
+    assert!(
+        seen > 100,
+        "a client with the master's certificate saw {seen} states"
+    );
+
+    assert!(interrupt(&mut slave, Duration::from_secs(10), "slave-site").success());
+    let s = json(&dir.join("slave.json"));
+    assert!(s["commands_applied"].as_u64().unwrap() > 500, "{s}");
+    // Only the real master's liveliness token reached the slave.
+    assert_eq!(s["peer_appearances"].as_u64(), Some(1), "{s}");
+    assert_eq!(s["rejected_total"].as_u64(), Some(0), "{s}");
+
+    let rec = McapReader::open(dir.join("slave.mcap"))
+        .unwrap()
+        .read_recovering();
+    assert!(rec.truncated.is_none(), "{:?}", rec.truncated);
+    let cmd_key = teleop_protocol::keys::cmd(&session);
+    let commands: Vec<_> = rec.on_topic(&cmd_key).collect();
+    assert!(!commands.is_empty());
+    let first_cmd = commands.iter().map(|m| m.log_time_ns).min().unwrap();
+    assert!(
+        first_cmd >= master_start_ns,
+        "the slave received a command {} ms before the real master started",
+        (master_start_ns - first_cmd) as f64 / 1e6
+    );
+    let state_key = teleop_protocol::keys::state(&session);
+    let (mut idle_before, mut active_before) = (0, 0);
+    for m in rec.on_topic(&state_key) {
+        let Message::SlaveState(st) = &m.message else {
+            panic!("not a state on {state_key}")
+        };
+        if m.log_time_ns < master_start_ns {
+            if st.mode == SlaveMode::Idle && st.applied_cmd_seq == 0 {
+                idle_before += 1;
+            } else {
+                active_before += 1;
+            }
+        }
+    }
+    // The recording covers the attacks (seconds of idle states), and none was active.
+    assert!(
+        idle_before > 2000,
+        "{idle_before} idle states before the master"
+    );
+    assert_eq!(
+        active_before, 0,
+        "engaged or applying before the real master"
+    );
+}
