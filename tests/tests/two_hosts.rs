@@ -1,0 +1,165 @@
+//! deploy/two-hosts.sh end to end: network namespaces joined by veth pairs, the link emulator
+//! on the master's link, the real binaries; a few seconds each.
+//!
+//! - direct, plain TCP, 5 ms each way;
+//! - through a router host, with mutual TLS and access control (certificates from
+//!   deploy/gen-certs.sh), 2 ms each way.
+//!
+//! Each asserts from the sites' JSON summaries that the session engaged once, that commands and
+//! states flowed both ways, and that the round trip carries the emulated delay (so the traffic
+//! really crossed linkem), and the namespaces are gone afterwards.
+//!
+//! Needs root (ip netns). Not root: fails under CI (env CI set), else skipped with a message.
+
+// Test helpers fail the test on error, with a location.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod deploy_support;
+
+use std::io::Write;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use deploy_support::*;
+
+/// This process's effective user id (from /proc/self/status: `Uid: real effective …`).
+fn effective_uid() -> Option<u32> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("Uid:"))?;
+    line.split_whitespace().nth(2)?.parse().ok()
+}
+
+/// Whether the test can run; panics under CI when it cannot.
+fn root_or_skip(test: &str) -> bool {
+    if effective_uid() == Some(0) {
+        return true;
+    }
+    assert!(
+        std::env::var_os("CI").is_none(),
+        "{test}: deploy/two-hosts.sh needs root (network namespaces) and CI is set: run the \
+         tests as root"
+    );
+    // Straight to the stderr handle: the test harness captures eprintln! of passing tests.
+    let _ = writeln!(
+        std::io::stderr(),
+        "\n*** SKIPPED {test}: deploy/two-hosts.sh needs root (network namespaces); run as root \
+         (CI does) ***\n"
+    );
+    false
+}
+
+/// Runs two-hosts.sh with `args` (and --pd, --out `out`, this build's binaries); returns the
+/// master's summary it prints.
+fn two_hosts(out: &Path, session: &str, args: &[&str]) -> serde_json::Value {
+    let bin_dir = bin("master-site").parent().unwrap().to_path_buf();
+    let mut child = Command::new(deploy("two-hosts.sh"))
+        .args(args)
+        .args(["--pd", "--session", session])
+        .arg("--out")
+        .arg(out)
+        .arg("--bin")
+        .arg(&bin_dir)
+        .stdout(std::fs::File::create(out.with_extension("stdout")).unwrap())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .unwrap();
+    let status = wait_exit(&mut child, Duration::from_secs(60), "two-hosts.sh");
+    let stdout = std::fs::read_to_string(out.with_extension("stdout")).unwrap();
+    assert!(
+        status.success(),
+        "two-hosts.sh {args:?}: {status}\n{stdout}"
+    );
+    let summary: serde_json::Value = serde_json::from_str(&stdout)
+        .unwrap_or_else(|e| panic!("two-hosts.sh printed no JSON summary ({e}):\n{stdout}"));
+    // The trap deleted the namespaces (named tl<pid>-*).
+    let netns = Command::new("ip").args(["netns", "list"]).output().unwrap();
+    let tag = format!("tl{}-", child.id());
+    assert!(
+        !String::from_utf8_lossy(&netns.stdout).contains(&tag),
+        "namespaces {tag}* left behind"
+    );
+    summary
+}
+
+/// Scenario seconds each run lasts after engaging.
+const DURATION_S: f64 = 2.0;
+
+/// The session engaged once and commands and states flowed for the whole scenario (at 1 kHz,
+/// at least 90 % of `DURATION_S` worth each way: the ticks before the engage carry nothing);
+/// the round trip's median lies between twice the one-way delay and that plus `slack_ms`.
+fn assert_flowed(m: &serde_json::Value, s: &serde_json::Value, delay_ms: f64, slack_ms: f64) {
+    let expected = 0.9 * DURATION_S * 1000.0;
+    assert_eq!(m["engagements"].as_u64(), Some(1), "{m}");
+    assert_eq!(m["faults"].as_u64(), Some(0), "{m}");
+    assert_eq!(m["stopped_by"].as_str(), Some("duration"), "{m}");
+    let states = m["states_received"].as_u64().unwrap();
+    assert!(states as f64 >= expected, "the master got {states} states");
+    let received = s["commands_received"].as_u64().unwrap();
+    assert!(
+        received as f64 >= expected,
+        "the slave got {received} commands"
+    );
+    assert!(s["commands_applied"].as_u64().unwrap() > 1000, "{s}");
+    assert_eq!(s["rejected_total"].as_u64(), Some(0), "{s}");
+    assert_eq!(s["peer_appearances"].as_u64(), Some(1), "{s}");
+    let p50 = m["rtt_ms"]["p50"].as_f64().unwrap();
+    assert!(
+        p50 >= 2.0 * delay_ms && p50 <= 2.0 * delay_ms + slack_ms,
+        "round trip p50 {p50} ms with {delay_ms} ms each way"
+    );
+}
+
+#[test]
+fn direct_session_across_namespaces_with_delay() {
+    if !root_or_skip("direct_session_across_namespaces_with_delay") {
+        return;
+    }
+    let dir = test_dir("two-hosts-direct");
+    let out = dir.join("run");
+    let name = format!("two-hosts-direct-{}", std::process::id());
+    let m = two_hosts(
+        &out,
+        &name,
+        &["--delay-ms", "5", "--duration-s", &DURATION_S.to_string()],
+    );
+    let s = json(&out.join("slave.json"));
+    // Slack: the slave's dwell (up to one 1 ms tick) and the stacks, on a loaded machine.
+    assert_flowed(&m, &s, 5.0, 4.0);
+}
+
+#[test]
+fn routed_tls_session_across_namespaces() {
+    if !root_or_skip("routed_tls_session_across_namespaces") {
+        return;
+    }
+    let dir = test_dir("two-hosts-routed-tls");
+    let certs = gen_certs(&dir.join("certs"));
+    let out = dir.join("run");
+    let name = format!("two-hosts-routed-{}", std::process::id());
+    let certs = certs.to_str().unwrap();
+    let m = two_hosts(
+        &out,
+        &name,
+        &[
+            "--router",
+            "--tls",
+            certs,
+            "--delay-ms",
+            "2",
+            "--duration-s",
+            "2",
+        ],
+    );
+    let s = json(&out.join("slave.json"));
+    assert_flowed(&m, &s, 2.0, 4.0);
+    // Both sites reached the router (their liveliness tokens passed its access control).
+    let router = std::fs::read_to_string(out.join("router.log")).unwrap();
+    for site in ["master", "slave"] {
+        let line = format!("site {site} of session {name} present");
+        assert!(
+            router.contains(&line),
+            "router log lacks {line:?}:\n{router}"
+        );
+    }
+}
