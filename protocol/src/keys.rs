@@ -8,6 +8,7 @@
 //! | `teleop/<session>/events` | [`Event`](crate::Event), from both sites |
 //! | `teleop/<session>/alive/<site>` | liveliness token of a site |
 //! | `teleop/*/alive/*` | every site's token (what `teleop-router` watches) |
+//! | `teleop/<session>/bench/ping`, `…/pong` | the round-trip benchmarks' ping/pong |
 //!
 //! Session and site names are 1 to 64 characters of `[A-Za-z0-9_-]`: no `/` (the separator),
 //! no `*`, `$`, `?` or `#` (wildcards and Zenoh's reserved characters), so a name can never widen
@@ -193,6 +194,17 @@ pub fn alive_any(session: &SessionName) -> String {
 /// watching who is there).
 pub fn alive_all() -> String {
     format!("{ROOT}/*/alive/*")
+}
+
+/// `teleop/<session>/bench/ping`: the plain ping/pong of the round-trip benchmarks (what
+/// `master-site pong` answers on [`bench_pong`]).
+pub fn bench_ping(session: &SessionName) -> String {
+    format!("{ROOT}/{session}/bench/ping")
+}
+
+/// `teleop/<session>/bench/pong`: the replies to [`bench_ping`].
+pub fn bench_pong(session: &SessionName) -> String {
+    format!("{ROOT}/{session}/bench/pong")
 }
 
 fn bad_key(key: &str, reason: &'static str) -> ProtocolError {
