@@ -326,15 +326,9 @@ fn over_rounds(rounds: &[Value], part: &str, mode: &str, what: &str, q: &str) ->
     median(&mut v)
 }
 
-fn main() {
-    let rounds_n: usize = std::env::args()
-        .skip(1)
-        .find_map(|a| a.parse().ok())
-        .unwrap_or(3);
-    let out = repo().join("target/bench-out/routed-rtt");
-    let _ = std::fs::remove_dir_all(&out);
-    let etc = out.join("etc");
-    std::fs::create_dir_all(&etc).unwrap();
+/// Makes the certificates and copies the TLS configs into `etc`.
+fn prepare_etc(etc: &Path) {
+    std::fs::create_dir_all(etc).unwrap();
     let gen = Command::new(repo().join("deploy/gen-certs.sh"))
         .arg(etc.join("certs"))
         .output()
@@ -347,98 +341,86 @@ fn main() {
     for f in ["master-tls.json5", "slave-tls.json5", "router-tls.json5"] {
         std::fs::copy(repo().join("deploy").join(f), etc.join(f)).unwrap();
     }
-    let session_modes = [Mode::Direct, Mode::Routed, Mode::DirectTls, Mode::RoutedTls];
-    let mut rounds = Vec::new();
-    for round in 0..rounds_n {
-        let mut sessions = serde_json::Map::new();
-        for mode in session_modes {
-            eprintln!("routed_rtt: round {round}: session {}…", mode.name());
-            sessions.insert(mode.name().into(), session_run(mode, round, &out, &etc));
-        }
-        let mut pp = serde_json::Map::new();
-        for mode in [Mode::Direct, Mode::Routed] {
-            eprintln!("routed_rtt: round {round}: ping/pong {}…", mode.name());
-            pp.insert(
-                mode.name().into(),
-                json!({ "rtt_us": ping_pong(mode, round, &out, &etc) }),
-            );
-        }
-        rounds.push(json!({ "session": sessions, "ping_pong": pp }));
-    }
+}
+
+/// The rows of the table: label, part, direct mode, routed mode, quantity, quantile, unit.
+const ROWS: [(&str, &str, &str, &str, &str, &str, &str); 7] = [
+    (
+        "session round trip p50, TCP",
+        "session",
+        "direct",
+        "routed",
+        "rtt_ms",
+        "p50",
+        "ms",
+    ),
+    (
+        "session round trip p99, TCP",
+        "session",
+        "direct",
+        "routed",
+        "rtt_ms",
+        "p99",
+        "ms",
+    ),
+    (
+        "session transport p50, TCP",
+        "session",
+        "direct",
+        "routed",
+        "transport_rtt_ms",
+        "p50",
+        "ms",
+    ),
+    (
+        "session round trip p50, mTLS",
+        "session",
+        "direct_tls",
+        "routed_tls",
+        "rtt_ms",
+        "p50",
+        "ms",
+    ),
+    (
+        "session transport p50, mTLS",
+        "session",
+        "direct_tls",
+        "routed_tls",
+        "transport_rtt_ms",
+        "p50",
+        "ms",
+    ),
+    (
+        "ping/pong p50, TCP",
+        "ping_pong",
+        "direct",
+        "routed",
+        "rtt_us",
+        "p50",
+        "µs",
+    ),
+    (
+        "ping/pong p99, TCP",
+        "ping_pong",
+        "direct",
+        "routed",
+        "rtt_us",
+        "p99",
+        "µs",
+    ),
+];
+
+/// The medians over rounds and the routed/direct ratios, as JSON and as a Markdown table.
+fn summarize(rounds: &[Value]) -> (serde_json::Map<String, Value>, String) {
     let mut summary = serde_json::Map::new();
     let mut table = String::from(
         "| | direct | routed | routed / direct (medians) | routed / direct (median of rounds) |\n\
          |---|---|---|---|---|\n",
     );
-    let rows: [(&str, &str, &str, &str, &str, &str, &str); 7] = [
-        (
-            "session round trip p50, TCP",
-            "session",
-            "direct",
-            "routed",
-            "rtt_ms",
-            "p50",
-            "ms",
-        ),
-        (
-            "session round trip p99, TCP",
-            "session",
-            "direct",
-            "routed",
-            "rtt_ms",
-            "p99",
-            "ms",
-        ),
-        (
-            "session transport p50, TCP",
-            "session",
-            "direct",
-            "routed",
-            "transport_rtt_ms",
-            "p50",
-            "ms",
-        ),
-        (
-            "session round trip p50, mTLS",
-            "session",
-            "direct_tls",
-            "routed_tls",
-            "rtt_ms",
-            "p50",
-            "ms",
-        ),
-        (
-            "session transport p50, mTLS",
-            "session",
-            "direct_tls",
-            "routed_tls",
-            "transport_rtt_ms",
-            "p50",
-            "ms",
-        ),
-        (
-            "ping/pong p50, TCP",
-            "ping_pong",
-            "direct",
-            "routed",
-            "rtt_us",
-            "p50",
-            "µs",
-        ),
-        (
-            "ping/pong p99, TCP",
-            "ping_pong",
-            "direct",
-            "routed",
-            "rtt_us",
-            "p99",
-            "µs",
-        ),
-    ];
-    for (label, part, d, r, what, q, unit) in rows {
+    for (label, part, d, r, what, q, unit) in ROWS {
         let (dv, rv) = (
-            over_rounds(&rounds, part, d, what, q),
-            over_rounds(&rounds, part, r, what, q),
+            over_rounds(rounds, part, d, what, q),
+            over_rounds(rounds, part, r, what, q),
         );
         // The load drifts between rounds; the ratio within each round is steadier.
         let mut per_round: Vec<f64> = rounds
@@ -462,6 +444,35 @@ fn main() {
             rv / dv
         ));
     }
+    (summary, table)
+}
+
+fn main() {
+    let rounds_n: usize = std::env::args()
+        .skip(1)
+        .find_map(|a| a.parse().ok())
+        .unwrap_or(3);
+    let out = repo().join("target/bench-out/routed-rtt");
+    let _ = std::fs::remove_dir_all(&out);
+    let etc = out.join("etc");
+    prepare_etc(&etc);
+    let session_modes = [Mode::Direct, Mode::Routed, Mode::DirectTls, Mode::RoutedTls];
+    let mut rounds = Vec::new();
+    for round in 0..rounds_n {
+        let mut sessions = serde_json::Map::new();
+        for mode in session_modes {
+            eprintln!("routed_rtt: round {round}: session {}…", mode.name());
+            sessions.insert(mode.name().into(), session_run(mode, round, &out, &etc));
+        }
+        let mut pp = serde_json::Map::new();
+        for mode in [Mode::Direct, Mode::Routed] {
+            eprintln!("routed_rtt: round {round}: ping/pong {}…", mode.name());
+            let rtt = ping_pong(mode, round, &out, &etc);
+            pp.insert(mode.name().into(), json!({ "rtt_us": rtt }));
+        }
+        rounds.push(json!({ "session": sessions, "ping_pong": pp }));
+    }
+    let (summary, table) = summarize(&rounds);
     let result = json!({ "rounds": rounds, "medians_over_rounds": summary });
     println!("{}", serde_json::to_string_pretty(&result).unwrap());
     println!("\nMedians over {rounds_n} rounds:\n\n{table}");

@@ -193,8 +193,51 @@ fn copy_config(dir: &Path, name: &str) -> PathBuf {
     to
 }
 
+/// From the slave's recording: every command it received, and every state in which it was
+/// engaged or had applied a command, is later than `master_start_ns`; and it recorded idle
+/// states all through the attacks before.
+fn assert_nothing_reached_the_slave_before(
+    mcap: &Path,
+    session: &SessionName,
+    master_start_ns: u64,
+) {
+    let rec = McapReader::open(mcap).unwrap().read_recovering();
+    assert!(rec.truncated.is_none(), "{:?}", rec.truncated);
+    let cmd_key = teleop_protocol::keys::cmd(session);
+    let commands: Vec<_> = rec.on_topic(&cmd_key).collect();
+    assert!(!commands.is_empty());
+    let first_cmd = commands.iter().map(|m| m.log_time_ns).min().unwrap();
+    assert!(
+        first_cmd >= master_start_ns,
+        "the slave received a command {} ms before the real master started",
+        (master_start_ns - first_cmd) as f64 / 1e6
+    );
+    let state_key = teleop_protocol::keys::state(session);
+    let (mut idle_before, mut active_before) = (0, 0);
+    for m in rec.on_topic(&state_key) {
+        let Message::SlaveState(st) = &m.message else {
+            panic!("not a state on {state_key}")
+        };
+        if m.log_time_ns < master_start_ns {
+            if st.mode == SlaveMode::Idle && st.applied_cmd_seq == 0 {
+                idle_before += 1;
+            } else {
+                active_before += 1;
+            }
+        }
+    }
+    // The recording covers the attacks (seconds of idle states), and none was active.
+    assert!(
+        idle_before > 2000,
+        "{idle_before} idle states before the master"
+    );
+    assert_eq!(
+        active_before, 0,
+        "engaged or applying before the real master"
+    );
+}
+
 #[test]
-#[allow(clippy::too_many_lines)]
 fn only_the_masters_certificate_can_command_the_slave() {
     let dir = test_dir("security");
     let certs = gen_certs(&dir.join("certs"));
@@ -272,40 +315,5 @@ fn only_the_masters_certificate_can_command_the_slave() {
     assert_eq!(s["peer_appearances"].as_u64(), Some(1), "{s}");
     assert_eq!(s["rejected_total"].as_u64(), Some(0), "{s}");
 
-    let rec = McapReader::open(dir.join("slave.mcap"))
-        .unwrap()
-        .read_recovering();
-    assert!(rec.truncated.is_none(), "{:?}", rec.truncated);
-    let cmd_key = teleop_protocol::keys::cmd(&session);
-    let commands: Vec<_> = rec.on_topic(&cmd_key).collect();
-    assert!(!commands.is_empty());
-    let first_cmd = commands.iter().map(|m| m.log_time_ns).min().unwrap();
-    assert!(
-        first_cmd >= master_start_ns,
-        "the slave received a command {} ms before the real master started",
-        (master_start_ns - first_cmd) as f64 / 1e6
-    );
-    let state_key = teleop_protocol::keys::state(&session);
-    let (mut idle_before, mut active_before) = (0, 0);
-    for m in rec.on_topic(&state_key) {
-        let Message::SlaveState(st) = &m.message else {
-            panic!("not a state on {state_key}")
-        };
-        if m.log_time_ns < master_start_ns {
-            if st.mode == SlaveMode::Idle && st.applied_cmd_seq == 0 {
-                idle_before += 1;
-            } else {
-                active_before += 1;
-            }
-        }
-    }
-    // The recording covers the attacks (seconds of idle states), and none was active.
-    assert!(
-        idle_before > 2000,
-        "{idle_before} idle states before the master"
-    );
-    assert_eq!(
-        active_before, 0,
-        "engaged or applying before the real master"
-    );
+    assert_nothing_reached_the_slave_before(&dir.join("slave.mcap"), &session, master_start_ns);
 }
