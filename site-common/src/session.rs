@@ -93,15 +93,16 @@ pub fn load_config_file(path: &Path) -> Result<Config> {
     Ok(config)
 }
 
-/// Replaces the config's `listen` (`--listen`) or `connect` (`--connect`) endpoints with
-/// `endpoints`, checked first; nothing changes when `endpoints` is empty.
+/// Replaces the config's `listen` (`flag` = `--listen`) or `connect` (`--connect`) endpoints
+/// with `endpoints`, checked first; nothing changes when `endpoints` is empty.
 pub fn set_endpoints(config: &mut Config, flag: &str, endpoints: &[String]) -> Result<()> {
     if endpoints.is_empty() {
         return Ok(());
     }
     let key = match flag {
         "--listen" => "listen/endpoints",
-        _ => "connect/endpoints",
+        "--connect" => "connect/endpoints",
+        _ => return Err(SiteError::config(flag, "not an endpoint flag")),
     };
     let v = endpoints_json(flag, endpoints)?;
     insert(config, flag, key, &v)

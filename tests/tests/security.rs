@@ -15,6 +15,9 @@
 //! The slave's summary and recording show that nothing before (c) reached it: every command it
 //! received, and every state in which it was engaged or had applied a command, is later than
 //! the start of the real master.
+//!
+//! And the other way round: the real master connecting to a fake slave that has a valid
+//! certificate of another name never engages (its access control takes no state from it).
 
 // Test helpers fail the test on error, with a location.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -142,7 +145,7 @@ fn spawn_master(dir: &Path, name: &str, session: &str, config: &Path, port: u16)
         .unwrap()
 }
 
-/// Runs an attacking master to its end: it must fail for want of an engaged slave.
+/// Runs a master to its end: it must fail for want of an engaged slave.
 fn attack_with_master(dir: &Path, name: &str, session: &str, config: &Path, port: u16) {
     let mut m = spawn_master(dir, name, session, config, port);
     let status = wait_exit(&mut m, Duration::from_secs(20), name);
@@ -316,4 +319,55 @@ fn only_the_masters_certificate_can_command_the_slave() {
     assert_eq!(s["rejected_total"].as_u64(), Some(0), "{s}");
 
     assert_nothing_reached_the_slave_before(&dir.join("slave.mcap"), &session, master_start_ns);
+}
+
+/// The other direction: a fake slave with a valid certificate of another name, listening where
+/// the master connects. TLS lets the master in (the certificate names the host), but the
+/// master's access control takes no state from it: the master never engages.
+#[test]
+fn a_fake_slave_with_another_certificate_cannot_feed_the_master() {
+    let dir = test_dir("security-fake-slave");
+    let certs = gen_certs(&dir.join("certs"));
+    let master_cfg = copy_config(&dir, "master-tls.json5");
+    let c = |f: &str| certs.join(f).display().to_string();
+    let fake = dir.join("fake-slave.json5");
+    std::fs::write(
+        &fake,
+        format!(
+            r#"{{ mode: "peer",
+  scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }},
+  transport: {{ link: {{ tls: {{ root_ca_certificate: "{}",
+    listen_certificate: "{}", listen_private_key: "{}", enable_mtls: true }} }} }} }}"#,
+            c("ca.pem"),
+            c("teleop-intruder.pem"),
+            c("teleop-intruder.key")
+        ),
+    )
+    .unwrap();
+    let name = format!("security-fake-{}", std::process::id());
+    let port = free_port();
+    let mut fake_slave = Command::new(bin("slave-site"))
+        .args([
+            "--session",
+            &name,
+            "--listen",
+            &format!("tls/127.0.0.1:{port}"),
+        ])
+        .arg("--config")
+        .arg(&fake)
+        .arg("--scenario")
+        .arg(deploy("scenario-wall.toml"))
+        .arg("--summary")
+        .arg(dir.join("fake-slave.json"))
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.join("fake-slave.log")).unwrap())
+        .spawn()
+        .unwrap();
+    wait_listening(port, "the fake slave's TLS listener");
+    attack_with_master(&dir, "master", &name, &master_cfg, port);
+    assert!(interrupt(&mut fake_slave, Duration::from_secs(10), "fake slave").success());
+    let s = json(&dir.join("fake-slave.json"));
+    // It got a link but nothing over it: no command, and no master token.
+    assert_eq!(s["commands_received"].as_u64(), Some(0), "{s}");
+    assert_eq!(s["peer_appearances"].as_u64(), Some(0), "{s}");
 }
