@@ -147,8 +147,8 @@ fn spawn_master(dir: &Path, name: &str, session: &str, config: &Path, port: u16)
 
 /// Runs a master to its end: it must fail for want of an engaged slave.
 fn attack_with_master(dir: &Path, name: &str, session: &str, config: &Path, port: u16) {
-    let mut m = spawn_master(dir, name, session, config, port);
-    let status = wait_exit(&mut m, Duration::from_secs(20), name);
+    let mut m = Reaped(spawn_master(dir, name, session, config, port));
+    let status = wait_exit(&mut m.0, Duration::from_secs(20), name);
     let log = std::fs::read_to_string(dir.join(format!("{name}.log"))).unwrap();
     assert_eq!(status.code(), Some(1), "{name}: {status}\n{log}");
     assert!(
@@ -255,20 +255,22 @@ fn only_the_masters_certificate_can_command_the_slave() {
     let port = free_port();
     let tls = format!("tls/127.0.0.1:{port}");
 
-    let mut slave = Command::new(bin("slave-site"))
-        .args(["--session", &name, "--listen", &tls])
-        .arg("--config")
-        .arg(&slave_cfg)
-        .arg("--scenario")
-        .arg(deploy("scenario-wall.toml"))
-        .arg("--record")
-        .arg(dir.join("slave.mcap"))
-        .arg("--summary")
-        .arg(dir.join("slave.json"))
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(dir.join("slave.log")).unwrap())
-        .spawn()
-        .unwrap();
+    let mut slave = Reaped(
+        Command::new(bin("slave-site"))
+            .args(["--session", &name, "--listen", &tls])
+            .arg("--config")
+            .arg(&slave_cfg)
+            .arg("--scenario")
+            .arg(deploy("scenario-wall.toml"))
+            .arg("--record")
+            .arg(dir.join("slave.mcap"))
+            .arg("--summary")
+            .arg(dir.join("slave.json"))
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.join("slave.log")).unwrap())
+            .spawn()
+            .unwrap(),
+    );
     wait_listening(port, "slave-site's TLS listener");
 
     // (a) No certificate: no session, so no command can even be sent.
@@ -291,8 +293,8 @@ fn only_the_masters_certificate_can_command_the_slave() {
 
     // (c) The real master.
     let master_start_ns = unix_ns();
-    let mut master = spawn_master(&dir, "master", &name, &master_cfg, port);
-    let status = wait_exit(&mut master, Duration::from_secs(30), "the real master");
+    let mut master = Reaped(spawn_master(&dir, "master", &name, &master_cfg, port));
+    let status = wait_exit(&mut master.0, Duration::from_secs(30), "the real master");
     let log = std::fs::read_to_string(dir.join("master.log")).unwrap();
     assert!(status.success(), "the real master failed: {status}\n{log}");
     let m = json(&dir.join("master.json"));
@@ -311,7 +313,7 @@ fn only_the_masters_certificate_can_command_the_slave() {
         "a client with the master's certificate saw {seen} states"
     );
 
-    assert!(interrupt(&mut slave, Duration::from_secs(10), "slave-site").success());
+    assert!(interrupt(&mut slave.0, Duration::from_secs(10), "slave-site").success());
     let s = json(&dir.join("slave.json"));
     assert!(s["commands_applied"].as_u64().unwrap() > 500, "{s}");
     // Only the real master's liveliness token reached the slave.
@@ -346,26 +348,28 @@ fn a_fake_slave_with_another_certificate_cannot_feed_the_master() {
     .unwrap();
     let name = format!("security-fake-{}", std::process::id());
     let port = free_port();
-    let mut fake_slave = Command::new(bin("slave-site"))
-        .args([
-            "--session",
-            &name,
-            "--listen",
-            &format!("tls/127.0.0.1:{port}"),
-        ])
-        .arg("--config")
-        .arg(&fake)
-        .arg("--scenario")
-        .arg(deploy("scenario-wall.toml"))
-        .arg("--summary")
-        .arg(dir.join("fake-slave.json"))
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(dir.join("fake-slave.log")).unwrap())
-        .spawn()
-        .unwrap();
+    let mut fake_slave = Reaped(
+        Command::new(bin("slave-site"))
+            .args([
+                "--session",
+                &name,
+                "--listen",
+                &format!("tls/127.0.0.1:{port}"),
+            ])
+            .arg("--config")
+            .arg(&fake)
+            .arg("--scenario")
+            .arg(deploy("scenario-wall.toml"))
+            .arg("--summary")
+            .arg(dir.join("fake-slave.json"))
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.join("fake-slave.log")).unwrap())
+            .spawn()
+            .unwrap(),
+    );
     wait_listening(port, "the fake slave's TLS listener");
     attack_with_master(&dir, "master", &name, &master_cfg, port);
-    assert!(interrupt(&mut fake_slave, Duration::from_secs(10), "fake slave").success());
+    assert!(interrupt(&mut fake_slave.0, Duration::from_secs(10), "fake slave").success());
     let s = json(&dir.join("fake-slave.json"));
     // It got a link but nothing over it: no command, and no master token.
     assert_eq!(s["commands_received"].as_u64(), Some(0), "{s}");

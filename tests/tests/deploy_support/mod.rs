@@ -76,6 +76,18 @@ pub fn gen_certs(dir: &Path) -> PathBuf {
     dir.to_path_buf()
 }
 
+/// A child process killed when dropped, so a failing test leaves no process behind.
+pub struct Reaped(pub Child);
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        if matches!(self.0.try_wait(), Ok(None)) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
+
 /// Waits for `child` to exit, at most `limit`; kills it and fails after that.
 pub fn wait_exit(child: &mut Child, limit: Duration, what: &str) -> ExitStatus {
     let deadline = Instant::now() + limit;
