@@ -10,7 +10,8 @@
 //! - [`clock`]: the site clock ([`clock::now_ns`]) and wall time;
 //! - [`exit`]: exit codes, Ctrl-C/SIGTERM handling, the error report of `main`;
 //! - [`ratelog::RateLimitedLog`]: at most one log line per interval and reason;
-//! - [`realtime::RtGuard`]: the loop thread at SCHED_FIFO while it runs (best effort).
+//! - [`realtime::RtGuard`]: the loop thread at SCHED_FIFO while it runs (best effort);
+//! - [`router`]: the `teleop-router` binary's Zenoh router (routed multi-site operation).
 //!
 //! The loops of both sites follow one rule: after start-up they never allocate, lock or block
 //! on I/O. Zenoh callbacks run on Zenoh's threads and write into [`slot::LatestSlot`]s; the loop
@@ -26,6 +27,7 @@ pub mod peer;
 pub mod qos;
 pub mod ratelog;
 pub mod realtime;
+pub mod router;
 pub mod session;
 pub mod slot;
 pub mod ticker;
