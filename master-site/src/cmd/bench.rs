@@ -23,7 +23,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
-use teleop_protocol::{qos, Axes, CdrMessage, CommandMode, SessionName, SlaveCommand};
+use teleop_protocol::{keys, qos, Axes, CdrMessage, CommandMode, SessionName, SlaveCommand};
 use teleop_site::zenoh::Wait;
 use teleop_site::{session, CommonArgs, Shutdown};
 
@@ -55,26 +55,18 @@ pub struct PongArgs {
     pub common: CommonArgs,
 }
 
-fn ping_key(s: &SessionName) -> String {
-    format!("teleop/{s}/bench/ping")
-}
-
-fn pong_key(s: &SessionName) -> String {
-    format!("teleop/{s}/bench/pong")
-}
-
 /// `master-site pong`: republishes every ping payload on the pong key until stopped.
 pub fn pong(args: &PongArgs) -> Result<()> {
     let shutdown = Shutdown::install()?;
     let z = session::open(&args.common)?;
     let publisher = teleop_site::qos::apply(
-        z.declare_publisher(pong_key(&args.common.session)),
+        z.declare_publisher(keys::bench_pong(&args.common.session)),
         qos::CONTROL,
     )
     .wait()
     .map_err(|e| anyhow::anyhow!("declaring the pong publisher: {e}"))?;
     let _sub = z
-        .declare_subscriber(ping_key(&args.common.session))
+        .declare_subscriber(keys::bench_ping(&args.common.session))
         .callback(move |sample| {
             let _ = publisher.put(sample.payload().clone()).wait();
         })
@@ -105,7 +97,7 @@ fn ping_pong(n: usize) -> Result<Vec<f64>> {
     let last = Arc::new(AtomicU64::new(0));
     let seen = Arc::clone(&last);
     let _sub = z
-        .declare_subscriber(pong_key(&session))
+        .declare_subscriber(keys::bench_pong(&session))
         .callback(move |sample| {
             let b = sample.payload().to_bytes();
             if let Ok(cmd) = SlaveCommand::decode(&b) {
@@ -114,9 +106,12 @@ fn ping_pong(n: usize) -> Result<Vec<f64>> {
         })
         .wait()
         .map_err(|e| anyhow::anyhow!("declaring the pong subscriber: {e}"))?;
-    let publisher = teleop_site::qos::apply(z.declare_publisher(ping_key(&session)), qos::CONTROL)
-        .wait()
-        .map_err(|e| anyhow::anyhow!("declaring the ping publisher: {e}"))?;
+    let publisher = teleop_site::qos::apply(
+        z.declare_publisher(keys::bench_ping(&session)),
+        qos::CONTROL,
+    )
+    .wait()
+    .map_err(|e| anyhow::anyhow!("declaring the ping publisher: {e}"))?;
     let mut buf = Vec::with_capacity(teleop_protocol::MAX_ENCODED_LEN);
     let mut rtts = Vec::with_capacity(n);
     let warmup = 200;
