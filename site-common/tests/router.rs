@@ -6,52 +6,28 @@
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use teleop_protocol::{SessionName, SiteName, Topic};
 use teleop_site::qos::{subscribe, TopicPublisher};
 use teleop_site::{session, CommonArgs, PeerWatch};
 
-const BIN: &str = env!("CARGO_BIN_EXE_teleop-router");
+#[path = "../../testkit/procs.rs"]
+mod procs;
+use procs::{free_port, wait_exit};
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+/// Polls `cond` every 5 ms until it holds or `timeout` passes.
+fn eventually(timeout: Duration, cond: impl FnMut() -> bool) -> bool {
+    procs::eventually(timeout, Duration::from_millis(5), cond)
 }
+
+const BIN: &str = env!("CARGO_BIN_EXE_teleop-router");
 
 fn client_json5() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/client.json5")
-}
-
-fn wait_exit(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
-    let deadline = Instant::now() + limit;
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            panic!("teleop-router did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-fn eventually(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
-    let end = Instant::now() + timeout;
-    while Instant::now() < end {
-        if cond() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    cond()
 }
 
 #[test]
@@ -107,7 +83,7 @@ fn routes_between_a_client_and_a_peer_and_stops_on_sigint() {
 
     let pid = rustix::process::Pid::from_child(&router);
     rustix::process::kill_process(pid, rustix::process::Signal::INT).unwrap();
-    let status = wait_exit(&mut router, Duration::from_secs(10));
+    let status = wait_exit(&mut router, Duration::from_secs(10), "teleop-router");
     assert!(status.success(), "{status}");
     let mut log = String::new();
     router

@@ -6,35 +6,24 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use teleop_protocol::{Axes, CdrMessage, CommandMode, SessionName, SiteName, SlaveCommand, Topic};
 use teleop_site::qos::{subscribe, TopicPublisher};
 use teleop_site::zenoh::Wait;
 use teleop_site::{session, CommonArgs, LatestSlot, PeerWatch, SiteError};
 
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+#[path = "../../testkit/procs.rs"]
+mod procs;
+use procs::free_port;
 
 fn args(session: &str) -> CommonArgs {
     CommonArgs::new(session.parse().unwrap())
 }
 
 /// Polls `cond` every millisecond until it holds or `timeout` passes.
-fn eventually(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
-    let end = Instant::now() + timeout;
-    while Instant::now() < end {
-        if cond() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(1));
-    }
-    cond()
+fn eventually(timeout: Duration, cond: impl FnMut() -> bool) -> bool {
+    procs::eventually(timeout, Duration::from_millis(1), cond)
 }
 
 #[test]

@@ -22,6 +22,11 @@ use teleop_site::zenoh::qos::CongestionControl;
 use teleop_site::zenoh::{Session, Wait};
 use teleop_site::{clock, session, CommonArgs, PeerWatch};
 
+pub use procs::free_port;
+
+#[path = "../../../testkit/procs.rs"]
+mod procs;
+
 pub const FREE_SCENARIO: &str = r#"
 duration_s = 10.0
 [operator]
@@ -31,32 +36,14 @@ force = [[0.0, 0.0]]
 kind = "free"
 "#;
 
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
 /// A fresh directory for one test's files.
 pub fn test_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("slave-site-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    procs::fresh_dir(&std::env::temp_dir(), &format!("slave-site-{name}"))
 }
 
 /// Polls `cond` every half millisecond until it holds or `timeout` passes.
-pub fn eventually(timeout: Duration, mut cond: impl FnMut() -> bool) -> bool {
-    let end = Instant::now() + timeout;
-    while Instant::now() < end {
-        if cond() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_micros(500));
-    }
-    cond()
+pub fn eventually(timeout: Duration, cond: impl FnMut() -> bool) -> bool {
+    procs::eventually(timeout, Duration::from_micros(500), cond)
 }
 
 /// A state as the test received it, with the test's clock.

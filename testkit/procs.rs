@@ -1,0 +1,116 @@
+//! Cross-process test helpers shared by the workspace's test crates: binaries beside the
+//! test's own, free loopback ports, unique session names, fresh directories, child processes
+//! waited on with deadlines, polling, JSON summaries. Included by path, e.g. from
+//! `<crate>/tests/common/mod.rs`:
+//!
+//! ```ignore
+//! #[path = "../../../testkit/procs.rs"]
+//! mod procs;
+//! ```
+//!
+//! Nothing here names `env!` values: those expand in the including crate, so callers pass
+//! their own paths (`CARGO_BIN_EXE_…`, `CARGO_TARGET_TMPDIR`) in. Sending signals stays with
+//! each crate too (they use different signal crates).
+
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, ExitStatus};
+use std::time::{Duration, Instant};
+
+/// The binary `name` in the directory of `beside` (another package's binary next to one cargo
+/// built for this test: `cargo test --workspace` builds them all before any test runs); fails
+/// with `hint` (how to build it) when it is missing.
+pub fn sibling(beside: &Path, name: &str, hint: &str) -> PathBuf {
+    let p = beside.with_file_name(name);
+    assert!(p.is_file(), "{} is missing: {hint}", p.display());
+    p
+}
+
+/// `root/<name>-<pid>`, emptied and created: a fresh directory for one test's files.
+pub fn fresh_dir(root: &Path, name: &str) -> PathBuf {
+    let d = root.join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A free loopback TCP port.
+pub fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A free loopback UDP port.
+pub fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A session name unique to this test and process.
+pub fn session(name: &str) -> String {
+    format!("{name}-{}", std::process::id())
+}
+
+/// Waits for `child` to exit, at most `limit`; kills and reaps it and fails after that.
+pub fn wait_exit(child: &mut Child, limit: Duration, what: &str) -> ExitStatus {
+    let deadline = Instant::now() + limit;
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        if Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{what} did not exit within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Polls `f` every 10 ms until it gives `Some`, at most `limit`.
+pub fn poll<T>(limit: Duration, what: &str, mut f: impl FnMut() -> Option<T>) -> T {
+    let deadline = Instant::now() + limit;
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "timed out after {limit:?} waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// Polls `cond` every `step` until it holds or `timeout` passes; its last answer.
+pub fn eventually(timeout: Duration, step: Duration, mut cond: impl FnMut() -> bool) -> bool {
+    let end = Instant::now() + timeout;
+    while Instant::now() < end {
+        if cond() {
+            return true;
+        }
+        std::thread::sleep(step);
+    }
+    cond()
+}
+
+/// Waits until something accepts TCP connections on 127.0.0.1:`port`, at most 10 s.
+pub fn wait_listening(port: u16, what: &str) {
+    poll(Duration::from_secs(10), what, || {
+        std::net::TcpStream::connect(("127.0.0.1", port)).ok()
+    });
+}
+
+/// Reads a JSON summary file.
+pub fn json(path: &Path) -> serde_json::Value {
+    let text =
+        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("parsing {}: {e}", path.display()))
+}
