@@ -22,7 +22,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
@@ -35,43 +35,15 @@ use teleop_protocol::{keys, qos, Axes, CdrMessage, CommandMode, SessionName, Sla
 use teleop_site::zenoh::Wait;
 use teleop_site::{session, CommonArgs};
 
+// The deployment tests' helpers: binaries beside linkem, deploy/ files, free ports.
+#[path = "../tests/deploy_support/mod.rs"]
+mod deploy_support;
+use deploy_support::{bin, free_port, repo, wait_listening};
+
 /// Scenario seconds of each session run.
 const SESSION_S: &str = "4";
 /// Pings per ping/pong run (after 200 warm-up pings).
 const PINGS: u64 = 3000;
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap()
-        .to_path_buf()
-}
-
-fn bin(name: &str) -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_BIN_EXE_linkem")).with_file_name(name);
-    assert!(
-        p.is_file(),
-        "{}: cargo build --release --workspace first",
-        p.display()
-    );
-    p
-}
-
-fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-fn wait_listening(port: u16) {
-    let end = Instant::now() + Duration::from_secs(10);
-    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(Instant::now() < end, "nothing listens on {port}");
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
 
 fn stop(mut child: Child) {
     let _ = kill(Pid::from_raw(child.id() as i32), Signal::SIGINT);
@@ -141,7 +113,7 @@ fn wire(mode: Mode, dir: &Path, etc: &Path) -> Wiring {
         cmd.arg("--config").arg(etc.join("router-tls.json5"));
     }
     let router = spawn(&mut cmd, &dir.join("router.log"));
-    wait_listening(port);
+    wait_listening(port, &format!("something listening on {port}"));
     Wiring {
         router: Some(router),
         far: ["--connect".into(), ep.clone()],
@@ -168,7 +140,7 @@ fn session_run(mode: Mode, round: usize, out: &Path, etc: &Path) -> Value {
     if !mode.routed() {
         // The far end listens: wait for it (a client master would not retry forever).
         let port: u16 = w.near.rsplit(':').next().unwrap().parse().unwrap();
-        wait_listening(port);
+        wait_listening(port, &format!("something listening on {port}"));
     }
     let mut master = Command::new(bin("master-site"));
     master.args([
@@ -242,7 +214,7 @@ fn ping_pong(mode: Mode, round: usize, out: &Path, etc: &Path) -> Value {
     let pong = spawn(&mut pong, &dir.join("pong.log"));
     if !mode.routed() {
         let port: u16 = w.near.rsplit(':').next().unwrap().parse().unwrap();
-        wait_listening(port);
+        wait_listening(port, &format!("something listening on {port}"));
     }
     let mut args = CommonArgs::new(s);
     args.connect = vec![w.near.clone()];

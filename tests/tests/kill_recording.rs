@@ -103,20 +103,7 @@ fn sites_killed_mid_recording_leave_files_readable_to_a_second_before_the_kill()
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     scenario_file(&dir, 60.0);
     let mut slave = spawn_slave(&name, &[ep.as_str()], &dir, "slave", &[]);
-    let cache = cache_dir().display().to_string();
-    let mut master = spawn_master(
-        &name,
-        &[ep.as_str()],
-        &dir,
-        &[
-            "--preset",
-            "kappa1",
-            "--cache-dir",
-            &cache,
-            "--duration-s",
-            "inf",
-        ],
-    );
+    let mut master = spawn_endless_master(&name, &[ep.as_str()], &dir);
     poll(
         Duration::from_secs(60),
         "3 s engaged in the recording",

@@ -41,20 +41,7 @@ fn run_with_restart() -> (std::path::PathBuf, u64) {
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     scenario_file(&dir, 60.0);
     let mut first = spawn_slave(&name, &[ep.as_str()], &dir, "slave1", &[]);
-    let cache = cache_dir().display().to_string();
-    let mut master = spawn_master(
-        &name,
-        &[ep.as_str()],
-        &dir,
-        &[
-            "--preset",
-            "kappa1",
-            "--cache-dir",
-            &cache,
-            "--duration-s",
-            "inf",
-        ],
-    );
+    let mut master = spawn_endless_master(&name, &[ep.as_str()], &dir);
     poll(Duration::from_secs(60), "the master to engage", || {
         (engaged_after(&master_data(&dir)?, 0) >= 1000).then_some(())
     });

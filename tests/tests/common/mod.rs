@@ -27,6 +27,13 @@ use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 pub use master_site::report::{read_recording, MasterData, SlaveData};
+pub use procs::{free_port, free_udp_port, json, poll, session, wait_exit};
+pub use sites::scenario_file;
+
+#[path = "../../../testkit/procs.rs"]
+mod procs;
+#[path = "../../../testkit/sites.rs"]
+mod sites;
 
 /// The linkem binary cargo built for this package.
 pub fn linkem_bin() -> PathBuf {
@@ -39,14 +46,14 @@ pub fn flood_bin() -> PathBuf {
 }
 
 fn sibling(name: &str, package: &str) -> PathBuf {
-    let p = linkem_bin().with_file_name(name);
-    assert!(
-        p.is_file(),
-        "{} is missing: build it first (cargo build --release -p {package}, or run the tests \
-         with cargo test --workspace --release)",
-        p.display()
-    );
-    p
+    procs::sibling(
+        &linkem_bin(),
+        name,
+        &format!(
+            "build it first (cargo build --release -p {package}, or run the tests with cargo \
+             test --workspace --release)"
+        ),
+    )
 }
 
 /// master-site, next to linkem in the target directory.
@@ -68,12 +75,10 @@ pub fn serial() -> MutexGuard<'static, ()> {
 
 /// A fresh directory for one test's files.
 pub fn test_dir(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join("scenarios")
-        .join(format!("{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    procs::fresh_dir(
+        &Path::new(env!("CARGO_TARGET_TMPDIR")).join("scenarios"),
+        name,
+    )
 }
 
 /// Controller designs shared by the tests of the workspace (keyed by content, never stale;
@@ -82,58 +87,11 @@ pub fn cache_dir() -> PathBuf {
     Path::new(env!("CARGO_TARGET_TMPDIR")).join("controller-cache")
 }
 
-/// A free loopback TCP port.
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-/// A free loopback UDP port.
-pub fn free_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-/// A session name unique to this test and process.
-pub fn session(name: &str) -> String {
-    format!("{name}-{}", std::process::id())
-}
-
-/// Writes the demo's free-then-wall scenario with `duration_s` to `dir/scenario.toml`.
-pub fn scenario_file(dir: &Path, duration_s: f64) -> PathBuf {
-    let mut s = master_site::demo::scenario("free-then-wall").unwrap();
-    s.duration_s = duration_s;
-    let p = dir.join("scenario.toml");
-    std::fs::write(&p, toml::to_string(&s).unwrap()).unwrap();
-    p
-}
-
 /// Wall-clock time in ns: the clock the sites' recordings are stamped with (each site's
 /// clock is the wall time read at its start plus monotonic time since, see
 /// `teleop_site::clock`), so on one host the test and the sites share a time line.
 pub fn wall_ns() -> u64 {
     teleop_site::clock::unix_ns()
-}
-
-/// Waits for `child` to exit, at most `limit`; kills it and fails after that.
-pub fn wait_exit(child: &mut Child, limit: Duration, what: &str) -> ExitStatus {
-    let deadline = Instant::now() + limit;
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            panic!("{what} did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// SIGINT to `child` (a clean stop), then waits at most `limit`.
@@ -149,28 +107,6 @@ pub fn sigkill(child: &mut Child) -> u64 {
     child.kill().unwrap();
     child.wait().unwrap();
     t
-}
-
-/// Polls `f` every 10 ms until it gives `Some`, at most `limit`.
-pub fn poll<T>(limit: Duration, what: &str, mut f: impl FnMut() -> Option<T>) -> T {
-    let deadline = Instant::now() + limit;
-    loop {
-        if let Some(v) = f() {
-            return v;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "timed out after {limit:?} waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-/// Reads a JSON summary file.
-pub fn json(path: &Path) -> serde_json::Value {
-    let text =
-        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("parsing {}: {e}", path.display()))
 }
 
 /// The master's recording in `dir`, if it can be read yet.
@@ -201,20 +137,7 @@ pub fn spawn_slave(
     for l in listen {
         c.args(["--listen", l]);
     }
-    c.args(["--scenario", dir.join("scenario.toml").to_str().unwrap()])
-        .args([
-            "--record",
-            dir.join(format!("{stem}.mcap")).to_str().unwrap(),
-        ])
-        .args([
-            "--summary",
-            dir.join(format!("{stem}.json")).to_str().unwrap(),
-        ])
-        .args(extra)
-        .stdout(Stdio::null())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap()
+    sites::spawn_site(c, dir, stem, extra)
 }
 
 /// Starts `master-site run` connecting to `connect`, recording to `dir/master.mcap` and
@@ -225,14 +148,26 @@ pub fn spawn_master(session: &str, connect: &[&str], dir: &Path, extra: &[&str])
     for e in connect {
         c.args(["--connect", e]);
     }
-    c.args(["--scenario", dir.join("scenario.toml").to_str().unwrap()])
-        .args(["--record", dir.join("master.mcap").to_str().unwrap()])
-        .args(["--summary", dir.join("master.json").to_str().unwrap()])
-        .args(extra)
-        .stdout(Stdio::null())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap()
+    sites::spawn_site(c, dir, "master", extra)
+}
+
+/// [`spawn_master`] with the kappa1 design (cached in [`cache_dir`]) and no end
+/// (`--duration-s inf`): it runs until the test stops it.
+pub fn spawn_endless_master(session: &str, connect: &[&str], dir: &Path) -> Child {
+    let cache = cache_dir().display().to_string();
+    spawn_master(
+        session,
+        connect,
+        dir,
+        &[
+            "--preset",
+            "kappa1",
+            "--cache-dir",
+            &cache,
+            "--duration-s",
+            "inf",
+        ],
+    )
 }
 
 /// A running `linkem` process, with its control port.

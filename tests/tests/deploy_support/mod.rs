@@ -5,10 +5,17 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
+
+// Not all of them are used by every includer (benches/routed_rtt.rs uses a few).
+#[allow(unused_imports)]
+pub use procs::{free_port, json, poll, wait_exit, wait_listening};
+
+#[path = "../../../testkit/procs.rs"]
+mod procs;
 
 /// The workspace root.
 pub fn repo() -> PathBuf {
@@ -26,31 +33,17 @@ pub fn deploy(name: &str) -> PathBuf {
 /// A binary of the workspace (`master-site`, `slave-site`, `teleop-router`, `linkem`), in the
 /// target directory beside this package's `linkem` (`cargo test --workspace` builds them all).
 pub fn bin(name: &str) -> PathBuf {
-    let p = PathBuf::from(env!("CARGO_BIN_EXE_linkem")).with_file_name(name);
-    assert!(
-        p.is_file(),
-        "{} is missing: build the workspace first (cargo build --release --workspace, or run \
-         the tests with cargo test --workspace --release)",
-        p.display()
-    );
-    p
+    procs::sibling(
+        Path::new(env!("CARGO_BIN_EXE_linkem")),
+        name,
+        "build the workspace first (cargo build --release --workspace, or run the tests with \
+         cargo test --workspace --release)",
+    )
 }
 
 /// A fresh directory for one test's files.
 pub fn test_dir(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// A free loopback TCP port.
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
+    procs::fresh_dir(Path::new(env!("CARGO_TARGET_TMPDIR")), name)
 }
 
 /// Runs `deploy/gen-certs.sh DIR` and returns DIR.
@@ -88,56 +81,11 @@ impl Drop for Reaped {
     }
 }
 
-/// Waits for `child` to exit, at most `limit`; kills it and fails after that.
-pub fn wait_exit(child: &mut Child, limit: Duration, what: &str) -> ExitStatus {
-    let deadline = Instant::now() + limit;
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("{what} did not exit within {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-}
-
 /// SIGINT to `child` (a clean stop), then waits at most `limit`.
 pub fn interrupt(child: &mut Child, limit: Duration, what: &str) -> ExitStatus {
     let pid = Pid::from_raw(i32::try_from(child.id()).unwrap());
     let _ = kill(pid, Signal::SIGINT);
     wait_exit(child, limit, what)
-}
-
-/// Polls `f` every 10 ms until it gives `Some`, at most `limit`.
-pub fn poll<T>(limit: Duration, what: &str, mut f: impl FnMut() -> Option<T>) -> T {
-    let deadline = Instant::now() + limit;
-    loop {
-        if let Some(v) = f() {
-            return v;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "timed out after {limit:?} waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
-}
-
-/// Waits until something accepts TCP connections on 127.0.0.1:`port`.
-pub fn wait_listening(port: u16, what: &str) {
-    poll(Duration::from_secs(10), what, || {
-        std::net::TcpStream::connect(("127.0.0.1", port)).ok()
-    });
-}
-
-/// Reads a JSON summary file.
-pub fn json(path: &Path) -> serde_json::Value {
-    let text =
-        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
 }
 
 /// Wall-clock ns since the Unix epoch (the sites' recording clock reads as Unix time).
