@@ -5,20 +5,19 @@
 // A benchmark set-up that fails should stop the run.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
+use common::{care_problem, hamiltonian, random_matrix};
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use nalgebra::DMatrix;
 use rand::rngs::StdRng;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use teleop_synth::linalg::care::care;
 use teleop_synth::linalg::eig::{eigenvalues, real_schur};
 use teleop_synth::linalg::hammarling::lyap_chol;
 use teleop_synth::linalg::schur_reorder::stable_first;
 use teleop_synth::reduce::balred::balanced_truncation;
 use teleop_synth::Ss;
-
-fn random_matrix(rng: &mut StdRng, r: usize, c: usize) -> DMatrix<f64> {
-    DMatrix::from_fn(r, c, |_, _| rng.gen_range(-1.0..1.0))
-}
 
 /// A random stable A (rightmost eigenvalue at −0.2).
 fn random_stable(rng: &mut StdRng, n: usize) -> DMatrix<f64> {
@@ -29,27 +28,6 @@ fn random_stable(rng: &mut StdRng, n: usize) -> DMatrix<f64> {
         .map(|l| l.re)
         .fold(f64::NEG_INFINITY, f64::max);
     a - DMatrix::identity(n, n) * (shift + 0.2)
-}
-
-/// A CARE with random (unstable) A, B n×m, Q = CᵀC, R = I.
-fn care_problem(n: usize, m: usize, seed: u64) -> [DMatrix<f64>; 4] {
-    let mut rng = StdRng::seed_from_u64(seed);
-    let a = random_matrix(&mut rng, n, n) * 2.0;
-    let b = random_matrix(&mut rng, n, m);
-    let c = random_matrix(&mut rng, m, n);
-    [a, b, c.transpose() * &c, DMatrix::identity(m, m)]
-}
-
-/// The Hamiltonian of a CARE problem.
-fn hamiltonian([a, b, q, _]: &[DMatrix<f64>; 4]) -> DMatrix<f64> {
-    let n = a.nrows();
-    let mut h = DMatrix::zeros(2 * n, 2 * n);
-    h.view_mut((0, 0), (n, n)).copy_from(a);
-    h.view_mut((0, n), (n, n))
-        .copy_from(&(-(b * b.transpose())));
-    h.view_mut((n, 0), (n, n)).copy_from(&(-q));
-    h.view_mut((n, n), (n, n)).copy_from(&(-a.transpose()));
-    h
 }
 
 fn stable_system(n: usize, m: usize, p: usize, seed: u64) -> Ss {

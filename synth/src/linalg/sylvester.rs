@@ -83,7 +83,6 @@ pub(crate) fn solve_small(k: &mut [[f64; 4]; 4], b: &mut [f64; 4], dim: usize, s
 /// Solve the small Sylvester equation `s y + y r = f` for the `p × q` block `y` (`p, q ∈ {1, 2}`)
 /// through its Kronecker form `(I ⊗ s + rᵀ ⊗ I) vec y = vec f` (`dlasy2`). Returns `y` and whether
 /// a pivot had to be perturbed.
-#[allow(clippy::needless_range_loop)] // Kronecker indices read clearer than iterator chains
 pub(crate) fn solve_block(
     s: &Block,
     p: usize,
@@ -92,40 +91,20 @@ pub(crate) fn solve_block(
     f: &Block,
     smin: f64,
 ) -> (Block, bool) {
-    let mut k = [[0.0; 4]; 4];
-    let mut b = [0.0; 4];
-    for j in 0..q {
-        for i in 0..p {
-            let row = i + p * j;
-            b[row] = f[i][j];
-            for l in 0..q {
-                for kk in 0..p {
-                    let col = kk + p * l;
-                    let mut v = 0.0;
-                    if j == l {
-                        v += s[i][kk];
-                    }
-                    if i == kk {
-                        v += r[l][j];
-                    }
-                    k[row][col] = v;
-                }
-            }
+    solve_kronecker(p, q, f, smin, |i, kk, l, j| {
+        let mut v = 0.0;
+        if j == l {
+            v += s[i][kk];
         }
-    }
-    let perturbed = solve_small(&mut k, &mut b, p * q, smin);
-    let mut y = [[0.0; 2]; 2];
-    for j in 0..q {
-        for i in 0..p {
-            y[i][j] = b[i + p * j];
+        if i == kk {
+            v += r[l][j];
         }
-    }
-    (y, perturbed)
+        v
+    })
 }
 
 /// Solve the small Stein equation `s y r − y = f` for the `p × q` block `y` through
 /// `(rᵀ ⊗ s − I) vec y = vec f`.
-#[allow(clippy::needless_range_loop)] // Kronecker indices read clearer than iterator chains
 fn solve_block_stein(
     s: &Block,
     p: usize,
@@ -133,6 +112,22 @@ fn solve_block_stein(
     q: usize,
     f: &Block,
     smin: f64,
+) -> (Block, bool) {
+    solve_kronecker(p, q, f, smin, |i, kk, l, j| {
+        s[i][kk] * r[l][j] - if i == kk && j == l { 1.0 } else { 0.0 }
+    })
+}
+
+/// Solve `K vec y = vec f` for the `p × q` block `y`, where the Kronecker-form matrix `K` has
+/// entry `entry(i, kk, l, j)` at row `i + p·j`, column `kk + p·l` (column-major `vec`), with
+/// [`solve_small`]. Returns `y` and whether a pivot had to be perturbed.
+#[allow(clippy::needless_range_loop)] // Kronecker indices read clearer than iterator chains
+fn solve_kronecker(
+    p: usize,
+    q: usize,
+    f: &Block,
+    smin: f64,
+    entry: impl Fn(usize, usize, usize, usize) -> f64,
 ) -> (Block, bool) {
     let mut k = [[0.0; 4]; 4];
     let mut b = [0.0; 4];
@@ -142,8 +137,7 @@ fn solve_block_stein(
             b[row] = f[i][j];
             for l in 0..q {
                 for kk in 0..p {
-                    let col = kk + p * l;
-                    k[row][col] = s[i][kk] * r[l][j] - if row == col { 1.0 } else { 0.0 };
+                    k[row][kk + p * l] = entry(i, kk, l, j);
                 }
             }
         }
