@@ -98,6 +98,9 @@ pub struct LoopSummary {
     pub loop_period_error_us: Quantiles,
     /// Deadlines missed (see `teleop_site::ticker`).
     pub deadline_misses: u64,
+    /// Of those, the ones missed while the loop's thread was kept from running (the
+    /// machine's, not the loop's work; see `teleop_site::ticker`).
+    pub deadline_misses_not_running: u64,
     /// Times the loop engaged.
     pub engagements: u64,
     /// Times it left Engaged for a fault.
@@ -499,6 +502,7 @@ impl<'a> MasterLoop<'a> {
         self.summary.loop_period_us = self.period.quantiles().scaled(1e3);
         self.summary.loop_period_error_us = self.period_error.quantiles().scaled(1e3);
         self.summary.deadline_misses = ticker.missed();
+        self.summary.deadline_misses_not_running = ticker.missed_not_running();
         self.summary.engagements = self.supervisor.engagements();
         self.summary.faults = self.supervisor.faults();
         self.summary.peer_disappearances = self.io.peer.disappearances();
@@ -509,12 +513,13 @@ impl<'a> MasterLoop<'a> {
             FaultCode::None,
             format_args!(
                 "stopped ({}): ticks={} commands_sent={} states_received={} deadline_misses={} \
-                 divergence_trips={}",
+                 deadline_misses_not_running={} divergence_trips={}",
                 self.summary.stopped_by,
                 self.summary.ticks,
                 self.summary.commands_sent,
                 self.summary.states_received,
                 self.summary.deadline_misses,
+                self.summary.deadline_misses_not_running,
                 self.summary.divergence_trips
             ),
         );

@@ -61,6 +61,41 @@ pub struct CommonArgs {
     #[arg(long, value_name = "P", default_value_t = crate::realtime::DEFAULT_PRIORITY,
           value_parser = parse_rt_priority, allow_negative_numbers = true)]
     pub rt_priority: u8,
+
+    /// While the loop runs, idle CPUs must wake within this many µs: a PM QoS request on
+    /// /dev/cpu_dma_latency, as cyclictest makes. 0 keeps idle CPUs polling instead of halting,
+    /// which saves a loop woken on an idle CPU the time a halted CPU takes to resume
+    /// (milliseconds for a VM's vCPU), at the cost of CPUs that never rest: use it on a
+    /// dedicated host. Default `off` (ask nothing): on a VM with a CPU quota polling gets the
+    /// vCPUs throttled, which costs more than it saves. Needs root; without it the site warns
+    /// and runs on.
+    #[arg(
+        long,
+        value_name = "US|off",
+        default_value = "off",
+        allow_negative_numbers = true
+    )]
+    pub cpu_latency_us: CpuLatencyBound,
+}
+
+/// `--cpu-latency-us`: a bound in µs, or none (`off`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CpuLatencyBound(pub Option<u32>);
+
+impl std::str::FromStr for CpuLatencyBound {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        parse_cpu_latency(s)
+    }
+}
+
+impl std::fmt::Display for CpuLatencyBound {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(us) => write!(f, "{us}"),
+            None => f.write_str("off"),
+        }
+    }
 }
 
 impl CommonArgs {
@@ -76,6 +111,15 @@ impl CommonArgs {
             ts_s: 0.001,
             record: None,
             rt_priority: crate::realtime::DEFAULT_PRIORITY,
+            cpu_latency_us: CpuLatencyBound(None),
+        }
+    }
+
+    /// What the loop asks of the operating system (`--rt-priority`, `--cpu-latency-us`).
+    pub fn realtime(&self) -> crate::realtime::RtConfig {
+        crate::realtime::RtConfig {
+            priority: self.rt_priority,
+            cpu_latency_us: self.cpu_latency_us.0,
         }
     }
 
@@ -85,6 +129,8 @@ impl CommonArgs {
         check_ts(self.ts_s).map_err(|m| SiteError::config("--ts", m))?;
         parse_rt_priority(&self.rt_priority.to_string())
             .map_err(|m| SiteError::config("--rt-priority", m))?;
+        parse_cpu_latency(&self.cpu_latency_us.to_string())
+            .map_err(|m| SiteError::config("--cpu-latency-us", m))?;
         Ok(())
     }
 
@@ -122,6 +168,19 @@ fn parse_ts(s: &str) -> std::result::Result<f64, String> {
         .parse()
         .map_err(|_| format!("{s:?} is not a number of seconds"))?;
     check_ts(ts)
+}
+
+fn parse_cpu_latency(s: &str) -> std::result::Result<CpuLatencyBound, String> {
+    let s = s.trim();
+    if s.eq_ignore_ascii_case("off") {
+        return Ok(CpuLatencyBound(None));
+    }
+    match s.parse::<u32>() {
+        Ok(us) if i32::try_from(us).is_ok() => Ok(CpuLatencyBound(Some(us))),
+        _ => Err(format!(
+            "{s:?}: give a whole number of microseconds (0: idle CPUs poll) or `off`"
+        )),
+    }
 }
 
 fn parse_rt_priority(s: &str) -> std::result::Result<u8, String> {

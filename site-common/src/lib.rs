@@ -9,8 +9,10 @@
 //! - [`peer::PeerWatch`]: this site's liveliness token and a watch on the peer's;
 //! - [`clock`]: the site clock ([`clock::now_ns`]) and wall time;
 //! - [`exit`]: exit codes, Ctrl-C/SIGTERM handling, the error report of `main`;
+//! - [`logging::init_from_env`]: Zenoh's log on stderr when `RUST_LOG` is set;
 //! - [`ratelog::RateLimitedLog`]: at most one log line per interval and reason;
 //! - [`realtime::RtGuard`]: the loop thread at SCHED_FIFO while it runs (best effort);
+//! - [`cpu_latency`]: idle CPUs kept polling while the loop runs (PM QoS, best effort);
 //! - [`router`]: the `teleop-router` binary's Zenoh router (routed multi-site operation).
 //!
 //! The loops of both sites follow one rule: after start-up they never allocate, lock or block
@@ -19,10 +21,12 @@
 
 pub mod args;
 pub mod clock;
+pub mod cpu_latency;
 pub mod error;
 pub mod events;
 pub mod exit;
 pub mod histogram;
+pub mod logging;
 pub mod peer;
 pub mod qos;
 pub mod ratelog;
@@ -36,7 +40,7 @@ pub use args::CommonArgs;
 pub use error::{Result, SiteError};
 pub use exit::Shutdown;
 pub use peer::PeerWatch;
-pub use realtime::{RtGuard, Scheduling};
+pub use realtime::{RtConfig, RtGuard, Scheduling};
 pub use slot::LatestSlot;
 pub use ticker::{PeriodStats, Tick, Ticker};
 

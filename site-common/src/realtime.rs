@@ -1,4 +1,7 @@
-//! Real-time scheduling of a site's loop thread (SCHED_FIFO), best effort.
+//! Real-time setup of a site's loop, best effort: the loop thread at SCHED_FIFO, and a CPU
+//! latency request ([`crate::cpu_latency`]) that keeps idle CPUs from halting while it runs.
+//! The priority decides who runs when the loop wakes; the latency request, how soon an idle
+//! CPU can run it at all.
 //!
 //! On this 2-core machine, shared with compilers, an ordinary (SCHED_OTHER) thread waking from
 //! its timed sleep waits behind other runnable threads: the 1 kHz loop then misses deadlines and
@@ -18,6 +21,7 @@
 //! inherits its creator's policy), and [`RtGuard`] returns the thread to normal scheduling when
 //! the loop ends, so shutdown work (finishing the recording) runs at normal priority.
 
+use crate::cpu_latency::{self, CpuLatency, CpuLatencyRequest};
 use thread_priority::{
     set_thread_priority_and_policy, thread_native_id, NormalThreadSchedulePolicy,
     RealtimeThreadSchedulePolicy, ThreadPriority, ThreadPriorityValue, ThreadSchedulePolicy,
@@ -57,17 +61,42 @@ impl Scheduling {
     }
 }
 
-/// Holds the calling thread at SCHED_FIFO while alive (see the module documentation).
+/// What a site asks of the operating system for its loop (from `--rt-priority` and
+/// `--cpu-latency-us`, [`crate::CommonArgs::realtime`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RtConfig {
+    /// SCHED_FIFO priority of the loop thread; 0 leaves it at normal scheduling.
+    pub priority: u8,
+    /// PM QoS CPU latency bound held while the loop runs, µs ([`crate::cpu_latency`]);
+    /// `None` asks for none.
+    pub cpu_latency_us: Option<u32>,
+}
+
+impl RtConfig {
+    /// Nothing asked: normal scheduling, the system's idle states.
+    pub const NONE: Self = Self {
+        priority: 0,
+        cpu_latency_us: None,
+    };
+}
+
+/// Holds the calling thread at SCHED_FIFO, and the CPU latency request, while alive (see the
+/// module documentation).
 #[derive(Debug)]
 pub struct RtGuard {
     scheduling: Scheduling,
+    cpu_latency: CpuLatency,
+    _latency_request: Option<CpuLatencyRequest>,
 }
 
 impl RtGuard {
-    /// Moves the calling thread to SCHED_FIFO at `priority` (0: leave it as it is). A refusal
-    /// is not an error: it is reported in [`RtGuard::scheduling`] and once on stderr, naming
-    /// `site` and what would grant the permission.
-    pub fn enter(site: &str, priority: u8) -> Self {
+    /// Moves the calling thread to SCHED_FIFO at `config.priority` (0: leave it as it is) and
+    /// makes the CPU latency request. A refusal of either is not an error: it is reported in
+    /// [`RtGuard::scheduling`] / [`RtGuard::cpu_latency`] and once on stderr, naming `site`
+    /// and what would grant the permission.
+    pub fn enter(site: &str, config: RtConfig) -> Self {
+        let priority = config.priority;
+        let (cpu_latency, latency_request) = cpu_latency::request(site, config.cpu_latency_us);
         let scheduling = match promote_current_thread(priority) {
             Ok(()) if priority == 0 => Scheduling::Normal,
             Ok(()) => Scheduling::Fifo { priority },
@@ -81,12 +110,21 @@ impl RtGuard {
                 Scheduling::Refused { priority, reason }
             }
         };
-        Self { scheduling }
+        Self {
+            scheduling,
+            cpu_latency,
+            _latency_request: latency_request,
+        }
     }
 
     /// How the thread is scheduled.
     pub fn scheduling(&self) -> &Scheduling {
         &self.scheduling
+    }
+
+    /// What became of the CPU latency request.
+    pub fn cpu_latency(&self) -> &CpuLatency {
+        &self.cpu_latency
     }
 }
 

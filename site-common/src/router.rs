@@ -115,6 +115,7 @@ pub fn run(args: &RouterArgs, shutdown: &Shutdown) -> Result<()> {
     let config = config(args)?;
     let listen = config.get_json("listen/endpoints").unwrap_or_default();
     let connect = config.get_json("connect/endpoints").unwrap_or_default();
+    crate::logging::init_from_env();
     let z = zenoh::open(config).wait().map_err(|e| {
         session::listen_failure(&args.listen).unwrap_or_else(|| {
             SiteError::zenoh(

@@ -132,6 +132,7 @@ pub fn config(args: &CommonArgs) -> Result<Config> {
 /// Opens the site's Zenoh session. Errors name the flag of a bad value, or the listen endpoint
 /// that could not be bound and why.
 pub fn open(args: &CommonArgs) -> Result<Session> {
+    crate::logging::init_from_env();
     let config = config(args)?;
     zenoh::open(config).wait().map_err(|e| {
         listen_failure(&args.listen).unwrap_or_else(|| {

@@ -12,6 +12,15 @@
 //! Waking up late from a sleep is not a miss; it shows in [`Tick::woke_late_by`] and in the
 //! period statistics.
 //!
+//! **Whose miss.** A miss is counted as one *while not running* when the loop's thread was kept
+//! from executing for at least half a period in the tick that overran: it woke that late
+//! from its sleep, or its work took that much longer in wall time than in the thread's own CPU
+//! time (`CLOCK_THREAD_CPUTIME_ID`, which leaves out time the CPU spent elsewhere — with a
+//! hypervisor's steal-time accounting, also time the vCPU did not run at all). Such a miss is
+//! the machine's — the hypervisor, interrupts, a higher-priority thread — not the loop's own
+//! work; the rest are overruns of the work itself. Reading the thread clock costs one
+//! non-blocking system call per tick.
+//!
 //! The period statistics are a [`Histogram`] with 1 µs bins over `0..max(10·period, 50 ms)`
 //! (allocated once in [`Ticker::new`]; `wait` allocates nothing), plus the exact maximum; a
 //! quantile beyond the range reports the maximum.
@@ -61,6 +70,9 @@ pub struct PeriodStats {
     pub missed: u64,
     /// Deadlines skipped (missed and never ticked).
     pub skipped: u64,
+    /// Of `missed`, those missed while the thread was kept from running (see the module
+    /// documentation).
+    pub missed_not_running: u64,
 }
 
 /// Absolute-deadline periodic timer. See the module documentation.
@@ -71,10 +83,23 @@ pub struct Ticker {
     start: Instant,
     next_index: u64,
     last_woke: Option<Instant>,
+    /// How late the last tick woke, and the thread's CPU clock then.
+    last_late: Duration,
+    cpu_at_wake: Duration,
     periods: Histogram,
     ticks: u64,
     missed: u64,
     skipped: u64,
+    missed_not_running: u64,
+}
+
+/// The calling thread's CPU time.
+fn thread_cpu_time() -> Duration {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+    Duration::new(
+        u64::try_from(t.tv_sec).unwrap_or(0),
+        u32::try_from(t.tv_nsec).unwrap_or(0),
+    )
 }
 
 /// Default spin margin: a quarter period, at most 200 µs.
@@ -109,10 +134,13 @@ impl Ticker {
             start: Instant::now(),
             next_index: 0,
             last_woke: None,
+            last_late: Duration::ZERO,
+            cpu_at_wake: Duration::ZERO,
             periods: Histogram::new(bins),
             ticks: 0,
             missed: 0,
             skipped: 0,
+            missed_not_running: 0,
         }
     }
 
@@ -157,6 +185,9 @@ impl Ticker {
             self.skipped += behind;
             index += behind;
             deadline = self.deadline_of(index);
+            if self.kept_from_running(entered) >= self.period / 2 {
+                self.missed_not_running += missed;
+            }
         } else {
             self.sleep_until(deadline);
         }
@@ -164,13 +195,27 @@ impl Ticker {
         self.next_index = index + 1;
         self.missed += missed;
         self.record(woke_at);
+        let woke_late_by = woke_at.saturating_duration_since(deadline);
+        self.last_late = woke_late_by;
+        self.cpu_at_wake = thread_cpu_time();
         Tick {
             index,
             deadline,
             woke_at,
-            woke_late_by: woke_at.saturating_duration_since(deadline),
+            woke_late_by,
             missed,
         }
+    }
+
+    /// How long the thread did not run in the tick that ends at `entered`: how late it woke,
+    /// plus its work's wall time beyond its CPU time.
+    fn kept_from_running(&self, entered: Instant) -> Duration {
+        let Some(woke) = self.last_woke else {
+            return Duration::ZERO;
+        };
+        let wall = entered.saturating_duration_since(woke);
+        let cpu = thread_cpu_time().saturating_sub(self.cpu_at_wake);
+        self.last_late + wall.saturating_sub(cpu)
     }
 
     /// The first tick after `new` or `restart`: the grid starts now.
@@ -179,6 +224,8 @@ impl Ticker {
         self.start = now;
         self.next_index = 1;
         self.record(now);
+        self.last_late = Duration::ZERO;
+        self.cpu_at_wake = thread_cpu_time();
         Tick {
             index: 0,
             deadline: now,
@@ -214,6 +261,12 @@ impl Ticker {
         self.missed
     }
 
+    /// Of [`Ticker::missed`], those missed while the thread was kept from running (see the
+    /// module documentation).
+    pub fn missed_not_running(&self) -> u64 {
+        self.missed_not_running
+    }
+
     /// Ticks returned so far.
     pub fn ticks(&self) -> u64 {
         self.ticks
@@ -235,6 +288,7 @@ impl Ticker {
             ticks: self.ticks,
             missed: self.missed,
             skipped: self.skipped,
+            missed_not_running: self.missed_not_running,
         }
     }
 

@@ -30,6 +30,26 @@ fn defaults_match_the_plan() {
     assert_eq!(a.rt_priority, teleop_site::realtime::DEFAULT_PRIORITY);
     a.validate().unwrap();
     assert_eq!(parse(&["--rt-priority", "0"]).unwrap().rt_priority, 0);
+    assert_eq!(a.cpu_latency_us.0, None, "no latency request by default");
+    assert_eq!(
+        parse(&["--cpu-latency-us", "0"]).unwrap().cpu_latency_us.0,
+        Some(0)
+    );
+    assert_eq!(
+        parse(&["--cpu-latency-us", "off"])
+            .unwrap()
+            .cpu_latency_us
+            .0,
+        None
+    );
+    assert_eq!(
+        parse(&["--cpu-latency-us", "50"]).unwrap().cpu_latency_us.0,
+        Some(50)
+    );
+    for bad in ["-1", "1.5", "soon", "3000000000"] {
+        let e = parse(&["--cpu-latency-us", bad]).unwrap_err();
+        assert!(e.contains("--cpu-latency-us"), "{bad}: {e}");
+    }
     let b = parse(&[
         "--session",
         "lab-2",

@@ -2,7 +2,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-use teleop_site::realtime::{RtGuard, Scheduling};
+use teleop_site::realtime::{RtConfig, RtGuard, Scheduling};
 
 /// The calling thread's policy and priority, read back from the kernel (not from our own
 /// bookkeeping): field 41 of /proc/thread-self/stat is the policy (1 = SCHED_FIFO), 40 the
@@ -25,7 +25,7 @@ fn is_root() -> bool {
 
 #[test]
 fn priority_zero_leaves_the_thread_alone() {
-    let g = RtGuard::enter("test", 0);
+    let g = RtGuard::enter("test", RtConfig::NONE);
     assert_eq!(g.scheduling(), &Scheduling::Normal);
     assert_eq!(kernel_policy().0, 0);
 }
@@ -33,7 +33,13 @@ fn priority_zero_leaves_the_thread_alone() {
 #[test]
 fn fifo_while_held_and_normal_after() {
     std::thread::spawn(|| {
-        let g = RtGuard::enter("test", 7);
+        let g = RtGuard::enter(
+            "test",
+            RtConfig {
+                priority: 7,
+                cpu_latency_us: None,
+            },
+        );
         match g.scheduling() {
             Scheduling::Fifo { priority } => {
                 assert_eq!(*priority, 7);

@@ -97,3 +97,37 @@ fn period_statistics_centre_on_the_nominal_period() {
     // The median period is the nominal one to within scheduler noise.
     assert!((s.p50_us - 1000.0).abs() <= 50.0, "{s:?}");
 }
+
+#[test]
+fn a_miss_while_the_thread_did_not_run_is_told_from_an_overrun_of_its_work() {
+    let period = Duration::from_millis(20);
+    // Not running: the tick's "work" is a sleep of 2.5 periods — wall time with no CPU time,
+    // as when a hypervisor or a higher-priority thread holds the CPU.
+    let mut t = Ticker::new(period);
+    t.wait();
+    std::thread::sleep(period * 5 / 2);
+    let b = t.wait();
+    assert!(b.missed >= 2, "{b:?}");
+    assert_eq!(t.missed_not_running(), t.missed(), "{:?}", t.stats());
+    assert_eq!(t.stats().missed_not_running, t.missed());
+
+    // Running: the same overrun spent computing. Only a stall of half a period (10 ms) inside
+    // it could count it as not running; that is the machine, so such an attempt is repeated.
+    let mut counted = u64::MAX;
+    for _ in 0..3 {
+        let mut t = Ticker::new(period);
+        t.wait();
+        busy_for(period * 5 / 2);
+        let b = t.wait();
+        assert!(b.missed >= 2, "{b:?}");
+        counted = t.missed_not_running();
+        if counted == 0 {
+            break;
+        }
+        eprintln!("a stall during the busy tick: {:?}", t.stats());
+    }
+    assert_eq!(
+        counted, 0,
+        "an overrun of the loop's own work counted as the machine's"
+    );
+}

@@ -15,6 +15,7 @@ use anyhow::Context as _;
 use teleop_protocol::{
     EventKind, FaultCode, Recorder, RecorderConfig, RecordingMetadata, SiteName, Topic,
 };
+use teleop_site::cpu_latency::CpuLatency;
 use teleop_site::events::{EventLogger, EventSink};
 use teleop_site::histogram::Histogram;
 use teleop_site::qos::TopicPublisher;
@@ -162,8 +163,9 @@ impl Site {
             format_args!("started: idle, waiting for an engage command"),
         );
         // Every helper thread exists by now (they must not inherit the real-time policy).
-        let rt = RtGuard::enter("slave-site", common.rt_priority);
+        let rt = RtGuard::enter("slave-site", common.realtime());
         stats.scheduling = rt.scheduling().clone();
+        stats.cpu_latency = rt.cpu_latency().clone();
         let mut ticker = Ticker::new(common.period());
         let started = Instant::now();
         let ended_by = loop {
@@ -254,6 +256,7 @@ impl Site {
             peer_disappearances: self.peer.disappearances(),
             final_mode: mode_name(safety.mode()),
             scheduling: stats.scheduling,
+            cpu_latency: stats.cpu_latency,
         };
         drop(self.peer);
         drop(self.state_pub);
@@ -276,6 +279,7 @@ struct LoopStats {
     put: Histogram,
     work: Histogram,
     scheduling: Scheduling,
+    cpu_latency: CpuLatency,
 }
 
 impl LoopStats {
@@ -287,6 +291,7 @@ impl LoopStats {
             put: Histogram::new(range_us),
             work: Histogram::new(range_us),
             scheduling: Scheduling::Normal,
+            cpu_latency: CpuLatency::NotRequested,
         }
     }
 }

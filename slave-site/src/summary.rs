@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 
 use serde::Serialize;
+use teleop_site::cpu_latency::CpuLatency;
 use teleop_site::histogram::Quantiles;
 use teleop_site::{PeriodStats, Scheduling};
 
@@ -55,6 +56,8 @@ pub struct Summary {
     pub final_mode: &'static str,
     /// How the loop thread was scheduled (`--rt-priority`).
     pub scheduling: Scheduling,
+    /// The CPU latency request held while the loop ran (`--cpu-latency-us`).
+    pub cpu_latency: CpuLatency,
 }
 
 /// The recorder's counts.

@@ -17,7 +17,7 @@
 mod deploy_support;
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
@@ -85,6 +85,45 @@ fn two_hosts(out: &Path, session: &str, args: &[&str]) -> serde_json::Value {
 /// Scenario seconds each run lasts after engaging.
 const DURATION_S: f64 = 2.0;
 
+/// A stall of either site longer than this (ms) spoils a run: it is the host, not the path
+/// under test (the sites' watchdogs are 50 ms). As in the loopback scenarios
+/// (`common/pair.rs`), such a run is repeated, saying so, up to `ATTEMPTS` runs.
+const STALL_LIMIT_MS: f64 = 20.0;
+const ATTEMPTS: usize = 3;
+
+/// The longer of the two sites' longest loop periods, less a period, ms.
+fn stall_ms(m: &serde_json::Value, s: &serde_json::Value) -> f64 {
+    let max_ms = |v: &serde_json::Value| v["loop_period_us"]["max"].as_f64().unwrap_or(0.0) * 1e-3;
+    max_ms(m).max(max_ms(s)) - 1.0
+}
+
+/// One run of two-hosts.sh: the sites' summaries, its output directory and session name.
+struct Run {
+    m: serde_json::Value,
+    s: serde_json::Value,
+    out: PathBuf,
+    session: String,
+}
+
+/// `two_hosts` into `dir/run-N` as session `session-N` until a run no stall spoiled (or
+/// `ATTEMPTS` runs); returns the last.
+fn two_hosts_unstalled(dir: &Path, session: &str, args: &[&str]) -> Run {
+    for attempt in 1..=ATTEMPTS {
+        let out = dir.join(format!("run-{attempt}"));
+        let session = format!("{session}-{attempt}");
+        let m = two_hosts(&out, &session, args);
+        let s = json(&out.join("slave.json"));
+        let stall = stall_ms(&m, &s);
+        if stall <= STALL_LIMIT_MS || attempt == ATTEMPTS {
+            return Run { m, s, out, session };
+        }
+        eprintln!(
+            "{session}: a site stalled {stall:.0} ms: the host, not the path; running it again"
+        );
+    }
+    unreachable!("the last attempt returns")
+}
+
 /// The session engaged once and commands and states flowed for the whole scenario (at 1 kHz,
 /// at least 90 % of `DURATION_S` worth each way: the ticks before the engage carry nothing);
 /// the round trip's median lies between twice the one-way delay and that plus `slack_ms`.
@@ -116,16 +155,14 @@ fn direct_session_across_namespaces_with_delay() {
         return;
     }
     let dir = test_dir("two-hosts-direct");
-    let out = dir.join("run");
     let name = format!("two-hosts-direct-{}", std::process::id());
-    let m = two_hosts(
-        &out,
+    let run = two_hosts_unstalled(
+        &dir,
         &name,
         &["--delay-ms", "5", "--duration-s", &DURATION_S.to_string()],
     );
-    let s = json(&out.join("slave.json"));
     // Slack: the slave's dwell (up to one 1 ms tick) and the stacks, on a loaded machine.
-    assert_flowed(&m, &s, 5.0, 4.0);
+    assert_flowed(&run.m, &run.s, 5.0, 4.0);
 }
 
 #[test]
@@ -135,11 +172,10 @@ fn routed_tls_session_across_namespaces() {
     }
     let dir = test_dir("two-hosts-routed-tls");
     let certs = gen_certs(&dir.join("certs"));
-    let out = dir.join("run");
     let name = format!("two-hosts-routed-{}", std::process::id());
     let certs = certs.to_str().unwrap();
-    let m = two_hosts(
-        &out,
+    let run = two_hosts_unstalled(
+        &dir,
         &name,
         &[
             "--router",
@@ -151,12 +187,11 @@ fn routed_tls_session_across_namespaces() {
             "2",
         ],
     );
-    let s = json(&out.join("slave.json"));
-    assert_flowed(&m, &s, 2.0, 4.0);
+    assert_flowed(&run.m, &run.s, 2.0, 4.0);
     // Both sites reached the router (their liveliness tokens passed its access control).
-    let router = std::fs::read_to_string(out.join("router.log")).unwrap();
+    let router = std::fs::read_to_string(run.out.join("router.log")).unwrap();
     for site in ["master", "slave"] {
-        let line = format!("site {site} of session {name} present");
+        let line = format!("site {site} of session {} present", run.session);
         assert!(
             router.contains(&line),
             "router log lacks {line:?}:\n{router}"

@@ -4,14 +4,20 @@
 //!
 //! 1. The networked loop (H∞ kappa1, free-then-wall, both sites on loopback) at 1 kHz with
 //!    recording on, at 1 kHz with recording off (both sites), and at 4 kHz with recording on,
-//!    all with both loops at SCHED_FIFO (the default `--rt-priority`); then 1 kHz recorded at
-//!    normal scheduling (`--rt-priority 0`), to show what the real-time priority buys:
+//!    all with the sites' default real-time setup (SCHED_FIFO `--rt-priority 10`, no CPU
+//!    latency request); then 1 kHz recorded with idle CPUs polling (`--cpu-latency-us 0`), and
+//!    at normal scheduling (`--rt-priority 0`), to show what each does:
 //!    loop period p50/p99/max, |period − Ts| p99, deadline misses, round-trip time.
 //! 2. A plain Zenoh ping/pong over the same configuration and transport (TCP loopback, the
 //!    control QoS profile, a payload the size of a one-axis `SlaveCommand`), paced at 1 kHz,
 //!    against the loop's round trip less the slave's dwell (command receipt to the state
 //!    echoing it, from the slave's recording) — the dwell waits for the slave's tick and is
-//!    no transport cost.
+//!    no transport cost. The pinger spins while it waits (the named baseline); a second
+//!    ping/pong blocks on a channel instead, as Zenoh's `z_ping` does, so that its CPU may
+//!    idle between the legs like the sites' — on a VM whose idle vCPUs halt, that wake-up is
+//!    most of the difference.
+//! 3. The machine's floor (`bench_floor`): the hypervisor's steal time during every run, and two
+//!    idle loops on the sites' ticker at the sites' priority for as long as a loop run.
 //!
 //! Prints a JSON object of the numbers on stdout.
 
@@ -25,8 +31,9 @@ use clap::Args;
 use serde_json::json;
 use teleop_protocol::{keys, qos, Axes, CdrMessage, CommandMode, SessionName, SlaveCommand};
 use teleop_site::zenoh::Wait;
-use teleop_site::{session, CommonArgs, Shutdown};
+use teleop_site::{session, CommonArgs, RtConfig, Shutdown};
 
+use super::bench_floor;
 use crate::controller::ControllerKind;
 use crate::demo::children::{free_port, Running};
 use crate::demo::pair::{run_pair, PairConfig};
@@ -78,8 +85,18 @@ pub fn pong(args: &PongArgs) -> Result<()> {
     Ok(())
 }
 
-/// Plain ping/pong: `n` pings paced at 1 kHz, each waiting (spinning) for its pong; RTT µs.
-fn ping_pong(n: usize) -> Result<Vec<f64>> {
+/// How the pinger waits for its pong.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum PingWait {
+    /// Spinning on the CPU: the named baseline (its CPU never idles while it waits).
+    Spin,
+    /// Blocked on a channel the subscriber's callback sends to, as Zenoh's own `z_ping` does:
+    /// its CPU may idle while it waits, as the sites' do between ticks.
+    Block,
+}
+
+/// Plain ping/pong: `n` pings paced at 1 kHz, each waiting for its pong as `wait` says; RTT µs.
+fn ping_pong(n: usize, wait: PingWait) -> Result<Vec<f64>> {
     let session = SessionName::new(&format!("bench-pp-{}", std::process::id()))?;
     let port = free_port()?;
     let exe = std::env::current_exe()?;
@@ -96,12 +113,14 @@ fn ping_pong(n: usize) -> Result<Vec<f64>> {
     let z = session::open(&common)?;
     let last = Arc::new(AtomicU64::new(0));
     let seen = Arc::clone(&last);
+    let (pong_tx, pong_rx) = std::sync::mpsc::sync_channel::<u64>(64);
     let _sub = z
         .declare_subscriber(keys::bench_pong(&session))
         .callback(move |sample| {
             let b = sample.payload().to_bytes();
             if let Ok(cmd) = SlaveCommand::decode(&b) {
                 seen.store(cmd.seq, Ordering::Release);
+                let _ = pong_tx.try_send(cmd.seq);
             }
         })
         .wait()
@@ -132,8 +151,21 @@ fn ping_pong(n: usize) -> Result<Vec<f64>> {
             .wait()
             .map_err(|e| anyhow::anyhow!("ping: {e}"))?;
         let deadline = t0 + Duration::from_millis(100);
-        while last.load(Ordering::Acquire) < seq && Instant::now() < deadline {
-            std::hint::spin_loop();
+        match wait {
+            PingWait::Spin => {
+                while last.load(Ordering::Acquire) < seq && Instant::now() < deadline {
+                    std::hint::spin_loop();
+                }
+            }
+            PingWait::Block => {
+                while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+                    match pong_rx.recv_timeout(left) {
+                        Ok(s) if s >= seq => break,
+                        Ok(_) => {}
+                        Err(_) => break,
+                    }
+                }
+            }
         }
         if last.load(Ordering::Acquire) >= seq && k >= warmup as u64 {
             rtts.push(t0.elapsed().as_secs_f64() * 1e6);
@@ -153,7 +185,7 @@ fn loop_run(
     name: &str,
     ts_s: f64,
     record: bool,
-    rt_priority: u8,
+    realtime: RtConfig,
     shutdown: &Shutdown,
 ) -> Result<serde_json::Value> {
     eprintln!("bench: loop {name} ({} s)…", args.seconds);
@@ -169,20 +201,23 @@ fn loop_run(
         preset: ("kappa1".into(), 0),
         record,
         quiet: true,
-        rt_priority,
+        realtime,
     };
-    let r = run_pair(&c, shutdown)?;
+    let (r, steal_ms) = bench_floor::with_steal(|| run_pair(&c, shutdown))?;
     let m = &r.master.run;
     let mut v = json!({
         "ts_us": ts_s * 1e6,
         "recording": record,
-        "rt_priority": rt_priority,
+        "rt_priority": realtime.priority,
+        "cpu_latency_us": realtime.cpu_latency_us,
         "ticks": m.ticks,
         "loop_period_us": m.loop_period_us,
         "loop_period_error_us": m.loop_period_error_us,
         "deadline_misses": m.deadline_misses,
         "deadline_miss_fraction": m.deadline_misses as f64 / m.ticks.max(1) as f64,
+        "deadline_misses_not_running": m.deadline_misses_not_running,
         "rtt_ms": m.rtt_ms,
+        "steal_ms": steal_ms,
     });
     if let (Some(mm), Some(sm)) = (&r.master_mcap, &r.slave_mcap) {
         let (rep, _) =
@@ -198,14 +233,30 @@ pub fn main(args: &BenchArgs) -> Result<()> {
     let shutdown = Shutdown::install()?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let rt = teleop_site::realtime::DEFAULT_PRIORITY;
+    // The sites' defaults: SCHED_FIFO 10, no CPU latency request.
+    let rt = CommonArgs::new(SessionName::new("bench")?).realtime();
     let on_1k = loop_run(args, "1khz-rec", 1e-3, true, rt, &shutdown)?;
     let off_1k = loop_run(args, "1khz-norec", 1e-3, false, rt, &shutdown)?;
     let on_4k = loop_run(args, "4khz-rec", 2.5e-4, true, rt, &shutdown)?;
-    // The same 1 kHz recorded run at normal scheduling: what SCHED_FIFO buys, side by side.
-    let nort_1k = loop_run(args, "1khz-rec-nort", 1e-3, true, 0, &shutdown)?;
+    // The same 1 kHz recorded run with idle CPUs polling (`--cpu-latency-us 0`), then with
+    // nothing asked (normal scheduling): what each does, side by side.
+    let polling = RtConfig {
+        cpu_latency_us: Some(0),
+        ..rt
+    };
+    let poll_1k = loop_run(args, "1khz-rec-poll", 1e-3, true, polling, &shutdown)?;
+    let nort_1k = loop_run(args, "1khz-rec-nort", 1e-3, true, RtConfig::NONE, &shutdown)?;
+    // What the machine allows a loop with no work at all, at the same priority.
+    let (mut floor, floor_steal) =
+        bench_floor::with_steal(|| bench_floor::floor_run(args.seconds, 1e-3, rt))?;
+    floor["steal_ms"] = json!(floor_steal);
     eprintln!("bench: plain Zenoh ping/pong ({} pings)…", args.pings);
-    let pp = exact_quantiles(&ping_pong(args.pings)?);
+    let pp = exact_quantiles(&ping_pong(args.pings, PingWait::Spin)?);
+    eprintln!(
+        "bench: plain Zenoh ping/pong, blocking wait ({} pings)…",
+        args.pings
+    );
+    let pp_block = exact_quantiles(&ping_pong(args.pings, PingWait::Block)?);
     let p = |v: &serde_json::Value, k: &str, q: &str| v[k][q].as_f64().unwrap_or(f64::NAN);
     let transport_p50_us = p(&on_1k, "transport_rtt_ms", "p50") * 1e3;
     let loop_p50_us = p(&on_1k, "rtt_ms", "p50") * 1e3;
@@ -213,10 +264,14 @@ pub fn main(args: &BenchArgs) -> Result<()> {
         "loop_1khz_recording": on_1k,
         "loop_1khz_no_recording": off_1k,
         "loop_4khz_recording": on_4k,
+        "loop_1khz_recording_idle_polling": poll_1k,
         "loop_1khz_recording_normal_priority": nort_1k,
+        "floor_1khz_idle_loops": floor,
         "ping_pong_us": pp,
+        "ping_pong_blocking_us": pp_block,
         "ratios": {
             "transport_rtt_p50_over_ping_pong_p50": transport_p50_us / pp.p50,
+            "transport_rtt_p50_over_ping_pong_blocking_p50": transport_p50_us / pp_block.p50,
             "loop_rtt_p50_over_ping_pong_p50": loop_p50_us / pp.p50,
             "period_p99_recording_on_over_off": p(&on_1k, "loop_period_us", "p99") / p(&off_1k, "loop_period_us", "p99"),
             "jitter_p99_recording_on_over_off": p(&on_1k, "loop_period_error_us", "p99") / p(&off_1k, "loop_period_error_us", "p99"),

@@ -12,7 +12,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use teleop_site::{Shutdown, SiteError};
+use teleop_site::args::CpuLatencyBound;
+use teleop_site::{RtConfig, Shutdown, SiteError};
 
 use crate::controller::ControllerKind;
 use crate::demo::pair::{run_pair, PairConfig};
@@ -52,6 +53,11 @@ pub struct DemoArgs {
           value_parser = clap::value_parser!(u8).range(0..=i64::from(teleop_site::realtime::MAX_PRIORITY)))]
     pub rt_priority: u8,
 
+    /// Both sites hold idle CPUs to this wake-up bound while they loop, µs, or `off` (see
+    /// `run --help`).
+    #[arg(long, value_name = "US|off", default_value = "off")]
+    pub cpu_latency_us: CpuLatencyBound,
+
     /// No status line once a second.
     #[arg(long)]
     pub quiet: bool,
@@ -88,7 +94,10 @@ pub fn main(args: &DemoArgs) -> Result<()> {
         preset: (preset.to_owned(), pade),
         record: true,
         quiet: args.quiet,
-        rt_priority: args.rt_priority,
+        realtime: RtConfig {
+            priority: args.rt_priority,
+            cpu_latency_us: args.cpu_latency_us.0,
+        },
     };
     eprintln!(
         "demo: {} s of {} with {:?}, {} ms one-way delay, output in {}",

@@ -1,6 +1,7 @@
 //! One file per subcommand.
 
 pub mod bench;
+mod bench_floor;
 pub mod demo;
 pub mod report;
 pub mod run;

@@ -17,6 +17,7 @@ use teleop_protocol::controller_file::ControllerFile;
 use teleop_protocol::recorder::{Recorder, RecorderConfig, RecorderStats, RecordingMetadata};
 
 use teleop_protocol::{SiteName, Topic};
+use teleop_site::cpu_latency::CpuLatency;
 use teleop_site::events::{EventLogger, EventSink};
 use teleop_site::qos::TopicPublisher;
 use teleop_site::zenoh::Wait;
@@ -152,6 +153,8 @@ pub struct RunSummary {
     pub recorder: Option<RecorderCounts>,
     /// How the loop thread was scheduled (`--rt-priority`).
     pub scheduling: Scheduling,
+    /// The CPU latency request held while the loop ran (`--cpu-latency-us`).
+    pub cpu_latency: CpuLatency,
 }
 
 /// Recorder counts, for the summary.
@@ -395,10 +398,11 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
     let printer =
         (!args.quiet).then(|| StatusPrinter::start(Arc::clone(&status), Duration::from_secs(1)));
     // Every helper thread exists by now (they must not inherit the real-time policy).
-    let rt = RtGuard::enter("master-site", args.common.rt_priority);
+    let rt = RtGuard::enter("master-site", args.common.realtime());
     let result = MasterLoop::new(cfg, &mut io, &mut device, &mut bank, handle, events, status)
         .and_then(|l| l.run(shutdown));
     let scheduling = rt.scheduling().clone();
+    let cpu_latency = rt.cpu_latency().clone();
     drop(rt);
     drop(printer);
     // Undeclare (the slave sees the token go) before finishing the file, whatever happened.
@@ -415,6 +419,7 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
         run,
         recorder: rec_stats.map(RecorderCounts::from),
         scheduling,
+        cpu_latency,
     })
 }
 

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use teleop_site::Shutdown;
+use teleop_site::args::CpuLatencyBound;
+use teleop_site::{RtConfig, Shutdown};
 
 use super::children::{free_port, sibling_binary, Running};
 use crate::cmd::run::{execute, RunSummary};
@@ -37,8 +38,8 @@ pub struct PairConfig {
     pub record: bool,
     /// No status lines.
     pub quiet: bool,
-    /// SCHED_FIFO priority of both loops (`--rt-priority`; 0: normal scheduling).
-    pub rt_priority: u8,
+    /// What both loops ask of the operating system (`--rt-priority`, `--cpu-latency-us`).
+    pub realtime: RtConfig,
 }
 
 /// What a run gave.
@@ -118,7 +119,9 @@ fn master_argv(
         s("--ts"),
         s(c.ts_s),
         s("--rt-priority"),
-        s(c.rt_priority),
+        s(c.realtime.priority),
+        s("--cpu-latency-us"),
+        s(CpuLatencyBound(c.realtime.cpu_latency_us)),
         s("--scenario"),
         s(scenario.display()),
         s("--duration-s"),
@@ -178,7 +181,9 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
         s("--ts"),
         s(c.ts_s),
         s("--rt-priority"),
-        s(c.rt_priority),
+        s(c.realtime.priority),
+        s("--cpu-latency-us"),
+        s(CpuLatencyBound(c.realtime.cpu_latency_us)),
         s("--scenario"),
         s(scenario_path.display()),
     ];

@@ -68,6 +68,10 @@ pub struct Report {
     pub deadline_misses: u64,
     /// Where `deadline_misses` came from: `loop` (its closing event) or `tick gaps`.
     pub deadline_misses_source: String,
+    /// Of the misses, those while the loop's thread was kept from running — the machine's,
+    /// not the loop's work (`teleop_site::ticker`); from the loop's closing event, `None` in
+    /// recordings without it.
+    pub deadline_misses_not_running: Option<u64>,
     /// Commands in the master's recording.
     pub commands_sent: u64,
     /// Slave states in the master's recording.
@@ -336,6 +340,11 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
         loop_period_us: Spread::of(&periods_us),
         deadline_misses,
         deadline_misses_source: source,
+        deadline_misses_not_running: m
+            .events
+            .iter()
+            .rev()
+            .find_map(|e| reason_field(e.msg.reason.as_str(), "deadline_misses_not_running")),
         commands_sent: m.commands.len() as u64,
         states_received: m.states.len() as u64,
         rejected_messages: master_rejected + slave_rejected,
@@ -378,8 +387,9 @@ mod tests {
 
     #[test]
     fn reason_fields_parse() {
-        let r = "stopped: ticks=5000 deadline_misses=3, rtt";
+        let r = "stopped: ticks=5000 deadline_misses=3, rtt deadline_misses_not_running=2";
         assert_eq!(reason_field(r, "deadline_misses"), Some(3));
+        assert_eq!(reason_field(r, "deadline_misses_not_running"), Some(2));
         assert_eq!(reason_field(r, "ticks"), Some(5000));
         assert_eq!(reason_field(r, "rtt"), None);
     }
