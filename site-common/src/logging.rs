@@ -25,6 +25,8 @@ pub fn init_from_env() {
                 let _ = tracing_subscriber::fmt()
                     .with_env_filter(filter)
                     .with_writer(std::io::stderr)
+                    // Colours only on a terminal, not into a journal or a log file.
+                    .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
                     .with_thread_names(true)
                     .try_init();
             }

@@ -158,7 +158,7 @@ pub fn run(args: &RouterArgs, shutdown: &Shutdown) -> Result<()> {
 pub fn main() -> std::process::ExitCode {
     let args = RouterArgs::parse();
     crate::exit::main(|| {
-        zenoh::try_init_log_from_env();
+        crate::logging::init_from_env();
         let shutdown = Shutdown::install()?;
         run(&args, &shutdown).map_err(anyhow::Error::from)
     })

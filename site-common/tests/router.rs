@@ -127,3 +127,51 @@ fn bad_flags_and_configs_exit_2_naming_them() {
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("must be \"router\""), "{stderr}");
 }
+
+/// `RUST_LOG` turns Zenoh's own log on, on stderr (stdout is for the programs' JSON), and an
+/// invalid filter is a warning, not a failure.
+#[test]
+fn rust_log_shows_zenohs_log_on_stderr_only() {
+    for (filter, expect_log) in [("zenoh=info", true), ("zenoh=[bad", false)] {
+        let port = free_port();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let mut router = Command::new(BIN)
+            .args(["--listen", &endpoint, "--quiet"])
+            .env("RUST_LOG", filter)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        assert!(eventually(Duration::from_secs(10), || {
+            std::net::TcpStream::connect(("127.0.0.1", port)).is_ok()
+        }));
+        let pid = rustix::process::Pid::from_child(&router);
+        rustix::process::kill_process(pid, rustix::process::Signal::INT).unwrap();
+        let status = wait_exit(&mut router, Duration::from_secs(10), "teleop-router");
+        assert!(status.success(), "{filter}: {status}");
+        let (mut out, mut err) = (String::new(), String::new());
+        router
+            .stdout
+            .take()
+            .unwrap()
+            .read_to_string(&mut out)
+            .unwrap();
+        router
+            .stderr
+            .take()
+            .unwrap()
+            .read_to_string(&mut err)
+            .unwrap();
+        assert!(out.is_empty(), "{filter}: stdout got {out:?}");
+        if expect_log {
+            // Zenoh logs the endpoint it can be reached at, at info level, from its runtime.
+            assert!(
+                err.contains("zenoh::net::runtime") && err.contains(&endpoint),
+                "{filter}: no Zenoh log on stderr:\n{err}"
+            );
+        } else {
+            assert!(err.contains("is not a valid filter"), "{filter}:\n{err}");
+            assert!(!err.contains("zenoh::net::runtime"), "{filter}:\n{err}");
+        }
+    }
+}
