@@ -27,8 +27,21 @@ fn spec(count: usize, interval_ms: u64) -> ProbeSpec {
     }
 }
 
-#[test]
-fn udp_added_delay_is_accurate_at_20_ms() {
+/// A run in which linkem's own releaser (SCHED_FIFO) woke this late measured the host, not the
+/// emulator: the whole VM stops now and then for milliseconds (BENCHMARKS.md, the machine's
+/// floor). Such a run is repeated, saying so, up to `ATTEMPTS`; the last is judged as it is.
+const HOST_STALL_US: f64 = 5_000.0;
+const ATTEMPTS: usize = 3;
+
+/// The measured added delay: its median and the 99th percentile of |error|, ms, and how late
+/// the releaser was at worst, µs.
+struct Measured {
+    median_ms: f64,
+    p99_error_ms: f64,
+    release_late_max_us: f64,
+}
+
+fn measure_once() -> Measured {
     let echo = UdpEcho::start(DEFAULT_PRIORITY).unwrap();
     let direct = probe_udp(echo.addr(), spec(400, 1)).unwrap();
     let direct_ms = direct.one_way_ms(&echo.take_arrivals());
@@ -46,8 +59,7 @@ fn udp_added_delay_is_accurate_at_20_ms() {
             .unwrap(),
     )
     .unwrap();
-    // 8 s of traffic: the machine's own stalls (the whole VM not running for tens of ms now
-    // and then) then weigh less than 1 % of the samples.
+    // 8 s of traffic: the machine's own short stalls then weigh less than 1 % of the samples.
     let count = 4000;
     let run = probe_udp(link.listen().addr, spec(count, 2)).unwrap();
     let one_way_ms = run.one_way_ms(&echo.take_arrivals());
@@ -69,9 +81,35 @@ fn udp_added_delay_is_accurate_at_20_ms() {
         stats.a_to_b.release_late_max_us,
         stats.a_to_b.release_late_over_500us
     );
+    Measured {
+        median_ms: median,
+        p99_error_ms: p99,
+        release_late_max_us: stats.a_to_b.release_late_max_us,
+    }
+}
+
+#[test]
+fn udp_added_delay_is_accurate_at_20_ms() {
+    let mut m = measure_once();
+    for attempt in 2..=ATTEMPTS {
+        if m.release_late_max_us <= HOST_STALL_US {
+            break;
+        }
+        eprintln!(
+            "linkem's releaser woke {:.1} ms late: the host stalled, not the emulator; \
+             measuring again (attempt {attempt} of {ATTEMPTS})",
+            m.release_late_max_us * 1e-3
+        );
+        m = measure_once();
+    }
     assert!(
-        (median - DELAY_MS).abs() < BOUND_MS,
-        "median added delay {median} ms"
+        (m.median_ms - DELAY_MS).abs() < BOUND_MS,
+        "median added delay {} ms",
+        m.median_ms
     );
-    assert!(p99 < BOUND_MS, "p99 |error| {p99} ms");
+    assert!(
+        m.p99_error_ms < BOUND_MS,
+        "p99 |error| {} ms",
+        m.p99_error_ms
+    );
 }
