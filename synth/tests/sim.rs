@@ -82,3 +82,42 @@ fn divergence_is_detected() {
     let t = tr.diverged_at_s.expect("diverged");
     assert!(t < 30.0 && tr.len() < 30000);
 }
+
+/// The force scale of a run in which f_ma answers f_e exactly (×25) but 30 samples late, and the
+/// slave bounces (contact on and off): the impulse ratio finds 25 whatever the lag, where a
+/// same-instant comparison does not (the trace ends after the last answer).
+#[test]
+fn force_scale_is_the_impulse_ratio_and_survives_delay_and_bouncing() {
+    use teleop_synth::sim::Trace;
+    let (lag, n_f, n) = (30usize, 25.0, 2000usize);
+    let mut tr = Trace::with_capacity(n);
+    for i in 0..n {
+        // Contact from sample 500 to 1700, bouncing: 40 samples on, 40 off.
+        let f_e = if (500..1700).contains(&i) && (i / 40) % 2 == 0 {
+            -0.5 - 0.001 * (i % 40) as f64
+        } else {
+            0.0
+        };
+        tr.f_e_n.push(f_e);
+    }
+    tr.f_ma_n = (0..n)
+        .map(|i| i.checked_sub(lag).map_or(0.0, |j| n_f * tr.f_e_n[j]))
+        .collect();
+    let scale = tr.force_scale_achieved(0.05).unwrap();
+    assert!((scale - n_f).abs() < 1e-9, "impulse ratio {scale}");
+    // What a same-instant slope would have said: nothing like n_f.
+    let (num, den) = tr
+        .f_ma_n
+        .iter()
+        .zip(&tr.f_e_n)
+        .filter(|(_, fe)| fe.abs() > 0.05)
+        .fold((0.0, 0.0), |(a, b), (fma, fe)| (a + fma * fe, b + fe * fe));
+    assert!(
+        (num / den - n_f).abs() > 5.0,
+        "same-instant slope {}",
+        num / den
+    );
+    // No contact, no scale.
+    tr.f_e_n.iter_mut().for_each(|f| *f = 0.0);
+    assert_eq!(tr.force_scale_achieved(0.05), None);
+}

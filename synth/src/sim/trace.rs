@@ -87,18 +87,22 @@ impl Trace {
         rms(self.x_m_m.iter().zip(&self.x_s_m).map(|(m, s)| m - n_p * s))
     }
 
-    /// Least-squares slope of `f_ma` against `f_e` over the samples in contact (|f_e| above
-    /// `min_contact_n`): the force scaling achieved (the design asks for n_f). `None` when the
-    /// slave never touched anything.
+    /// The force scaling achieved (the design asks f_ma = n_f·f_e): Σ f_ma / Σ f_e from the
+    /// first sample in contact (|f_e| above `min_contact_n`) to the end — the ratio of the
+    /// impulses the operator feels and the environment exerts. `None` when the slave never
+    /// touched anything (or the impulse is zero).
+    ///
+    /// Not a same-instant comparison: f_ma answers f_e one measurement delay later, and under
+    /// delay the slave may bounce on the wall, so samples in contact and their answers do not
+    /// line up (a least-squares slope of same-instant samples, used before, reported 0.18 for a
+    /// design that scales by 14 — the `soft1` design for 30 ms, in the sim at 30 ms). The
+    /// impulses from first contact to the end agree whatever the lag, up to what f_e did in the
+    /// last lag before the end.
     pub fn force_scale_achieved(&self, min_contact_n: f64) -> Option<f64> {
-        let (mut num, mut den) = (0.0, 0.0);
-        for (fma, fe) in self.f_ma_n.iter().zip(&self.f_e_n) {
-            if fe.abs() > min_contact_n {
-                num += fma * fe;
-                den += fe * fe;
-            }
-        }
-        (den > 0.0).then_some(num / den)
+        let first = self.f_e_n.iter().position(|f| f.abs() > min_contact_n)?;
+        let f_e: f64 = self.f_e_n[first..].iter().sum();
+        let f_ma: f64 = self.f_ma_n.get(first..)?.iter().sum();
+        (f_e != 0.0 && f_e.is_finite() && f_ma.is_finite()).then_some(f_ma / f_e)
     }
 
     /// Write the trace as CSV with a header row.
