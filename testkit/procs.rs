@@ -101,6 +101,47 @@ pub fn eventually(timeout: Duration, step: Duration, mut cond: impl FnMut() -> b
     cond()
 }
 
+/// Runs of a cross-process test, in all, when host stalls spoil them ([`repeat_unstalled`]).
+pub const STALL_ATTEMPTS: usize = 3;
+
+/// A stall of a site longer than this (ms) makes a run of the two sites say nothing about the
+/// link or the controller: the loops run at 1 kHz, their longest periods are 2–9 ms on the
+/// shared 2-core machine, and the sites' safety timeouts are 50 ms.
+pub const SITE_STALL_LIMIT_MS: f64 = 20.0;
+
+/// Runs `run(attempt)` (attempt 1, 2, …) until a run's `stall` (how long the host held the
+/// processes, in the caller's unit) is at most `limit`, or [`STALL_ATTEMPTS`] runs; says so on
+/// stderr for each run it repeats and when every run stalled. Returns the last run, for the
+/// test to judge as it is: a stall on this shared VM says nothing about the system under test,
+/// so a spoiled run is repeated rather than any bound loosened.
+pub fn repeat_unstalled<T>(
+    what: &str,
+    limit: f64,
+    mut run: impl FnMut(usize) -> T,
+    stall: impl Fn(&T) -> f64,
+) -> T {
+    let mut attempt = 1;
+    loop {
+        let r = run(attempt);
+        let s = stall(&r);
+        if s <= limit {
+            return r;
+        }
+        if attempt == STALL_ATTEMPTS {
+            eprintln!(
+                "{what}: the host stalled ({s:.1} against a limit of {limit}) in every attempt"
+            );
+            return r;
+        }
+        eprintln!(
+            "{what}: the host stalled ({s:.1} against a limit of {limit}), not the system under \
+             test; running it again (attempt {} of {STALL_ATTEMPTS})",
+            attempt + 1
+        );
+        attempt += 1;
+    }
+}
+
 /// Waits until something accepts TCP connections on 127.0.0.1:`port`, at most 10 s.
 pub fn wait_listening(port: u16, what: &str) {
     poll(Duration::from_secs(10), what, || {

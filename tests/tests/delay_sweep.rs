@@ -47,20 +47,12 @@ fn assert_stable(run: &PairRun, delay_ms: f64) {
         "{delay_ms} ms (longest stall of a process {:.0} ms)",
         common::pair::host_stall_ms(run)
     );
-    assert!(
-        run.master_status.success(),
-        "{what}: master exit {:?}",
-        run.master_status
-    );
+    common::pair::assert_no_faults(run, &what);
     assert_eq!(
         run.master["stopped_by"], "duration",
         "{what}: {}",
         run.master
     );
-    assert_eq!(run.report.master_faults, 0, "{what}: {}", run.master);
-    assert_eq!(run.report.watchdog_trips, 0, "{what}");
-    assert_eq!(run.report.divergence_trips, 0, "{what}");
-    assert_eq!(run.slave["safe_entries"], 0, "{what}: {}", run.slave);
     // Engaged once, from the first engage to the end.
     assert_eq!(run.master["engagements"], 1, "{what}: {}", run.master);
 }

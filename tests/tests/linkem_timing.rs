@@ -13,6 +13,9 @@ use teleop_tests::linkem::probe::{probe_udp, quantile, ProbeSpec, UdpEcho};
 use teleop_tests::linkem::realtime::DEFAULT_PRIORITY;
 use teleop_tests::linkem::{Linkem, RawConfig};
 
+#[path = "../../testkit/procs.rs"]
+mod procs;
+
 const DELAY_MS: f64 = 20.0;
 /// Bound on the median's offset and on the 99th percentile of the absolute error.
 const BOUND_MS: f64 = 0.5;
@@ -29,9 +32,8 @@ fn spec(count: usize, interval_ms: u64) -> ProbeSpec {
 
 /// A run in which linkem's own releaser (SCHED_FIFO) woke this late measured the host, not the
 /// emulator: the whole VM stops now and then for milliseconds (BENCHMARKS.md, the machine's
-/// floor). Such a run is repeated, saying so, up to `ATTEMPTS`; the last is judged as it is.
+/// floor). Such a run is repeated (`procs::repeat_unstalled`); the last is judged as it is.
 const HOST_STALL_US: f64 = 5_000.0;
-const ATTEMPTS: usize = 3;
 
 /// The measured added delay: its median and the 99th percentile of |error|, ms, and how late
 /// the releaser was at worst, µs.
@@ -90,18 +92,12 @@ fn measure_once() -> Measured {
 
 #[test]
 fn udp_added_delay_is_accurate_at_20_ms() {
-    let mut m = measure_once();
-    for attempt in 2..=ATTEMPTS {
-        if m.release_late_max_us <= HOST_STALL_US {
-            break;
-        }
-        eprintln!(
-            "linkem's releaser woke {:.1} ms late: the host stalled, not the emulator; \
-             measuring again (attempt {attempt} of {ATTEMPTS})",
-            m.release_late_max_us * 1e-3
-        );
-        m = measure_once();
-    }
+    let m = procs::repeat_unstalled(
+        "linkem timing (the releaser's lateness, µs)",
+        HOST_STALL_US,
+        |_| measure_once(),
+        |m| m.release_late_max_us,
+    );
     assert!(
         (m.median_ms - DELAY_MS).abs() < BOUND_MS,
         "median added delay {} ms",

@@ -34,7 +34,7 @@ mod common;
 
 use std::cell::Cell;
 
-use common::pair::{run_pair, Law, Link, PairRun, PairSpec};
+use common::pair::{assert_no_faults, run_pair, Law, Link, PairRun, PairSpec};
 use common::*;
 use teleop_protocol::{MasterMode, SlaveMode};
 
@@ -95,15 +95,7 @@ fn tracking_rms_from(r: &PairRun, from: u64) -> f64 {
 }
 
 fn assert_stable(r: &PairRun, what: &str) {
-    assert!(
-        r.master_status.success(),
-        "{what}: master exit {:?}",
-        r.master_status
-    );
-    assert_eq!(r.report.master_faults, 0, "{what}: {}", r.master);
-    assert_eq!(r.report.watchdog_trips, 0, "{what}");
-    assert_eq!(r.report.divergence_trips, 0, "{what}");
-    assert_eq!(r.slave["safe_entries"], 0, "{what}: {}", r.slave);
+    assert_no_faults(r, what);
     assert!(r.s.states.iter().all(|s| s.msg.mode != SlaveMode::Safe));
     let x_m = max_abs(r.m.ticks.iter().map(|t| t.msg.x_m.as_slice()[0]));
     // The hand's reference spans 4 cm; the master moves at most 9 mm with these devices.

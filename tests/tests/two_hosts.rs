@@ -85,12 +85,6 @@ fn two_hosts(out: &Path, session: &str, args: &[&str]) -> serde_json::Value {
 /// Scenario seconds each run lasts after engaging.
 const DURATION_S: f64 = 2.0;
 
-/// A stall of either site longer than this (ms) spoils a run: it is the host, not the path
-/// under test (the sites' watchdogs are 50 ms). As in the loopback scenarios
-/// (`common/pair.rs`), such a run is repeated, saying so, up to `ATTEMPTS` runs.
-const STALL_LIMIT_MS: f64 = 20.0;
-const ATTEMPTS: usize = 3;
-
 /// The longer of the two sites' longest loop periods, less a period, ms.
 fn stall_ms(m: &serde_json::Value, s: &serde_json::Value) -> f64 {
     let max_ms = |v: &serde_json::Value| v["loop_period_us"]["max"].as_f64().unwrap_or(0.0) * 1e-3;
@@ -105,23 +99,22 @@ struct Run {
     session: String,
 }
 
-/// `two_hosts` into `dir/run-N` as session `session-N` until a run no stall spoiled (or
-/// `ATTEMPTS` runs); returns the last.
+/// `two_hosts` into `dir/run-N` as session `session-N`; a run in which a site stalled beyond
+/// `SITE_STALL_LIMIT_MS` (the host, not the path under test: the sites' watchdogs are 50 ms)
+/// is repeated, as in the loopback scenarios (`repeat_unstalled`). Returns the last.
 fn two_hosts_unstalled(dir: &Path, session: &str, args: &[&str]) -> Run {
-    for attempt in 1..=ATTEMPTS {
-        let out = dir.join(format!("run-{attempt}"));
-        let session = format!("{session}-{attempt}");
-        let m = two_hosts(&out, &session, args);
-        let s = json(&out.join("slave.json"));
-        let stall = stall_ms(&m, &s);
-        if stall <= STALL_LIMIT_MS || attempt == ATTEMPTS {
-            return Run { m, s, out, session };
-        }
-        eprintln!(
-            "{session}: a site stalled {stall:.0} ms: the host, not the path; running it again"
-        );
-    }
-    unreachable!("the last attempt returns")
+    repeat_unstalled(
+        &format!("{session} (a site's stall, ms)"),
+        SITE_STALL_LIMIT_MS,
+        |attempt| {
+            let out = dir.join(format!("run-{attempt}"));
+            let session = format!("{session}-{attempt}");
+            let m = two_hosts(&out, &session, args);
+            let s = json(&out.join("slave.json"));
+            Run { m, s, out, session }
+        },
+        |r| stall_ms(&r.m, &r.s),
+    )
 }
 
 /// The session engaged once and commands and states flowed for the whole scenario (at 1 kHz,

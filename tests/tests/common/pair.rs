@@ -212,11 +212,6 @@ pub struct PairRun {
     pub link_stats: Option<serde_json::Value>,
 }
 
-/// A stall of any process longer than this (ms) makes a run say nothing about the link or
-/// the controller: the loops run at 1 kHz, their longest periods are 2–9 ms on the shared
-/// 2-core machine, and the sites' safety timeouts are 50 ms.
-pub const STALL_LIMIT_MS: f64 = 20.0;
-
 /// The longest stall of the sites, ms: the master's longest loop period, the slave's longest
 /// gap between two states it sent, less a period. (linkem's own lateness is not counted: it
 /// runs SCHED_FIFO, and during an outage it holds data on purpose.)
@@ -231,33 +226,31 @@ pub fn host_stall_ms(run: &PairRun) -> f64 {
     master.max(slave) - 1.0
 }
 
-/// Attempts at a run that no stall spoiled.
-const ATTEMPTS: usize = 3;
+/// The run ended without a fault on either side: the master exited 0 with no fault, watchdog
+/// trip or divergence trip in its report, and the slave never entered safe mode. `what` names
+/// the run in the messages.
+pub fn assert_no_faults(run: &PairRun, what: &str) {
+    assert!(
+        run.master_status.success(),
+        "{what}: master exit {:?}",
+        run.master_status
+    );
+    assert_eq!(run.report.master_faults, 0, "{what}: {}", run.master);
+    assert_eq!(run.report.watchdog_trips, 0, "{what}");
+    assert_eq!(run.report.divergence_trips, 0, "{what}");
+    assert_eq!(run.slave["safe_entries"], 0, "{what}: {}", run.slave);
+}
 
-/// Runs `spec`; `during` runs once the master has started. When a site stalled beyond
-/// [`STALL_LIMIT_MS`] (a loaded host, not the system under test) the run is repeated, saying
-/// so, up to [`ATTEMPTS`] runs; the last is returned as it is, for the test to judge.
+/// Runs `spec`; `during` runs once the master has started. A run in which a site stalled
+/// beyond [`procs::SITE_STALL_LIMIT_MS`] (a loaded host, not the system under test) is
+/// repeated ([`procs::repeat_unstalled`]); the last is returned as it is, for the test to judge.
 pub fn run_pair(spec: &PairSpec, during: impl Fn(&Live<'_>)) -> PairRun {
-    let mut attempt = 1;
-    loop {
-        let run = run_once(spec, &during);
-        let stall = host_stall_ms(&run);
-        if stall <= STALL_LIMIT_MS || attempt == ATTEMPTS {
-            if stall > STALL_LIMIT_MS {
-                eprintln!(
-                    "{}: a site stalled {stall:.0} ms in every attempt",
-                    spec.name
-                );
-            }
-            return run;
-        }
-        eprintln!(
-            "{}: a site stalled {stall:.0} ms (the master's longest period {} µs): the host, \
-             not the link; running it again",
-            spec.name, run.master["loop_period_us"]["max"]
-        );
-        attempt += 1;
-    }
+    super::procs::repeat_unstalled(
+        &format!("{} (a site's stall, ms)", spec.name),
+        super::procs::SITE_STALL_LIMIT_MS,
+        |_| run_once(spec, &during),
+        host_stall_ms,
+    )
 }
 
 fn run_once(spec: &PairSpec, during: &dyn Fn(&Live<'_>)) -> PairRun {

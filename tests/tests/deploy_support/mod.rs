@@ -12,7 +12,9 @@ use nix::unistd::Pid;
 
 // Not all of them are used by every includer (benches/routed_rtt.rs uses a few).
 #[allow(unused_imports)]
-pub use procs::{free_port, json, poll, wait_exit, wait_listening};
+pub use procs::{
+    free_port, json, poll, repeat_unstalled, wait_exit, wait_listening, SITE_STALL_LIMIT_MS,
+};
 
 #[path = "../../../testkit/procs.rs"]
 mod procs;
