@@ -9,19 +9,21 @@ use common::*;
 
 #[test]
 fn commands_and_states_flow_and_recordings_hold_95_percent() {
-    let dir = test_dir("flow");
-    let (name, port) = (session("flow"), free_port());
-    scenario_file(&dir, 2.0);
-    let mut slave = spawn_slave(&name, port, &dir, &[]);
-    let mut master = spawn_master(
-        &name,
-        port,
-        &dir,
-        &["--controller-kind", "pd", "--duration-s", "2"],
-    );
-    let status = wait_exit(&mut master, Duration::from_secs(20), "master-site run");
-    assert!(status.success(), "master-site run failed: {status}");
-    assert!(interrupt(&mut slave, Duration::from_secs(5), "slave-site").success());
+    // A run the host stalled (a fault on a 50 ms timeout) is repeated, not excused.
+    let ((), dir) = run_unstalled("flow", |dir| {
+        let (name, port) = (session("flow"), free_port());
+        scenario_file(dir, 2.0);
+        let mut slave = spawn_slave(&name, port, dir, &[]);
+        let mut master = spawn_master(
+            &name,
+            port,
+            dir,
+            &["--controller-kind", "pd", "--duration-s", "2"],
+        );
+        let status = wait_exit(&mut master, Duration::from_secs(20), "master-site run");
+        assert!(status.success(), "master-site run failed: {status}");
+        assert!(interrupt(&mut slave, Duration::from_secs(5), "slave-site").success());
+    });
 
     let m_sum = json(&dir.join("master.json"));
     let s_sum = json(&dir.join("slave.json"));

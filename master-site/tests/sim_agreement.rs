@@ -33,33 +33,36 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
     (s / n).sqrt()
 }
 
-/// Runs both sites for 4 s of scenario with kappa1; returns the master's recording.
+/// Runs both sites for 4 s of scenario with kappa1; returns the master's recording. A run in
+/// which the host held a site beyond `SITE_STALL_LIMIT_MS` is repeated (a CI run's 35 ms VM
+/// stall let the master's state go stale: a fault that says nothing about the loop).
 fn networked_run() -> MasterData {
-    let dir = test_dir("sim-agreement");
-    let (name, port) = (session("simagree"), free_port());
-    scenario_file(&dir, 4.0);
     let cache = cache_dir();
-    let mut slave = spawn_slave(&name, port, &dir, &[]);
-    let mut master = spawn_master(
-        &name,
-        port,
-        &dir,
-        &[
-            "--preset",
-            "kappa1",
-            "--cache-dir",
-            cache.to_str().unwrap(),
-            "--rate-limit-n-per-s",
-            "1e12",
-        ],
-    );
-    assert!(wait_exit(&mut master, Duration::from_secs(30), "master-site run").success());
-    assert!(interrupt(&mut slave, Duration::from_secs(5), "slave-site").success());
+    let ((), dir) = run_unstalled("sim-agreement", |dir| {
+        let (name, port) = (session("simagree"), free_port());
+        scenario_file(dir, 4.0);
+        let mut slave = spawn_slave(&name, port, dir, &[]);
+        let mut master = spawn_master(
+            &name,
+            port,
+            dir,
+            &[
+                "--preset",
+                "kappa1",
+                "--cache-dir",
+                cache.to_str().unwrap(),
+                "--rate-limit-n-per-s",
+                "1e12",
+            ],
+        );
+        assert!(wait_exit(&mut master, Duration::from_secs(30), "master-site run").success());
+        assert!(interrupt(&mut slave, Duration::from_secs(5), "slave-site").success());
+    });
     let summary = json(&dir.join("master.json"));
     assert_eq!(
         summary["faults"].as_u64(),
         Some(0),
-        "the run had a fault (a stalled machine?): {summary}"
+        "the run had a fault: {summary}"
     );
 
     MasterData::from_recording(&read_recording(&dir.join("master.mcap")).unwrap())

@@ -14,7 +14,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 pub use master_site::report::{read_recording, MasterData, SlaveData};
-pub use procs::{free_port, json, poll, session, wait_exit};
+pub use procs::{free_port, json, poll, session, wait_exit, SITE_STALL_LIMIT_MS};
 pub use sites::scenario_file;
 
 #[path = "../../../testkit/procs.rs"]
@@ -75,4 +75,34 @@ pub fn interrupt(child: &mut Child, limit: Duration, what: &str) -> std::process
         rustix::process::Signal::INT,
     );
     wait_exit(child, limit, what)
+}
+
+/// How long the host held either site beyond one period in the run whose summaries are in
+/// `dir` (`master.json`, `slave.json`), ms: the longer of the two loops' longest periods, less
+/// the 1 ms period. A summary that is missing counts as no stall (the test then fails on it).
+pub fn site_stall_ms(dir: &Path) -> f64 {
+    let read = |name: &str| {
+        std::fs::read_to_string(dir.join(name))
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+    };
+    let master = read("master.json").and_then(|v| v["loop_period_us"]["max"].as_f64());
+    let slave = read("slave.json").and_then(|v| v["loop_period_us"]["max_us"].as_f64());
+    master.unwrap_or(0.0).max(slave.unwrap_or(0.0)) * 1e-3 - 1.0
+}
+
+/// Runs a pair of sites with `run(dir)` in a fresh directory per attempt, repeating a run in
+/// which the host held a site longer than [`SITE_STALL_LIMIT_MS`] (the shared VM, not the
+/// system under test; see `testkit/procs.rs`), up to three runs. Returns the last run's value
+/// and directory, for the test to judge as it is.
+pub fn run_unstalled<T>(name: &str, mut run: impl FnMut(&Path) -> T) -> (T, PathBuf) {
+    procs::repeat_unstalled(
+        &format!("{name} (a site's stall, ms)"),
+        SITE_STALL_LIMIT_MS,
+        |attempt| {
+            let dir = test_dir(&format!("{name}-{attempt}"));
+            (run(&dir), dir)
+        },
+        |(_, dir)| site_stall_ms(dir),
+    )
 }
