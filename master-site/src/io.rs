@@ -13,6 +13,7 @@ use teleop_protocol::{
     CdrMessage, EventKind, FaultCode, ProtocolError, SessionName, SiteName, SlaveState, Topic,
 };
 use teleop_site::events::EventSink;
+use teleop_site::playout::{PlayoutFeed, Sample};
 use teleop_site::qos::{subscribe, TopicPublisher};
 use teleop_site::zenoh::pubsub::Subscriber;
 use teleop_site::zenoh::Session;
@@ -100,6 +101,7 @@ struct StateSink {
     session: SessionName,
     axes: usize,
     slot: Arc<LatestSlot<Received>>,
+    feed: Option<PlayoutFeed<Received>>,
     counters: Arc<StateCounters>,
     recorder: Option<RecorderHandle>,
     events: EventSink,
@@ -137,7 +139,16 @@ impl StateSink {
         let recv_ns = clock::now_ns();
         match self.check(bytes) {
             Ok(state) => {
-                self.slot.store(Received { state, recv_ns });
+                let received = Received { state, recv_ns };
+                self.slot.store(received);
+                if let Some(feed) = &self.feed {
+                    feed.push(Sample {
+                        seq: state.seq,
+                        sent_ns: state.slave_time_ns,
+                        arrival_ns: recv_ns,
+                        value: received,
+                    });
+                }
                 self.counters.accepted.fetch_add(1, Ordering::Relaxed);
                 if let Some(r) = &self.recorder {
                     r.push(recv_ns, state);
@@ -167,6 +178,8 @@ pub struct MasterIo {
     pub master: TopicPublisher,
     /// The newest valid slave state.
     pub state_slot: Arc<LatestSlot<Received>>,
+    /// With `--playout-ms`: every valid slave state, for the loop's playout buffer.
+    pub state_feed: Option<PlayoutFeed<Received>>,
     /// What the state subscriber counted.
     pub state_counters: Arc<StateCounters>,
     /// The slave's presence.
@@ -181,22 +194,26 @@ impl MasterIo {
     pub const PEER: &'static str = "slave";
 
     /// Declares everything on `zsession` for `session` with `axes` axes; received states are
-    /// also pushed to `recorder`.
+    /// also pushed to `recorder`, and with `playout` to [`MasterIo::state_feed`].
     pub fn declare(
         zsession: &Session,
         session: &SessionName,
         axes: usize,
         recorder: Option<RecorderHandle>,
         events: EventSink,
+        playout: bool,
     ) -> Result<Self> {
         let site = SiteName::new(Self::SITE)?;
         let peer_name = SiteName::new(Self::PEER)?;
         let slot = Arc::new(LatestSlot::new());
         let counters = Arc::new(StateCounters::default());
+        // Room for what the loop drains each tick: a stalled loop's worth and more.
+        let feed = playout.then(|| PlayoutFeed::new(4096));
         let sink = StateSink {
             session: *session,
             axes,
             slot: Arc::clone(&slot),
+            feed: feed.clone(),
             counters: Arc::clone(&counters),
             recorder,
             events,
@@ -207,6 +224,7 @@ impl MasterIo {
             cmd: TopicPublisher::declare(zsession, session, Topic::Cmd)?,
             master: TopicPublisher::declare(zsession, session, Topic::Master)?,
             state_slot: slot,
+            state_feed: feed,
             state_counters: counters,
             peer: PeerWatch::start(zsession, session, &site, &peer_name)?,
             _state_sub: state_sub,

@@ -30,6 +30,7 @@ use teleop_protocol::{
     MAX_AXES,
 };
 use teleop_site::events::EventSink;
+use teleop_site::playout::{Playout, PlayoutSummary};
 use teleop_site::{clock, Shutdown, Ticker};
 
 use crate::controller::ControllerBank;
@@ -62,6 +63,8 @@ pub struct LoopConfig {
     pub stop_ticks: u32,
     /// Thresholds of the divergence detector.
     pub divergence: DivergenceConfig,
+    /// `--playout-ms` as ns (None: the newest slave state each tick).
+    pub playout_margin_ns: Option<u64>,
 }
 
 /// Counts of limit hits per actuator.
@@ -117,6 +120,8 @@ pub struct LoopSummary {
     pub scenario_time_s: f64,
     /// Why the loop ended: `duration`, `stop request`, `divergence`.
     pub stopped_by: String,
+    /// The playout buffer's counts (`--playout-ms`; null when off).
+    pub playout: Option<PlayoutSummary>,
 }
 
 /// Per-axis working values, allocated once.
@@ -149,6 +154,8 @@ pub struct MasterLoop<'a> {
     period: Histogram,
     period_error: Histogram,
     last_version: u64,
+    playout: Option<Playout<crate::io::Received>>,
+    current: Option<crate::io::Received>,
     last_wake_ns: u64,
     summary: LoopSummary,
     started: bool,
@@ -199,6 +206,9 @@ impl<'a> MasterLoop<'a> {
                 lim_sa: ForceLimiter::new(cfg.force_limit_n, cfg.rate_limit_n_per_s, ts_s),
             })
             .collect();
+        let playout = cfg
+            .playout_margin_ns
+            .map(|m| Playout::for_period(m, cfg.period.as_nanos() as u64));
         Ok(Self {
             supervisor: Supervisor::new(cfg.safety),
             detector: DivergenceDetector::new(cfg.divergence, ts_s),
@@ -218,6 +228,8 @@ impl<'a> MasterLoop<'a> {
             period: Histogram::new(),
             period_error: Histogram::new(),
             last_version: 0,
+            playout,
+            current: None,
             last_wake_ns: 0,
             summary: LoopSummary::default(),
             started: false,
@@ -240,19 +252,38 @@ impl<'a> MasterLoop<'a> {
     }
 
     /// The newest slave state and the health the supervisor needs.
+    /// With `--playout-ms`, the state is the newest the playout buffer released (held
+    /// between releases); the round trip is still closed at each state's arrival.
     fn take_state(&mut self, now_ns: u64) -> (Option<crate::io::Received>, Health, Option<f64>) {
-        let newest = self.io.state_slot.load();
         let mut rtt_ms = None;
-        if let Some((r, version)) = newest {
-            if version != self.last_version {
-                self.last_version = version;
-                if let Some(rtt_ns) = self.ring.echoed(r.state.applied_cmd_seq, r.recv_ns) {
-                    self.rtt.record(rtt_ns);
-                    rtt_ms = Some(rtt_ns as f64 * 1e-6);
+        let received = match (&mut self.playout, &self.io.state_feed) {
+            (Some(buffer), Some(feed)) => {
+                let (ring, rtt) = (&mut self.ring, &mut self.rtt);
+                buffer.drain(feed, |s| {
+                    if let Some(rtt_ns) = ring.echoed(s.value.state.applied_cmd_seq, s.arrival_ns) {
+                        rtt.record(rtt_ns);
+                        rtt_ms = Some(rtt_ns as f64 * 1e-6);
+                    }
+                });
+                if let Some(s) = buffer.release(now_ns) {
+                    self.current = Some(s.value);
                 }
+                self.current
             }
-        }
-        let received = newest.map(|(r, _)| r);
+            _ => {
+                let newest = self.io.state_slot.load();
+                if let Some((r, version)) = newest {
+                    if version != self.last_version {
+                        self.last_version = version;
+                        if let Some(rtt_ns) = self.ring.echoed(r.state.applied_cmd_seq, r.recv_ns) {
+                            self.rtt.record(rtt_ns);
+                            rtt_ms = Some(rtt_ns as f64 * 1e-6);
+                        }
+                    }
+                }
+                newest.map(|(r, _)| r)
+            }
+        };
         let health = Health {
             peer_alive: self.io.peer.peer_alive(),
             state_age_ns: received.map(|r| now_ns.saturating_sub(r.recv_ns)),
@@ -507,6 +538,10 @@ impl<'a> MasterLoop<'a> {
         self.summary.faults = self.supervisor.faults();
         self.summary.peer_disappearances = self.io.peer.disappearances();
         self.summary.scenario_time_s = self.device.scenario_time_s();
+        self.summary.playout = self.playout.as_ref().map(|p| PlayoutSummary {
+            margin_ms: self.cfg.playout_margin_ns.unwrap_or(0) as f64 * 1e-6,
+            counts: p.counts(),
+        });
         self.events.emit(
             clock::now_ns(),
             EventKind::Transition,

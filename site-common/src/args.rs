@@ -76,6 +76,48 @@ pub struct CommonArgs {
         allow_negative_numbers = true
     )]
     pub cpu_latency_us: CpuLatencyBound,
+
+    /// Playout (de-jitter) buffer for the samples this site receives: each is handed to the
+    /// loop MS after the least delay seen over the last 2 s (send times on the peer's clock,
+    /// arrivals on ours; the clocks need not agree), so a jittery link looks like a fixed
+    /// delay, which is what the controller is designed for. Set it to about the link's
+    /// peak-to-peak jitter, on both sites; it adds up to MS of delay each way. `off` (default):
+    /// the newest sample each tick, the least delay, for links without jitter. See
+    /// teleop_site::playout.
+    #[arg(
+        long,
+        value_name = "MS|off",
+        default_value = "off",
+        allow_negative_numbers = true
+    )]
+    pub playout_ms: PlayoutMargin,
+}
+
+/// `--playout-ms`: a margin in ms, or no playout buffer (`off`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlayoutMargin(pub Option<f64>);
+
+impl std::str::FromStr for PlayoutMargin {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        crate::playout::parse_margin_ms(s).map(PlayoutMargin)
+    }
+}
+
+impl std::fmt::Display for PlayoutMargin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(ms) => write!(f, "{ms}"),
+            None => f.write_str("off"),
+        }
+    }
+}
+
+impl PlayoutMargin {
+    /// The margin in ns, when the buffer is on.
+    pub fn margin_ns(self) -> Option<u64> {
+        self.0.map(|ms| (ms * 1e6).round() as u64)
+    }
 }
 
 /// `--cpu-latency-us`: a bound in µs, or none (`off`).
@@ -112,6 +154,7 @@ impl CommonArgs {
             record: None,
             rt_priority: crate::realtime::DEFAULT_PRIORITY,
             cpu_latency_us: CpuLatencyBound(None),
+            playout_ms: PlayoutMargin(None),
         }
     }
 
@@ -131,6 +174,8 @@ impl CommonArgs {
             .map_err(|m| SiteError::config("--rt-priority", m))?;
         parse_cpu_latency(&self.cpu_latency_us.to_string())
             .map_err(|m| SiteError::config("--cpu-latency-us", m))?;
+        crate::playout::parse_margin_ms(&self.playout_ms.to_string())
+            .map_err(|m| SiteError::config("--playout-ms", m))?;
         Ok(())
     }
 

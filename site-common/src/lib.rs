@@ -5,6 +5,7 @@
 //!   embedded `deploy/peer-loopback.json5`: peer mode, multicast scouting off, explicit endpoints);
 //! - [`qos`]: the only place Zenoh's QoS types appear (declares publishers and subscribers);
 //! - [`slot::LatestSlot`]: latest-value slot written by a Zenoh callback, read by the loop;
+//! - [`playout::Playout`]: the playout (de-jitter) buffer of `--playout-ms`;
 //! - [`ticker::Ticker`]: absolute-deadline periodic timer with miss counting and period stats;
 //! - [`peer::PeerWatch`]: this site's liveliness token and a watch on the peer's;
 //! - [`clock`]: the site clock ([`clock::now_ns`]) and wall time;
@@ -28,6 +29,7 @@ pub mod exit;
 pub mod histogram;
 pub mod logging;
 pub mod peer;
+pub mod playout;
 pub mod qos;
 pub mod ratelog;
 pub mod realtime;

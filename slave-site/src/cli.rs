@@ -149,6 +149,21 @@ impl SlaveConfig {
                 ),
             ));
         }
+        if let Some(ms) = cli.common.playout_ms.0 {
+            // A released command is up to the margin (plus the tick's wait) old on receipt
+            // time: it must stay inside the age limit and the watchdog.
+            let limit = cli.max_command_age_ms.min(cli.watchdog_ms) - ts_ms;
+            if ms >= limit {
+                return Err(SiteError::config(
+                    "--playout-ms",
+                    format!(
+                        "{ms} ms leaves no room below --max-command-age-ms ({} ms) and \
+                         --watchdog-ms ({} ms) less a period: every command would be too old",
+                        cli.max_command_age_ms, cli.watchdog_ms
+                    ),
+                ));
+            }
+        }
         let scenario = read_scenario(&cli.scenario)?;
         Ok(Self {
             watchdog_ns: ms_to_ns(cli.watchdog_ms),

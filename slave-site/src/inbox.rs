@@ -9,6 +9,7 @@ use std::sync::{Arc, Mutex};
 use teleop_protocol::recorder::RecorderHandle;
 use teleop_protocol::{EventKind, SessionName, SlaveCommand, Topic};
 use teleop_site::events::EventSink;
+use teleop_site::playout::{PlayoutFeed, Sample};
 use teleop_site::zenoh::pubsub::Subscriber;
 use teleop_site::zenoh::Session;
 use teleop_site::{clock, qos, LatestSlot, Result};
@@ -48,6 +49,8 @@ pub struct Inbox {
     pub accepted: AtomicU64,
     /// Rejections per reason, in [`Rejection::ALL`] order.
     pub rejected: [AtomicU64; 7],
+    /// With `--playout-ms`: every valid command, for the loop's playout buffer.
+    pub playout: Option<PlayoutFeed<Received>>,
 }
 
 impl Inbox {
@@ -85,11 +88,20 @@ impl Inbox {
                     r.push(now_ns, cmd);
                 }
                 self.accepted.fetch_add(1, Ordering::Relaxed);
-                self.latest.store(Received {
+                let received = Received {
                     cmd,
                     received_ns: now_ns,
                     arrival,
-                });
+                };
+                self.latest.store(received);
+                if let Some(feed) = &self.playout {
+                    feed.push(Sample {
+                        seq: cmd.seq,
+                        sent_ns: cmd.send_time_ns,
+                        arrival_ns: now_ns,
+                        value: received,
+                    });
+                }
             }
             Err(rejected) => self.reject(&rejected, arrival, now_ns, recorder, events),
         }

@@ -18,6 +18,7 @@ use teleop_protocol::{
 use teleop_site::cpu_latency::CpuLatency;
 use teleop_site::events::{EventLogger, EventSink};
 use teleop_site::histogram::Histogram;
+use teleop_site::playout::{PlayoutFeed, PlayoutSummary};
 use teleop_site::qos::TopicPublisher;
 use teleop_site::zenoh::pubsub::Subscriber;
 use teleop_site::zenoh::{Session, Wait};
@@ -105,7 +106,11 @@ impl Site {
             Some(TopicPublisher::declare(&session, &name, Topic::Events)?),
         )?;
         let state_pub = TopicPublisher::declare(&session, &name, Topic::State)?;
-        let inbox = Arc::new(Inbox::default());
+        // The feed holds what the loop drains each tick: a stalled loop's worth and more.
+        let inbox = Arc::new(Inbox {
+            playout: common.playout_ms.0.map(|_| PlayoutFeed::new(4096)),
+            ..Inbox::default()
+        });
         let validator = CommandValidator::new(Limits {
             session: name,
             axes: common.axes,
@@ -148,6 +153,7 @@ impl Site {
             axes: common.axes,
             ts_s: common.ts_s,
             max_age_ns: config.max_age_ns,
+            playout_margin_ns: common.playout_ms.margin_ns(),
             safety: SafetyConfig {
                 watchdog_ns: config.watchdog_ns,
                 ramp_ns: config.ramp_ns,
@@ -195,6 +201,10 @@ impl Site {
         drop(rt);
         lp.stop();
         let safety = lp.safety().clone();
+        stats.playout = lp.playout().map(|counts| PlayoutSummary {
+            margin_ms: common.playout_ms.0.unwrap_or(0.0),
+            counts,
+        });
         drop(lp);
         let name = common.session.to_string();
         self.finish(&name, ended_by, duration_s, &ticker, &safety, stats)
@@ -257,6 +267,7 @@ impl Site {
             final_mode: mode_name(safety.mode()),
             scheduling: stats.scheduling,
             cpu_latency: stats.cpu_latency,
+            playout: stats.playout,
         };
         drop(self.peer);
         drop(self.state_pub);
@@ -280,6 +291,7 @@ struct LoopStats {
     work: Histogram,
     scheduling: Scheduling,
     cpu_latency: CpuLatency,
+    playout: Option<PlayoutSummary>,
 }
 
 impl LoopStats {
@@ -292,6 +304,7 @@ impl LoopStats {
             work: Histogram::new(range_us),
             scheduling: Scheduling::Normal,
             cpu_latency: CpuLatency::NotRequested,
+            playout: None,
         }
     }
 }

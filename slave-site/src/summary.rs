@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 use teleop_site::cpu_latency::CpuLatency;
 use teleop_site::histogram::Quantiles;
+use teleop_site::playout::PlayoutSummary;
 use teleop_site::{PeriodStats, Scheduling};
 
 /// Counts and timing of a run. `rejected` has one entry per reason (see `validate`).
@@ -58,6 +59,8 @@ pub struct Summary {
     pub scheduling: Scheduling,
     /// The CPU latency request held while the loop ran (`--cpu-latency-us`).
     pub cpu_latency: CpuLatency,
+    /// The playout buffer's counts (`--playout-ms`; null when off).
+    pub playout: Option<PlayoutSummary>,
 }
 
 /// The recorder's counts.

@@ -11,6 +11,7 @@
 
 use teleop_protocol::{Axes, EventKind, FaultCode, SessionName, SlaveMode, SlaveState};
 use teleop_site::events::EventSink;
+use teleop_site::playout::{Playout, PlayoutCounts};
 use teleop_site::PeerWatch;
 
 use crate::device::{SlaveDevice, SlaveReading};
@@ -38,6 +39,8 @@ pub struct LoopParams {
     pub ts_s: f64,
     /// Age limit of a command when taken, ns.
     pub max_age_ns: u64,
+    /// `--playout-ms` as ns (None: the newest command each tick).
+    pub playout_margin_ns: Option<u64>,
     /// Safety timing.
     pub safety: SafetyConfig,
 }
@@ -52,6 +55,7 @@ pub struct SlaveLoop<'a, D: SlaveDevice> {
     events: &'a EventSink,
     peer: Option<&'a PeerWatch>,
     cmd_version: u64,
+    playout: Option<Playout<Received>>,
     rejection_version: u64,
     peer_losses: u64,
     seq: u64,
@@ -77,6 +81,9 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
             events,
             peer,
             cmd_version: 0,
+            playout: params
+                .playout_margin_ns
+                .map(|m| Playout::for_period(m, (params.ts_s * 1e9).round() as u64)),
             rejection_version: 0,
             peer_losses: peer.map_or(0, PeerWatch::disappearances),
             seq: 0,
@@ -87,6 +94,11 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
                 f_e: zeros,
             },
         })
+    }
+
+    /// What the playout buffer counted (None without `--playout-ms`).
+    pub fn playout(&self) -> Option<PlayoutCounts> {
+        self.playout.as_ref().map(Playout::counts)
     }
 
     /// The mode machine (for the summary).
@@ -137,11 +149,7 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
     /// The newest rejection and the newest valid command, in their order of arrival; and the
     /// peer's liveliness.
     fn take_inputs(&mut self, now: u64) {
-        let cmd = self
-            .inbox
-            .latest
-            .load()
-            .filter(|(_, v)| *v != self.cmd_version);
+        let cmd = self.next_command(now);
         let rej = self
             .inbox
             .rejection
@@ -159,6 +167,23 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
             self.take_rejection(now, rej);
         }
         self.check_peer(now);
+    }
+
+    /// The command to take at `now`: the newest one received, or with `--playout-ms` the
+    /// newest one the playout buffer releases; None when there is nothing new. Its version
+    /// (to tell a new one) is the store count of the slot, or the arrival number.
+    fn next_command(&mut self, now: u64) -> Option<(Received, u64)> {
+        match (&mut self.playout, &self.inbox.playout) {
+            (Some(buffer), Some(feed)) => {
+                buffer.drain(feed, |_| {});
+                buffer.release(now).map(|s| (s.value, s.value.arrival))
+            }
+            _ => self
+                .inbox
+                .latest
+                .load()
+                .filter(|(_, v)| *v != self.cmd_version),
+        }
     }
 
     fn check_peer(&mut self, now: u64) {

@@ -18,6 +18,7 @@ use teleop_protocol::{
     SlaveMode,
 };
 use teleop_site::events::EventSink;
+use teleop_site::playout::{PlayoutCounts, PlayoutFeed, Sample};
 use teleop_site::Ticker;
 use teleop_synth::sim::{Device, Environment};
 
@@ -63,17 +64,27 @@ fn run_script(
         if let Some(mode) = scripted_mode(k) {
             seq += 1;
             let f = 10.0 + (k % 7) as f64;
-            inbox.latest.store(Received {
+            let received = Received {
                 cmd: SlaveCommand {
                     session,
                     seq,
-                    send_time_ns: 0,
+                    // The master's clock, 7 s ahead; 3 ms of transit.
+                    send_time_ns: now + 7_000 * MS - 3 * MS,
                     mode,
                     f_sa: Axes::from_slice(&[f, -f, 0.5 * f]).unwrap(),
                 },
                 received_ns: now - 100_000,
                 arrival: seq,
-            });
+            };
+            inbox.latest.store(received);
+            if let Some(feed) = &inbox.playout {
+                feed.push(Sample {
+                    seq,
+                    sent_ns: received.cmd.send_time_ns,
+                    arrival_ns: received.received_ns,
+                    value: received,
+                });
+            }
         }
         if k == 600 {
             inbox.rejection.store(RejectionNote {
@@ -90,6 +101,24 @@ fn run_script(
 
 #[test]
 fn a_tick_allocates_nothing_in_any_mode() {
+    check(None);
+}
+
+/// With the playout buffer (`--playout-ms 2`): commands reach the loop 2 ms later, which the
+/// script's checkpoints leave room for.
+#[test]
+fn a_tick_with_the_playout_buffer_allocates_nothing_in_any_mode() {
+    let counts = check(Some(2 * MS)).unwrap();
+    // 850 commands in the script; the last two are not due when it ends.
+    assert_eq!(counts.released, 848, "{counts:?}");
+    assert_eq!(
+        counts.late + counts.overflowed + counts.resets,
+        0,
+        "{counts:?}"
+    );
+}
+
+fn check(playout_margin_ns: Option<u64>) -> Option<PlayoutCounts> {
     let session: SessionName = "noalloc".parse().unwrap();
     let recorder = Recorder::new(
         Cursor::new(Vec::new()),
@@ -99,7 +128,10 @@ fn a_tick_allocates_nothing_in_any_mode() {
     )
     .unwrap();
     let events = EventSink::new(session, "slave".parse().unwrap(), Some(recorder.handle()));
-    let inbox = Inbox::default();
+    let inbox = Inbox {
+        playout: playout_margin_ns.map(|_| PlayoutFeed::new(64)),
+        ..Inbox::default()
+    };
     let wall = Environment::Wall {
         position_m: 0.001,
         stiffness_n_per_m: 3000.0,
@@ -111,6 +143,7 @@ fn a_tick_allocates_nothing_in_any_mode() {
         axes: 3,
         ts_s: 1e-3,
         max_age_ns: 100 * MS,
+        playout_margin_ns,
         safety: SafetyConfig {
             watchdog_ns: 50 * MS,
             ramp_ns: 20 * MS,
@@ -141,7 +174,9 @@ fn a_tick_allocates_nothing_in_any_mode() {
         }
     });
     assert_eq!(n, 0);
+    let counts = lp.playout();
     drop(lp);
     let stats = recorder.finish().unwrap();
     assert_eq!(stats.dropped, 0);
+    counts
 }

@@ -20,12 +20,22 @@
 //! is refused and everything stays on TCP, as tried. A best-effort publisher reliability would
 //! further need zenoh's `unstable` feature.)
 //!
+//! **The playout buffer.** The lossy run's sites use `--playout-ms 11` (the jitter's 10 ms peak
+//! to peak and a period): each sample is handed to the loop at a constant delay after it was
+//! sent (the least delay seen plus 11 ms, so about 26 ms each way), instead of the newest one
+//! each tick. Without it the delay the loop sees swings by the jitter from tick to tick — order
+//! preserved, a late packet holds back its followers and they arrive in a bunch — and the κ₅
+//! design, stable under every fixed delay, went unstable in about one run in ten to twenty
+//! (f_ma chattering from ~0.7 s after the switch, growing until the divergence detector stopped
+//! the run); `TELEOP_LOSS_JITTER_PLAYOUT_MS=off` runs it so (BENCHMARKS.md, "loss and jitter").
+//! The clean run is the plain deployment, without the buffer: the stricter baseline.
+//!
 //! The bound: 2× the clean run's tracking RMS (x_m − n_p·x_s, x_s as the master received it)
 //! over the ticks after the switch. Losing 10 % of the samples holds the previous value one
-//! more period (latest-value delivery), and the jitter adds up to 5 ms of delay each way; the
-//! kappa5 design for 20 ms tracks 4.1 mm RMS clean where the delay-free run tracks 3.9 mm
-//! (`master-site demo`), so a few more ms cost little, and twice the clean error is a loop that
-//! has clearly degraded.
+//! more period, and the buffer adds 6 ms each way to the 20 ms; the kappa5 design for 20 ms
+//! tracks 4.1 mm RMS clean where the delay-free run tracks 3.9 mm (`master-site demo`), so a few
+//! more ms cost little, and twice the clean error is a loop that has clearly degraded. The
+//! chatter (RMS of f_ma's change per tick) is printed beside it, for the record.
 
 // Test helpers fail by panicking, with the reason.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -39,17 +49,30 @@ use common::*;
 use teleop_protocol::{MasterMode, SlaveMode};
 
 const DELAY_MS: f64 = 20.0;
+/// The playout margin of the lossy run: the jitter's 10 ms peak to peak and a period.
+const PLAYOUT_MS: f64 = 11.0;
+
+/// `--playout-ms` of the lossy run: [`PLAYOUT_MS`], or `TELEOP_LOSS_JITTER_PLAYOUT_MS` (`off`
+/// runs the lossy leg without the buffer: the A/B measurement of BENCHMARKS.md).
+fn playout_ms() -> String {
+    std::env::var("TELEOP_LOSS_JITTER_PLAYOUT_MS").unwrap_or_else(|_| PLAYOUT_MS.to_string())
+}
 
 /// Runs the 20 ms UDP pair for `duration_s`; with `impaired`, switches 10 % loss and 5 ms
 /// jitter on once the master has engaged. Returns the run and the master tick from which the
 /// impairment applied (the same tick of scenario time is used for the clean run).
 fn run(name: &str, duration_s: f64, impaired: bool) -> (PairRun, Option<(u64, serde_json::Value)>) {
-    let spec = PairSpec::new(
+    let mut spec = PairSpec::new(
         name,
         Law::demo_design(DELAY_MS),
         Link::Udp { delay_ms: DELAY_MS },
         duration_s,
     );
+    if impaired {
+        let playout = vec!["--playout-ms".to_owned(), playout_ms()];
+        spec.master_flags.extend(playout.clone());
+        spec.slave_flags.extend(playout);
+    }
     let switched = Cell::new(None);
     let run = run_pair(&spec, |live| {
         live.wait_engaged(200);
@@ -92,6 +115,19 @@ fn tracking_rms_from(r: &PairRun, from: u64) -> f64 {
         (t.msg.mode == MasterMode::Engaged && t.msg.seq >= k0 + from)
             .then(|| t.msg.x_m.as_slice()[0] - n_p * s.x_s.as_slice()[0])
     }))
+}
+
+/// RMS of f_ma's change per tick over engaged ticks from scenario tick `from` on, N: the
+/// chatter with which the failure this test guards against begins.
+fn chatter_from(r: &PairRun, from: u64) -> f64 {
+    let k0 = first_engaged(r);
+    let f: Vec<f64> =
+        r.m.ticks
+            .iter()
+            .filter(|t| t.msg.mode == MasterMode::Engaged && t.msg.seq >= k0 + from)
+            .map(|t| t.msg.f_ma.as_slice()[0])
+            .collect();
+    rms(f.windows(2).map(|w| w[1] - w[0]))
 }
 
 fn assert_stable(r: &PairRun, what: &str) {
@@ -138,17 +174,23 @@ fn compare(duration_s: f64) {
         tracking_rms_from(&clean, from),
         tracking_rms_from(&lossy, from),
     );
+    let (cc, cl) = (chatter_from(&clean, from), chatter_from(&lossy, from));
     eprintln!(
         "tracking rms from scenario {:.2} s: clean {:.3} mm, 10 % loss + 5 ms jitter {:.3} mm \
-         (ratio {:.2}); rtt p50/p99 clean {:.2}/{:.2} ms, lossy {:.2}/{:.2} ms",
+         (ratio {:.2}); f_ma change per tick rms clean {:.2e} N, lossy {:.2e} N (ratio {:.2}); \
+         rtt p50/p99 clean {:.2}/{:.2} ms, lossy {:.2}/{:.2} ms; playout {}",
         from as f64 * 1e-3,
         rc * 1e3,
         rl * 1e3,
         rl / rc,
+        cc,
+        cl,
+        cl / cc,
         clean.report.rtt_ms.p50,
         clean.report.rtt_ms.p99,
         lossy.report.rtt_ms.p50,
-        lossy.report.rtt_ms.p99
+        lossy.report.rtt_ms.p99,
+        lossy.master["playout"]
     );
     assert!(rl <= 2.0 * rc, "lossy tracking {rl} > 2 × clean {rc}");
 }

@@ -291,6 +291,17 @@ fn loop_config(args: &RunArgs, scenario: &Scenario) -> Result<LoopConfig> {
     if let Some(l) = scenario.force_limit_n {
         force_limit_n = force_limit_n.min(l);
     }
+    let playout_margin_ns = args.common.playout_ms.margin_ns();
+    if playout_margin_ns.is_some_and(|m| m + (ts_s * 1e9) as u64 >= stale_ns) {
+        return Err(config_err(
+            "--playout-ms",
+            format!(
+                "{} ms leaves no room below --stale-ms ({} ms) less a period: every slave \
+                 state would be stale when released",
+                args.common.playout_ms, args.stale_ms
+            ),
+        ));
+    }
     let duration_s = match args.duration_s {
         None => Some(scenario.duration_s),
         Some(d) if d == f64::INFINITY => None,
@@ -311,6 +322,7 @@ fn loop_config(args: &RunArgs, scenario: &Scenario) -> Result<LoopConfig> {
         engage_wait: Duration::from_secs_f64(positive("--engage-wait-s", args.engage_wait_s)?),
         stop_ticks: 20,
         divergence,
+        playout_margin_ns,
     })
 }
 
@@ -392,6 +404,7 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
         axes,
         handle.clone(),
         events.clone(),
+        args.common.playout_ms.0.is_some(),
     )?;
     let mut device = SimMaster::new(&scenario, axes, args.common.ts_s)?;
     let status = Arc::new(Status::default());
