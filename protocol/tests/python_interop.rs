@@ -13,16 +13,12 @@ use teleop_protocol::McapReader;
 
 #[path = "../examples/common/sample.rs"]
 mod sample;
+#[path = "../../testkit/python.rs"]
+mod python;
 
 #[test]
 fn python_mcap_reads_every_message() {
-    let Some(python) = std::env::var_os("TELEOP_PYTHON") else {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI is set but TELEOP_PYTHON is not: point it to a python with `mcap` and \
-             `mcap-ros2-support` installed"
-        );
-        println!("SKIPPED: set TELEOP_PYTHON to a python with mcap and mcap-ros2-support");
+    let Some(python) = python::mcap_python() else {
         return;
     };
     let dir = std::env::temp_dir().join(format!("teleop-interop-{}", std::process::id()));

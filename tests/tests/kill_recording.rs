@@ -11,6 +11,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod common;
+#[path = "../../testkit/python.rs"]
+mod python;
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -36,15 +38,7 @@ fn rust_read(path: &Path) -> (BTreeMap<String, u64>, BTreeMap<String, u64>, Opti
 
 /// The same through the Python reader, when there is one.
 fn python_read(path: &Path) -> Option<serde_json::Value> {
-    let Some(python) = std::env::var_os("TELEOP_PYTHON") else {
-        assert!(
-            std::env::var_os("CI").is_none(),
-            "CI is set but TELEOP_PYTHON is not: point it to a python with `mcap` and \
-             `mcap-ros2-support` installed"
-        );
-        eprintln!("SKIPPED the Python reader: set TELEOP_PYTHON to a python with mcap and mcap-ros2-support");
-        return None;
-    };
+    let python = python::mcap_python()?;
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_truncated.py");
     let out = Command::new(python).arg(script).arg(path).output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
