@@ -21,8 +21,19 @@ const KEYS: [&str; 10] = [
     "transport_rtt_ms",
 ];
 
+/// The demos of this file run one at a time: two at once on two cores would measure each
+/// other (the jittery one counts samples the machine delayed).
+static ONE_DEMO: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_demo() -> std::sync::MutexGuard<'static, ()> {
+    ONE_DEMO
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 #[test]
 fn demo_runs_end_to_end_and_writes_every_file() {
+    let _one = one_demo();
     let _ = slave_bin();
     let out = test_dir("demo");
     let t0 = Instant::now();
@@ -93,6 +104,88 @@ fn demo_runs_end_to_end_and_writes_every_file() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(json(&again.join("report.json")), r);
+}
+
+/// 10 ± 3 ms each way through linkem: the demo turns the playout buffer on (2·3 + 1 ms) on
+/// both sites and designs for the delay it makes; the loop then sees a constant delay, where
+/// the link's would spread over the 12 ms its jitter spans both ways.
+#[test]
+fn demo_over_a_jittery_link_buffers_to_a_constant_delay() {
+    let _one = one_demo();
+    let _ = slave_bin();
+    let out = test_dir("demo-jitter");
+    let o = Command::new(master_bin())
+        .args(["demo", "--duration-s", "2", "--quiet", "--out"])
+        .arg(&out)
+        .args(["--delay-ms", "10", "--jitter-ms", "3"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "demo failed: {stderr}");
+    assert!(
+        stderr.contains("10 ± 3 ms each way") && stderr.contains("designed for 14 ms"),
+        "{stderr}"
+    );
+    let sums = json(&out.join("run-summaries.json"));
+    for (site, p) in [
+        ("master", &sums["master"]["playout"]),
+        ("slave", &sums["slave"]["playout"]),
+    ] {
+        assert_eq!(p["margin_ms"].as_f64(), Some(7.0), "{site}: {p}");
+        let (released, late) = (p["released"].as_u64().unwrap(), p["late"].as_u64().unwrap());
+        assert!(released >= 1900, "{site}: {p}");
+        // Late: only what a stall of this shared machine delays beyond the margin.
+        assert!(late * 20 <= released, "{site}: {p}");
+    }
+    assert_eq!(
+        sums["master"]["faults"].as_u64(),
+        Some(0),
+        "{}",
+        sums["master"]
+    );
+    let m = MasterData::from_recording(&read_recording(&out.join("master.mcap")).unwrap());
+    let k0 = m
+        .ticks
+        .iter()
+        .find(|t| t.msg.mode == teleop_protocol::MasterMode::Engaged)
+        .unwrap()
+        .msg
+        .seq;
+    // From 0.5 s after engaging (the floor has seen the bottom of the jitter by then).
+    let delays = loop_delay_histogram(&m, k0 + 500);
+    eprintln!("loop delay histogram (samples: ticks): {delays:?}");
+    let total: usize = delays.values().sum();
+    let best_two = delays
+        .iter()
+        .map(|(d, n)| n + delays.get(&(d + 1)).copied().unwrap_or(0))
+        .max()
+        .unwrap();
+    assert!(
+        best_two as f64 >= 0.95 * total as f64,
+        "the loop delay is not constant to a sample: {delays:?}"
+    );
+}
+
+#[test]
+fn bad_jitter_or_playout_names_the_flag_and_exits_2() {
+    for (flags, named) in [
+        (["--jitter-ms", "-1"], "--jitter-ms"),
+        (["--jitter-ms", "nan"], "--jitter-ms"),
+        (["--playout-ms", "soon"], "--playout-ms"),
+        // Beyond the master's --stale-ms (50 ms) less a period.
+        (["--playout-ms", "60"], "--playout-ms"),
+    ] {
+        let out = test_dir("demo-bad-jitter");
+        let o = Command::new(master_bin())
+            .args(["demo", "--duration-s", "1", "--quiet", "--out"])
+            .arg(&out)
+            .args(flags)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{flags:?}: {stderr}");
+        assert!(stderr.contains(named), "{flags:?}: {stderr}");
+    }
 }
 
 #[test]

@@ -16,7 +16,6 @@
 
 mod common;
 
-use std::collections::HashMap;
 use std::time::Duration;
 
 use common::*;
@@ -70,25 +69,7 @@ fn networked_run() -> MasterData {
 
 /// The dominant total loop delay D in samples (see the module documentation).
 fn loop_delay(m: &MasterData, k0: u64) -> i64 {
-    let echo: HashMap<u64, u64> = m
-        .states
-        .iter()
-        .map(|s| (s.msg.seq, s.msg.applied_cmd_seq))
-        .collect();
-    let mut delays: HashMap<i64, usize> = HashMap::new();
-    for t in m.ticks.iter().filter(|t| t.msg.mode == MasterMode::Engaged) {
-        let Some(state) = t.msg.slave_state else {
-            continue;
-        };
-        let Some(&prev) = echo.get(&(state.seq - 1)) else {
-            continue;
-        };
-        if prev >= k0 {
-            *delays
-                .entry(t.msg.seq as i64 - 1 - prev as i64)
-                .or_default() += 1;
-        }
-    }
+    let delays = loop_delay_histogram(m, k0);
     let (&d, &count) = delays.iter().max_by_key(|(_, c)| **c).unwrap();
     let total: usize = delays.values().sum();
     eprintln!("loop delay histogram (samples: ticks): {delays:?}");

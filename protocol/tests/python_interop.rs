@@ -11,10 +11,10 @@ use std::process::Command;
 
 use teleop_protocol::McapReader;
 
-#[path = "../examples/common/sample.rs"]
-mod sample;
 #[path = "../../testkit/python.rs"]
 mod python;
+#[path = "../examples/common/sample.rs"]
+mod sample;
 
 #[test]
 fn python_mcap_reads_every_message() {

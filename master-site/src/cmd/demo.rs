@@ -31,6 +31,22 @@ pub struct DemoArgs {
     #[arg(long, value_name = "D", default_value_t = 0.0)]
     pub delay_ms: f64,
 
+    /// Jitter to emulate on top of the delay, ms: each way uniform on D ± J, order preserved
+    /// (a late packet holds back its followers, as on a TCP link).
+    #[arg(
+        long,
+        value_name = "J",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub jitter_ms: f64,
+
+    /// Playout buffer of both sites (README, "Jittery links"): `auto` (default) is off on a
+    /// link without jitter and 2J plus a period with; or a margin in ms, or `off`. With the
+    /// buffer the controller is designed for the delay it makes: D − J + margin.
+    #[arg(long, value_name = "MS|auto|off", default_value = "auto")]
+    pub playout_ms: String,
+
     /// Scenario: free-then-wall (free motion, then a push into a stiff wall), free, or a
     /// scenario TOML file.
     #[arg(long, value_name = "NAME", default_value = "free-then-wall")]
@@ -65,42 +81,22 @@ pub struct DemoArgs {
 
 /// `master-site demo`.
 pub fn main(args: &DemoArgs) -> Result<()> {
-    for (flag, v) in [
-        ("--duration-s", args.duration_s),
-        ("--delay-ms", args.delay_ms),
-    ] {
-        if !v.is_finite() || v < 0.0 || (flag == "--duration-s" && v == 0.0) {
-            return Err(SiteError::config(
-                flag,
-                format!(
-                    "must be finite and {}, got {v}",
-                    if flag == "--delay-ms" { "≥ 0" } else { "> 0" }
-                ),
-            )
-            .into());
-        }
-    }
+    let config = pair_config(args)?;
     let shutdown = Shutdown::install()?;
-    let (preset, pade) = preset_for_delay(args.delay_ms);
-    let config = PairConfig {
-        out: args.out.clone(),
-        stem: String::new(),
-        session: format!("demo-{}", std::process::id()),
-        ts_s: args.ts_s,
-        duration_s: args.duration_s,
-        delay_ms: args.delay_ms,
-        scenario: scenario(&args.scenario)?,
-        controller_kind: args.controller_kind,
-        preset: (preset.to_owned(), pade),
-        record: true,
-        quiet: args.quiet,
-        realtime: RtConfig {
-            priority: args.rt_priority,
-            cpu_latency_us: args.cpu_latency_us.0,
-        },
+    let jitter = if args.jitter_ms > 0.0 {
+        format!(" ± {} ms", args.jitter_ms)
+    } else {
+        String::new()
+    };
+    let buffer = match config.playout_ms {
+        Some(m) => format!(
+            "; playout buffer {m} ms on both sites, so designed for {} ms",
+            config.design_delay_ms
+        ),
+        None => String::new(),
     };
     eprintln!(
-        "demo: {} s of {} with {:?}, {} ms one-way delay, output in {}",
+        "demo: {} s of {} with {:?}, {} ms{jitter} one-way delay{buffer}, output in {}",
         args.duration_s,
         args.scenario,
         args.controller_kind,
@@ -126,4 +122,59 @@ pub fn main(args: &DemoArgs) -> Result<()> {
         Some(d) => Err(crate::divergence::Diverged(d).into()),
         None => Ok(()),
     }
+}
+
+/// The checked flags as the run of both sites; errors name the flag.
+fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
+    for (flag, v) in [
+        ("--duration-s", args.duration_s),
+        ("--delay-ms", args.delay_ms),
+        ("--jitter-ms", args.jitter_ms),
+    ] {
+        if !v.is_finite() || v < 0.0 || (flag == "--duration-s" && v == 0.0) {
+            let bound = if flag == "--duration-s" {
+                "> 0"
+            } else {
+                "≥ 0"
+            };
+            let why = format!("must be finite and {bound}, got {v}");
+            return Err(SiteError::config(flag, why).into());
+        }
+    }
+    let playout_ms = playout(args)?;
+    // The buffer releases at the least delay (D − J) plus its margin: design for that.
+    let design_delay_ms = match playout_ms {
+        Some(m) => (args.delay_ms - args.jitter_ms).max(0.0) + m,
+        None => args.delay_ms,
+    };
+    let (preset, pade) = preset_for_delay(design_delay_ms);
+    Ok(PairConfig {
+        out: args.out.clone(),
+        stem: String::new(),
+        session: format!("demo-{}", std::process::id()),
+        ts_s: args.ts_s,
+        duration_s: args.duration_s,
+        delay_ms: args.delay_ms,
+        jitter_ms: args.jitter_ms,
+        playout_ms,
+        design_delay_ms,
+        scenario: scenario(&args.scenario)?,
+        controller_kind: args.controller_kind,
+        preset: (preset.to_owned(), pade),
+        record: true,
+        quiet: args.quiet,
+        realtime: RtConfig {
+            priority: args.rt_priority,
+            cpu_latency_us: args.cpu_latency_us.0,
+        },
+    })
+}
+
+/// `--playout-ms` of the demo: `auto` is 2J plus a period with jitter, else off.
+fn playout(args: &DemoArgs) -> Result<Option<f64>> {
+    if args.playout_ms.trim().eq_ignore_ascii_case("auto") {
+        return Ok((args.jitter_ms > 0.0).then_some(2.0 * args.jitter_ms + args.ts_s * 1e3));
+    }
+    teleop_site::playout::parse_margin_ms(&args.playout_ms)
+        .map_err(|m| SiteError::config("--playout-ms", format!("{m} (or `auto`)")).into())
 }

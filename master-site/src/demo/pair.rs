@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use teleop_site::args::CpuLatencyBound;
+use teleop_site::args::{CpuLatencyBound, PlayoutMargin};
 use teleop_site::{RtConfig, Shutdown};
 
 use super::children::{free_port, sibling_binary, Running};
@@ -26,8 +26,14 @@ pub struct PairConfig {
     pub ts_s: f64,
     /// Scenario time to run, s.
     pub duration_s: f64,
-    /// One-way delay to emulate and design for, ms.
+    /// One-way delay to emulate, ms.
     pub delay_ms: f64,
+    /// Jitter to emulate on top, ms: uniform on ±J each way, order preserved (linkem's TCP).
+    pub jitter_ms: f64,
+    /// `--playout-ms` of both sites (None: off).
+    pub playout_ms: Option<f64>,
+    /// One-way delay the H∞ controller is designed for, ms.
+    pub design_delay_ms: f64,
     /// The scenario (the slave reads its environment, the master its operator).
     pub scenario: teleop_synth::sim::Scenario,
     /// Control law.
@@ -66,17 +72,26 @@ fn s(v: impl ToString) -> String {
 }
 
 /// Starts the link emulator, or says clearly why the link is direct.
-fn start_link(delay_ms: f64, slave_port: u16) -> Result<(Option<Running>, u16, String)> {
-    if delay_ms <= 0.0 {
+fn start_link(
+    delay_ms: f64,
+    jitter_ms: f64,
+    slave_port: u16,
+) -> Result<(Option<Running>, u16, String)> {
+    if delay_ms <= 0.0 && jitter_ms <= 0.0 {
         return Ok((None, slave_port, "direct".into()));
     }
+    let what = if jitter_ms > 0.0 {
+        format!("{delay_ms} ± {jitter_ms} ms each way")
+    } else {
+        format!("{delay_ms} ms each way")
+    };
     match sibling_binary(
         "linkem",
         "cargo build --release -p teleop-tests --bin linkem",
     ) {
         Ok(bin) => {
             let port = free_port()?;
-            let a = vec![
+            let mut a = vec![
                 s("--listen"),
                 format!("tcp/127.0.0.1:{port}"),
                 s("--target"),
@@ -84,14 +99,17 @@ fn start_link(delay_ms: f64, slave_port: u16) -> Result<(Option<Running>, u16, S
                 s("--delay-ms"),
                 s(delay_ms),
             ];
-            eprintln!("demo: link emulator on port {port} → slave port {slave_port}, {delay_ms} ms each way");
-            let link = format!("linkem, {delay_ms} ms each way");
+            if jitter_ms > 0.0 {
+                a.extend([s("--jitter-ms"), s(jitter_ms)]);
+            }
+            eprintln!("demo: link emulator on port {port} → slave port {slave_port}, {what}");
+            let link = format!("linkem, {what}");
             Ok((Some(Running::spawn("linkem", &bin, &a)?), port, link))
         }
         Err(e) => {
             eprintln!(
-                "demo: WARNING: the delay is NOT emulated: {e:#}. Running a direct link; the \
-                 controller is still designed for {delay_ms} ms."
+                "demo: WARNING: the delay ({what}) is NOT emulated: {e:#}. Running a direct \
+                 link; the controller is still designed for it."
             );
             Ok((
                 None,
@@ -130,6 +148,8 @@ fn master_argv(
         s(format!("{:?}", c.controller_kind).to_lowercase()),
         s("--meta"),
         format!("link={link}"),
+        s("--playout-ms"),
+        s(PlayoutMargin(c.playout_ms)),
     ];
     if c.controller_kind == ControllerKind::Hinf {
         v.extend([
@@ -138,10 +158,10 @@ fn master_argv(
             s("--cache-dir"),
             s(c.out.join("cache").display()),
         ]);
-        if c.delay_ms > 0.0 {
+        if c.design_delay_ms > 0.0 {
             v.extend([
                 s("--delay-ms"),
-                s(c.delay_ms),
+                s(c.design_delay_ms),
                 s("--pade-order"),
                 s(c.preset.1),
             ]);
@@ -184,6 +204,8 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
         s(c.realtime.priority),
         s("--cpu-latency-us"),
         s(CpuLatencyBound(c.realtime.cpu_latency_us)),
+        s("--playout-ms"),
+        s(PlayoutMargin(c.playout_ms)),
         s("--scenario"),
         s(scenario_path.display()),
     ];
@@ -191,7 +213,7 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
         slave_args.extend([s("--record"), s(m.display())]);
     }
     let slave = Running::spawn("slave-site", &slave_bin, &slave_args)?;
-    let (link, master_port, link_note) = start_link(c.delay_ms, slave_port)?;
+    let (link, master_port, link_note) = start_link(c.delay_ms, c.jitter_ms, slave_port)?;
     let argv = master_argv(
         c,
         master_port,

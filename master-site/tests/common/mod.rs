@@ -106,3 +106,33 @@ pub fn run_unstalled<T>(name: &str, mut run: impl FnMut(&Path) -> T) -> (T, Path
         |(_, dir)| site_stall_ms(dir),
     )
 }
+
+/// How many engaged ticks of the master saw each total loop delay, in samples: at tick k the
+/// controller used a slave state integrated under command s' (the command the slave applied in
+/// its previous tick, from the previous state's echo), D = k − 1 − s'. Only commands from
+/// `k0` on count.
+pub fn loop_delay_histogram(m: &MasterData, k0: u64) -> std::collections::BTreeMap<i64, usize> {
+    let echo: std::collections::HashMap<u64, u64> = m
+        .states
+        .iter()
+        .map(|s| (s.msg.seq, s.msg.applied_cmd_seq))
+        .collect();
+    let mut delays = std::collections::BTreeMap::new();
+    for t in &m.ticks {
+        if t.msg.mode != teleop_protocol::MasterMode::Engaged {
+            continue;
+        }
+        let Some(state) = t.msg.slave_state else {
+            continue;
+        };
+        let Some(&prev) = echo.get(&(state.seq - 1)) else {
+            continue;
+        };
+        if prev >= k0 {
+            *delays
+                .entry(t.msg.seq as i64 - 1 - prev as i64)
+                .or_default() += 1;
+        }
+    }
+    delays
+}
