@@ -28,34 +28,37 @@ fn slave_engaged_for(dir: &std::path::Path, min_states: usize) -> Option<()> {
 
 #[test]
 fn killed_master_puts_the_slave_in_safe_mode_within_watchdog_plus_two_periods() {
-    let dir = test_dir("kill-master");
-    let (name, port) = (session("kill"), free_port());
-    scenario_file(&dir, 30.0);
-    let mut slave = spawn_slave(&name, port, &dir, &["--watchdog-ms", "50"]);
-    let mut master = spawn_master(
-        &name,
-        port,
-        &dir,
-        &["--controller-kind", "pd", "--duration-s", "inf"],
-    );
-    // The slave's recording is flushed every 500 ms: wait until it shows 300 engaged ticks.
-    poll(Duration::from_secs(10), "the slave to engage", || {
-        slave_engaged_for(&dir, 300)
+    // A run in which the host held a site beyond SITE_STALL_LIMIT_MS says nothing about the
+    // watchdog (the slave's own tick was late): repeated, up to three runs.
+    let ((), dir) = run_unstalled("kill-master", |dir| {
+        let (name, port) = (session("kill"), free_port());
+        scenario_file(dir, 30.0);
+        let mut slave = spawn_slave(&name, port, dir, &["--watchdog-ms", "50"]);
+        let mut master = spawn_master(
+            &name,
+            port,
+            dir,
+            &["--controller-kind", "pd", "--duration-s", "inf"],
+        );
+        // The slave's recording is flushed every 500 ms: wait until it shows 300 engaged ticks.
+        poll(Duration::from_secs(10), "the slave to engage", || {
+            slave_engaged_for(dir, 300)
+        });
+        master.kill().unwrap();
+        master.wait().unwrap();
+        poll(
+            Duration::from_secs(5),
+            "a safe state in the slave's recording",
+            || {
+                let s = SlaveData::from_recording(&read_recording(&dir.join("slave.mcap")).ok()?);
+                s.states
+                    .iter()
+                    .any(|x| x.msg.mode == SlaveMode::Safe)
+                    .then_some(())
+            },
+        );
+        assert!(interrupt(&mut slave, Duration::from_secs(5), "slave-site").success());
     });
-    master.kill().unwrap();
-    master.wait().unwrap();
-    poll(
-        Duration::from_secs(5),
-        "a safe state in the slave's recording",
-        || {
-            let s = SlaveData::from_recording(&read_recording(&dir.join("slave.mcap")).ok()?);
-            s.states
-                .iter()
-                .any(|x| x.msg.mode == SlaveMode::Safe)
-                .then_some(())
-        },
-    );
-    assert!(interrupt(&mut slave, Duration::from_secs(5), "slave-site").success());
 
     let s = SlaveData::from_recording(&read_recording(&dir.join("slave.mcap")).unwrap());
     let last_cmd_ns = s.commands.last().unwrap().log_ns;

@@ -18,18 +18,24 @@ fn engaged_ticks(dir: &std::path::Path) -> Option<MasterData> {
 }
 
 /// Runs the master with a first slave, kills it, starts a second; returns the master's
-/// recording and summary once the master has engaged with the second.
+/// recording and summary once the master has engaged with the second. A run in which the host
+/// held a site beyond `SITE_STALL_LIMIT_MS` (a stale state, one fault more) is repeated.
 fn run_with_slave_swap() -> (MasterData, serde_json::Value) {
-    let dir = test_dir("slave-loss");
+    let ((), dir) = run_unstalled("slave-loss", swap_slaves);
+    let m = MasterData::from_recording(&read_recording(&dir.join("master.mcap")).unwrap());
+    (m, json(&dir.join("master.json")))
+}
+
+fn swap_slaves(dir: &std::path::Path) {
     let name = session("loss");
     let (p1, p2) = (free_port(), free_port());
-    scenario_file(&dir, 30.0);
-    let mut first = spawn_slave(&name, p1, &dir, &[]);
+    scenario_file(dir, 30.0);
+    let mut first = spawn_slave(&name, p1, dir, &[]);
     let e2 = format!("tcp/127.0.0.1:{p2}");
     let mut master = spawn_master(
         &name,
         p1,
-        &dir,
+        dir,
         &[
             "--controller-kind",
             "pd",
@@ -42,7 +48,7 @@ fn run_with_slave_swap() -> (MasterData, serde_json::Value) {
         ],
     );
     poll(Duration::from_secs(10), "the master to engage", || {
-        let m = engaged_ticks(&dir)?;
+        let m = engaged_ticks(dir)?;
         let n = m
             .ticks
             .iter()
@@ -58,7 +64,7 @@ fn run_with_slave_swap() -> (MasterData, serde_json::Value) {
     scenario_file(&dir2, 30.0);
     let mut second = spawn_slave(&name, p2, &dir2, &[]);
     poll(Duration::from_secs(10), "a second engagement", || {
-        let m = engaged_ticks(&dir)?;
+        let m = engaged_ticks(dir)?;
         let n = m
             .events
             .iter()
@@ -68,9 +74,6 @@ fn run_with_slave_swap() -> (MasterData, serde_json::Value) {
     });
     assert!(interrupt(&mut master, Duration::from_secs(5), "master-site").success());
     assert!(interrupt(&mut second, Duration::from_secs(5), "slave-site").success());
-
-    let m = MasterData::from_recording(&read_recording(&dir.join("master.mcap")).unwrap());
-    (m, json(&dir.join("master.json")))
 }
 
 #[test]
