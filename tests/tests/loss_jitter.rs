@@ -28,14 +28,15 @@
 //! design, stable under every fixed delay, went unstable in about one run in ten to twenty
 //! (f_ma chattering from ~0.7 s after the switch, growing until the divergence detector stopped
 //! the run); `TELEOP_LOSS_JITTER_PLAYOUT_MS=off` runs it so (BENCHMARKS.md, "loss and jitter").
-//! The clean run is the plain deployment, without the buffer: the stricter baseline.
+//! The clean run is the plain deployment, without the buffer: the stricter baseline. Tracking
+//! RMS hardly tells the two apart (the scenario's motion dominates it); the chatter of f_ma
+//! does, and is bounded too.
 //!
 //! The bound: 2× the clean run's tracking RMS (x_m − n_p·x_s, x_s as the master received it)
 //! over the ticks after the switch. Losing 10 % of the samples holds the previous value one
 //! more period, and the buffer adds 6 ms each way to the 20 ms; the kappa5 design for 20 ms
 //! tracks 4.1 mm RMS clean where the delay-free run tracks 3.9 mm (`master-site demo`), so a few
-//! more ms cost little, and twice the clean error is a loop that has clearly degraded. The
-//! chatter (RMS of f_ma's change per tick) is printed beside it, for the record.
+//! more ms cost little, and twice the clean error is a loop that has clearly degraded.
 
 // Test helpers fail by panicking, with the reason.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -49,6 +50,13 @@ use common::*;
 use teleop_protocol::{MasterMode, SlaveMode};
 
 const DELAY_MS: f64 = 20.0;
+/// Largest RMS of f_ma's change per tick in the lossy run, N. It sits between the two
+/// populations measured (BENCHMARKS.md, "loss and jitter", 25 runs each): 0.14–0.18 N with the
+/// playout buffer, 1.1–9.0 N without, where it is the onset of the instability that, now and
+/// then, grows until the divergence detector stops the run. Half a newton per millisecond on
+/// the operator's hand is a buzz, not force feedback.
+const CHATTER_LIMIT_N: f64 = 0.5;
+
 /// The playout margin of the lossy run: the jitter's 10 ms peak to peak and a period.
 const PLAYOUT_MS: f64 = 11.0;
 
@@ -193,22 +201,17 @@ fn compare(duration_s: f64) {
         lossy.master["playout"]
     );
     assert!(rl <= 2.0 * rc, "lossy tracking {rl} > 2 × clean {rc}");
+    assert!(
+        cl <= CHATTER_LIMIT_N,
+        "f_ma chatters: its change per tick has an RMS of {cl:.3} N (> {CHATTER_LIMIT_N} N; \
+         clean run {cc:.3} N): the beginning of the instability the playout buffer prevents"
+    );
 }
 
-/// **Known to fail now and then (open issue, hence out of the default run).** In about one run
-/// in ten to twenty the lossy leg's loop grows unstable — a real instability, not a false trip:
-/// f_ma chatters from ~0.7 s after the switch with growing amplitude, x_s runs away, and the
-/// divergence detector stops it (CI run of 2026-12-12 12:27: tripped at 3.2 s, 15 deadline
-/// misses, none of them the loop's own). Every fixed delay up to 200 ms is stable for this
-/// design (`teleop-synth analyze`: round-trip gain 0.39 < 1), but the link here is not a fixed
-/// delay: order-preserving jitter releases states and commands in bunches and loss holds the
-/// last one, so each site samples the other irregularly — a time-varying delay whose rate
-/// reaches 1, for which the small-gain margin of a fixed delay proves nothing. The fix is a
-/// playout (jitter) buffer at each receiving site that releases samples at a constant delay,
-/// or a design robust to time-varying delay; until then run it with
-/// `cargo test --workspace --release --test loss_jitter -- --ignored`.
+/// Stable (no fault, no safe mode, no divergence trip), tracking within twice the clean run,
+/// and force feedback that does not chatter: the RMS of f_ma's change per tick after the switch
+/// at most [`CHATTER_LIMIT_N`]. The lossy leg runs with the playout buffer (module doc).
 #[test]
-#[ignore = "intermittent real instability under bunched delivery (see the doc comment); run with --ignored"]
 fn loss_and_jitter_at_20_ms_stay_stable_and_track_within_twice_the_clean_run() {
     compare(6.0);
 }
