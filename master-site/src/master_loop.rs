@@ -260,10 +260,8 @@ impl<'a> MasterLoop<'a> {
             (Some(buffer), Some(feed)) => {
                 let (ring, rtt) = (&mut self.ring, &mut self.rtt);
                 buffer.drain(feed, |s| {
-                    if let Some(rtt_ns) = ring.echoed(s.value.state.applied_cmd_seq, s.arrival_ns) {
-                        rtt.record(rtt_ns);
-                        rtt_ms = Some(rtt_ns as f64 * 1e-6);
-                    }
+                    let closed = close_round_trip(ring, rtt, &s.value);
+                    rtt_ms = closed.or(rtt_ms);
                 });
                 if let Some(s) = buffer.release(now_ns) {
                     self.current = Some(s.value);
@@ -275,10 +273,7 @@ impl<'a> MasterLoop<'a> {
                 if let Some((r, version)) = newest {
                     if version != self.last_version {
                         self.last_version = version;
-                        if let Some(rtt_ns) = self.ring.echoed(r.state.applied_cmd_seq, r.recv_ns) {
-                            self.rtt.record(rtt_ns);
-                            rtt_ms = Some(rtt_ns as f64 * 1e-6);
-                        }
+                        rtt_ms = close_round_trip(&mut self.ring, &mut self.rtt, &r);
                     }
                 }
                 newest.map(|(r, _)| r)
@@ -560,6 +555,17 @@ impl<'a> MasterLoop<'a> {
         );
         self.summary
     }
+}
+
+/// A state arrived: the round trip it closes (the first echo of a command), recorded, in ms.
+fn close_round_trip(
+    ring: &mut RttRing,
+    rtt: &mut Histogram,
+    r: &crate::io::Received,
+) -> Option<f64> {
+    let rtt_ns = ring.echoed(r.state.applied_cmd_seq, r.recv_ns)?;
+    rtt.record(rtt_ns);
+    Some(rtt_ns as f64 * 1e-6)
 }
 
 fn count_hits(c: &mut LimitCounts, ma: LimitHits, sa: LimitHits) {

@@ -78,12 +78,12 @@ pub struct CommonArgs {
     pub cpu_latency_us: CpuLatencyBound,
 
     /// Playout (de-jitter) buffer for the samples this site receives: each is handed to the
-    /// loop MS after the least delay seen over the last 2 s (send times on the peer's clock,
-    /// arrivals on ours; the clocks need not agree), so a jittery link looks like a fixed
-    /// delay, which is what the controller is designed for. Set it to about the link's
-    /// peak-to-peak jitter, on both sites; it adds up to MS of delay each way. `off` (default):
-    /// the newest sample each tick, the least delay, for links without jitter. See
-    /// teleop_site::playout.
+    /// loop MS after the least delay seen (send times on the peer's clock, arrivals on ours;
+    /// the clocks need not agree), so a jittery link looks like a fixed delay, which is what
+    /// the controller is designed for. Set it to the link's peak-to-peak jitter plus a period,
+    /// on both sites, and design for the least delay plus MS; it adds up to MS each way.
+    /// `off` (default): the newest sample each tick, the least delay, for links without
+    /// jitter. See the README, "Jittery links".
     #[arg(
         long,
         value_name = "MS|off",

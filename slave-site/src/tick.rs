@@ -1,4 +1,5 @@
-//! One period of the slave: take the newest rejection and command (in arrival order), check
+//! One period of the slave: take the newest rejection and command (in arrival order; with
+//! `--playout-ms` the command is the newest one the playout buffer releases), check
 //! the peer and the watchdog, sample the device, compute and apply the actuator force, and
 //! build the state to publish. [`SlaveLoop::step`] allocates nothing, takes no lock and does no
 //! I/O (a test checks it with a counting allocator); `run` owns the timing and the publishing.
