@@ -106,10 +106,18 @@ impl std::str::FromStr for PlayoutMargin {
 
 impl std::fmt::Display for PlayoutMargin {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self.0 {
-            Some(ms) => write!(f, "{ms}"),
-            None => f.write_str("off"),
-        }
+        value_or_off(f, self.0)
+    }
+}
+
+/// How an optional flag value is written back (and parsed again): the value, or `off`.
+fn value_or_off(
+    f: &mut std::fmt::Formatter<'_>,
+    v: Option<impl std::fmt::Display>,
+) -> std::fmt::Result {
+    match v {
+        Some(v) => write!(f, "{v}"),
+        None => f.write_str("off"),
     }
 }
 
@@ -133,10 +141,7 @@ impl std::str::FromStr for CpuLatencyBound {
 
 impl std::fmt::Display for CpuLatencyBound {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self.0 {
-            Some(us) => write!(f, "{us}"),
-            None => f.write_str("off"),
-        }
+        value_or_off(f, self.0)
     }
 }
 

@@ -220,6 +220,13 @@ fn loss_and_jitter_at_20_ms_stay_stable_and_track_within_twice_the_clean_run() {
 /// master at rest; the loop keeps closing through the lossy link). Run it with
 /// `cargo test --workspace --release --test loss_jitter -- --ignored --nocapture` (about 21
 /// minutes: a clean and a lossy run).
+///
+/// **It cannot pass on the project's 2-vCPU VM**, whatever the link: the VM stops every
+/// process for 50–130 ms about every 120 s (the clean leg of 2026-12-12: the master's own
+/// loop idle 48 ms at 39.5 s, 23 ms at 159.5 s, 33 ms at 279.7 s, 26 ms at 399.7 s; states
+/// missing for 131, 88, 82 and 90 ms; no major page fault in any site), which trips the
+/// 50 ms watchdog and the stale-state limit each time — so a ten-minute run is never
+/// fault-free there, and every repeat stalls too. It is for a host that does not stall.
 #[test]
 #[ignore = "10-minute soak; run with --ignored"]
 fn soak_ten_minutes_of_loss_and_jitter() {
