@@ -158,7 +158,8 @@ impl SlaveConfig {
                     "--playout-ms",
                     format!(
                         "{ms} ms leaves no room below --max-command-age-ms ({} ms) and \
-                         --watchdog-ms ({} ms) less a period: every command would be too old",
+                         --watchdog-ms ({} ms) less a period: every command would be too old \
+                         or trip the watchdog",
                         cli.max_command_age_ms, cli.watchdog_ms
                     ),
                 ));

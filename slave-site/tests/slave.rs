@@ -455,6 +455,10 @@ fn bad_input_exits_2_naming_the_field_and_a_busy_endpoint_is_named() {
         ("--watchdog-ms", "0"),
         ("--ts", "nan"),
         ("--session", "a/b"),
+        ("--playout-ms", "-1"),
+        ("--playout-ms", "soon"),
+        // Not below the watchdog (50 ms) less a period: every command would arrive too late.
+        ("--playout-ms", "49.5"),
     ] {
         let out = slave_command()
             .arg("--scenario")
