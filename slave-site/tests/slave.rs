@@ -421,6 +421,25 @@ fn the_master_vanishing_puts_the_slave_in_safe_mode_before_the_watchdog() {
 }
 
 #[test]
+fn a_bad_playout_margin_exits_2_naming_the_flag() {
+    let dir = test_dir("bad-playout");
+    let good = write_scenario(&dir, FREE_SCENARIO);
+    // The last: not below the watchdog (50 ms) less a period, so every command would be
+    // released too late.
+    for value in ["-1", "soon", "nan", "49.5"] {
+        let out = slave_command()
+            .arg("--scenario")
+            .arg(&good)
+            .args(["--playout-ms", value])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{value}: {err}");
+        assert!(err.contains("--playout-ms"), "{value}: {err}");
+    }
+}
+
+#[test]
 fn bad_input_exits_2_naming_the_field_and_a_busy_endpoint_is_named() {
     let dir = test_dir("bad");
     let bad = FREE_SCENARIO.replace(
@@ -455,10 +474,6 @@ fn bad_input_exits_2_naming_the_field_and_a_busy_endpoint_is_named() {
         ("--watchdog-ms", "0"),
         ("--ts", "nan"),
         ("--session", "a/b"),
-        ("--playout-ms", "-1"),
-        ("--playout-ms", "soon"),
-        // Not below the watchdog (50 ms) less a period: every command would arrive too late.
-        ("--playout-ms", "49.5"),
     ] {
         let out = slave_command()
             .arg("--scenario")
