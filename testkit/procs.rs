@@ -109,6 +109,19 @@ pub const STALL_ATTEMPTS: usize = 3;
 /// shared 2-core machine, and the sites' safety timeouts are 50 ms.
 pub const SITE_STALL_LIMIT_MS: f64 = 20.0;
 
+/// How long the host held either site beyond one 1 ms period, ms, from the sites' JSON
+/// summaries: the longer of the two loops' longest periods — `loop_period_us.max` in the
+/// master's, `loop_period_us.max_us` in the slave's — less the period. A summary that is
+/// missing counts as no stall (the test then fails on it, or on what it lacks).
+pub fn summaries_stall_ms(
+    master: Option<&serde_json::Value>,
+    slave: Option<&serde_json::Value>,
+) -> f64 {
+    let master = master.and_then(|v| v["loop_period_us"]["max"].as_f64());
+    let slave = slave.and_then(|v| v["loop_period_us"]["max_us"].as_f64());
+    master.unwrap_or(0.0).max(slave.unwrap_or(0.0)) * 1e-3 - 1.0
+}
+
 /// Runs `run(attempt)` (attempt 1, 2, …) until a run's `stall` (how long the host held the
 /// processes, in the caller's unit) is at most `limit`, or [`STALL_ATTEMPTS`] runs; says so on
 /// stderr for each run it repeats and when every run stalled. Returns the last run, for the

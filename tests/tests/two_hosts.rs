@@ -85,12 +85,6 @@ fn two_hosts(out: &Path, session: &str, args: &[&str]) -> serde_json::Value {
 /// Scenario seconds each run lasts after engaging.
 const DURATION_S: f64 = 2.0;
 
-/// The longer of the two sites' longest loop periods, less a period, ms.
-fn stall_ms(m: &serde_json::Value, s: &serde_json::Value) -> f64 {
-    let max_ms = |v: &serde_json::Value| v["loop_period_us"]["max"].as_f64().unwrap_or(0.0) * 1e-3;
-    max_ms(m).max(max_ms(s)) - 1.0
-}
-
 /// One run of two-hosts.sh: the sites' summaries, its output directory and session name.
 struct Run {
     m: serde_json::Value,
@@ -113,7 +107,7 @@ fn two_hosts_unstalled(dir: &Path, session: &str, args: &[&str]) -> Run {
             let s = json(&out.join("slave.json"));
             Run { m, s, out, session }
         },
-        |r| stall_ms(&r.m, &r.s),
+        |r| summaries_stall_ms(Some(&r.m), Some(&r.s)),
     )
 }
 

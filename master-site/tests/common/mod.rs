@@ -78,17 +78,14 @@ pub fn interrupt(child: &mut Child, limit: Duration, what: &str) -> std::process
 }
 
 /// How long the host held either site beyond one period in the run whose summaries are in
-/// `dir` (`master.json`, `slave.json`), ms: the longer of the two loops' longest periods, less
-/// the 1 ms period. A summary that is missing counts as no stall (the test then fails on it).
+/// `dir` (`master.json`, `slave.json`), ms ([`procs::summaries_stall_ms`]).
 pub fn site_stall_ms(dir: &Path) -> f64 {
     let read = |name: &str| {
         std::fs::read_to_string(dir.join(name))
             .ok()
             .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
     };
-    let master = read("master.json").and_then(|v| v["loop_period_us"]["max"].as_f64());
-    let slave = read("slave.json").and_then(|v| v["loop_period_us"]["max_us"].as_f64());
-    master.unwrap_or(0.0).max(slave.unwrap_or(0.0)) * 1e-3 - 1.0
+    procs::summaries_stall_ms(read("master.json").as_ref(), read("slave.json").as_ref())
 }
 
 /// Runs a pair of sites with `run(dir)` in a fresh directory per attempt, repeating a run in
