@@ -28,8 +28,7 @@ fn arrivals() -> Vec<u64> {
 }
 
 fn thread_cpu_ns() -> u64 {
-    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
-    t.tv_sec as u64 * 1_000_000_000 + t.tv_nsec as u64
+    teleop_site::clock::thread_cpu_time().as_nanos() as u64
 }
 
 fn playout_ns_per_tick(arr: &[u64]) -> (f64, u64) {

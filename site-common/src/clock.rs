@@ -41,6 +41,16 @@ pub fn unix_ns() -> u64 {
         .unwrap_or(0)
 }
 
+/// The calling thread's CPU time (`CLOCK_THREAD_CPUTIME_ID`: time it ran, not time it was
+/// kept waiting or its vCPU was stolen). One non-blocking system call; allocates nothing.
+pub fn thread_cpu_time() -> std::time::Duration {
+    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+    std::time::Duration::new(
+        u64::try_from(t.tv_sec).unwrap_or(0),
+        u32::try_from(t.tv_nsec).unwrap_or(0),
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

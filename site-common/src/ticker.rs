@@ -27,6 +27,7 @@
 
 use std::time::{Duration, Instant};
 
+use crate::clock::thread_cpu_time;
 use crate::histogram::Histogram;
 
 /// One tick, as returned by [`Ticker::wait`].
@@ -91,15 +92,6 @@ pub struct Ticker {
     missed: u64,
     skipped: u64,
     missed_not_running: u64,
-}
-
-/// The calling thread's CPU time.
-fn thread_cpu_time() -> Duration {
-    let t = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
-    Duration::new(
-        u64::try_from(t.tv_sec).unwrap_or(0),
-        u32::try_from(t.tv_nsec).unwrap_or(0),
-    )
 }
 
 /// Default spin margin: a quarter period, at most 200 µs.
