@@ -533,10 +533,7 @@ impl<'a> MasterLoop<'a> {
         self.summary.faults = self.supervisor.faults();
         self.summary.peer_disappearances = self.io.peer.disappearances();
         self.summary.scenario_time_s = self.device.scenario_time_s();
-        self.summary.playout = self.playout.as_ref().map(|p| PlayoutSummary {
-            margin_ms: self.cfg.playout_margin_ns.unwrap_or(0) as f64 * 1e-6,
-            counts: p.counts(),
-        });
+        self.summary.playout = self.playout.as_ref().map(Playout::summary);
         self.events.emit(
             clock::now_ns(),
             EventKind::Transition,

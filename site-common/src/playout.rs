@@ -217,6 +217,14 @@ impl<T: Copy> Playout<T> {
         self.counts
     }
 
+    /// Its margin and counts, for a site's summary.
+    pub fn summary(&self) -> PlayoutSummary {
+        PlayoutSummary {
+            margin_ms: self.margin_ns as f64 / 1e6,
+            counts: self.counts,
+        }
+    }
+
     /// Moves everything the callback queued into the buffer; calls `arrived` on each sample
     /// in arrival order (for what must see arrivals, e.g. the round-trip time).
     pub fn drain(&mut self, feed: &PlayoutFeed<T>, mut arrived: impl FnMut(&Sample<T>)) {

@@ -201,10 +201,7 @@ impl Site {
         drop(rt);
         lp.stop();
         let safety = lp.safety().clone();
-        stats.playout = lp.playout().map(|counts| PlayoutSummary {
-            margin_ms: common.playout_ms.0.unwrap_or(0.0),
-            counts,
-        });
+        stats.playout = lp.playout();
         drop(lp);
         let name = common.session.to_string();
         self.finish(&name, ended_by, duration_s, &ticker, &safety, stats)

@@ -12,7 +12,7 @@
 
 use teleop_protocol::{Axes, EventKind, FaultCode, SessionName, SlaveMode, SlaveState};
 use teleop_site::events::EventSink;
-use teleop_site::playout::{Playout, PlayoutCounts};
+use teleop_site::playout::{Playout, PlayoutSummary};
 use teleop_site::PeerWatch;
 
 use crate::device::{SlaveDevice, SlaveReading};
@@ -97,9 +97,9 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
         })
     }
 
-    /// What the playout buffer counted (None without `--playout-ms`).
-    pub fn playout(&self) -> Option<PlayoutCounts> {
-        self.playout.as_ref().map(Playout::counts)
+    /// The playout buffer's margin and counts (None without `--playout-ms`).
+    pub fn playout(&self) -> Option<PlayoutSummary> {
+        self.playout.as_ref().map(Playout::summary)
     }
 
     /// The mode machine (for the summary).

@@ -174,7 +174,7 @@ fn check(playout_margin_ns: Option<u64>) -> Option<PlayoutCounts> {
         }
     });
     assert_eq!(n, 0);
-    let counts = lp.playout();
+    let counts = lp.playout().map(|p| p.counts);
     drop(lp);
     let stats = recorder.finish().unwrap();
     assert_eq!(stats.dropped, 0);
