@@ -5,8 +5,9 @@
 //!   stolen vCPU runs no thread of any priority, so every millisecond of it in one piece is a
 //!   missed 1 kHz deadline that no change to the program can remove.
 //! - **The floor run**: two threads, as the two sites' loops, each with the sites' real-time
-//!   setup (SCHED_FIFO priority, CPU latency request) on the sites' own [`Ticker`] at the same period and spin margin, doing nothing
-//!   else — no Zenoh, no controller, no recording — for the same time. Their deadline misses
+//!   setup (SCHED_FIFO priority, CPU latency request) on the sites' own [`Ticker`] at the same
+//!   period and spin margin, doing nothing else — no Zenoh, no controller, no recording — for
+//!   the same time. Their deadline misses
 //!   are what the scheduler and the hypervisor cost a loop that has no work at all: the loop
 //!   runs' misses above this floor are the program's.
 
