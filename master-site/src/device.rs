@@ -26,9 +26,17 @@ pub trait MasterDevice: Send {
     fn axes(&self) -> usize;
     /// Sample every axis into `out` (one entry per axis).
     fn read(&mut self, out: &mut [MasterSample]) -> Result<()>;
-    /// Apply `f_ma` (one per axis), held until the next call, while `periods` control periods
-    /// pass (more than 1 after missed deadlines).
-    fn apply(&mut self, f_ma: &[f64], periods: u32) -> Result<()>;
+    /// Apply `f_ma` (one per axis), held until the next call, for the coming period.
+    fn apply(&mut self, f_ma: &[f64]) -> Result<()>;
+    /// `periods` control periods passed with no tick (the host held the loop): the actuator
+    /// held its last force through them, as a zero-order hold does. A hardware device has
+    /// nothing to do (its physics ran on); the simulated one integrates them, so that the
+    /// next [`MasterDevice::read`] samples the device at the present, not where it was when
+    /// the loop stopped.
+    fn elapse(&mut self, periods: u32) -> Result<()> {
+        let _ = periods;
+        Ok(())
+    }
     /// The scenario (the operator's script) starts now: called once, at the first engage. A
     /// hardware device with a human operator ignores it.
     fn start(&mut self) {}
@@ -43,6 +51,8 @@ pub trait MasterDevice: Send {
 pub struct SimMaster {
     scenario: Scenario,
     states: Vec<TwinState>,
+    /// The actuator forces held since the last `apply`, N.
+    held: Vec<f64>,
     ts_s: f64,
     substeps: usize,
     started: bool,
@@ -64,6 +74,7 @@ impl SimMaster {
         Ok(Self {
             scenario: scenario.clone(),
             states: vec![TwinState::default(); axes],
+            held: vec![0.0; axes],
             ts_s,
             substeps: Self::SUBSTEPS,
             started: false,
@@ -99,24 +110,16 @@ impl MasterDevice for SimMaster {
         Ok(())
     }
 
-    fn apply(&mut self, f_ma: &[f64], periods: u32) -> Result<()> {
-        if !self.started {
-            return Ok(());
+    fn apply(&mut self, f_ma: &[f64]) -> Result<()> {
+        for (held, f) in self.held.iter_mut().zip(f_ma) {
+            *held = *f;
         }
-        // The slave half of the twin is unused here: free space, no actuator, it stays at rest.
-        let twin = Twin {
-            master: self.scenario.master,
-            slave: self.scenario.slave,
-            operator: &self.scenario.operator,
-            environment: &Environment::Free,
-        };
-        for _ in 0..periods.max(1) {
-            let t = self.t_s();
-            for (s, f) in self.states.iter_mut().zip(f_ma) {
-                twin.advance(s, t, self.ts_s, self.substeps, *f, 0.0);
-            }
-            self.ticks += 1;
-        }
+        self.integrate(1);
+        Ok(())
+    }
+
+    fn elapse(&mut self, periods: u32) -> Result<()> {
+        self.integrate(periods);
         Ok(())
     }
 
@@ -126,6 +129,29 @@ impl MasterDevice for SimMaster {
 
     fn scenario_time_s(&self) -> f64 {
         self.t_s()
+    }
+}
+
+impl SimMaster {
+    /// Integrates `periods` periods with the held forces (nothing before the scenario starts).
+    fn integrate(&mut self, periods: u32) {
+        if !self.started {
+            return;
+        }
+        // The slave half of the twin is unused here: free space, no actuator, it stays at rest.
+        let twin = Twin {
+            master: self.scenario.master,
+            slave: self.scenario.slave,
+            operator: &self.scenario.operator,
+            environment: &Environment::Free,
+        };
+        for _ in 0..periods {
+            let t = self.t_s();
+            for (s, f) in self.states.iter_mut().zip(&self.held) {
+                twin.advance(s, t, self.ts_s, self.substeps, *f, 0.0);
+            }
+            self.ticks += 1;
+        }
     }
 }
 
@@ -139,13 +165,13 @@ mod tests {
         let mut m = SimMaster::new(&scenario, 2, 1e-3).unwrap();
         let mut out = [MasterSample::default(); 2];
         for _ in 0..100 {
-            m.apply(&[0.0, 0.0], 1).unwrap();
+            m.apply(&[0.0, 0.0]).unwrap();
         }
         m.read(&mut out).unwrap();
         assert_eq!(out[0], MasterSample::default());
         m.start();
         for _ in 0..400 {
-            m.apply(&[0.0, 0.0], 1).unwrap();
+            m.apply(&[0.0, 0.0]).unwrap();
         }
         m.read(&mut out).unwrap();
         // The reference reaches 8 mm at 0.4 s; the hand pulls the master towards it.
@@ -153,5 +179,28 @@ mod tests {
         assert_eq!(out[0], out[1]);
         assert!((m.scenario_time_s() - 0.4).abs() < 1e-12);
         assert!(SimMaster::new(&scenario, 7, 1e-3).is_err());
+    }
+
+    /// Periods the loop did not tick are integrated with the force last applied (a
+    /// zero-order hold): the same trajectory as ticking through them with that force.
+    #[test]
+    fn elapsed_periods_hold_the_last_force() {
+        let scenario = Scenario::free_then_wall();
+        // Holding through elapsed periods is the same as applying the same force each period.
+        let (mut a, mut b) = (
+            SimMaster::new(&scenario, 1, 1e-3).unwrap(),
+            SimMaster::new(&scenario, 1, 1e-3).unwrap(),
+        );
+        a.start();
+        b.start();
+        for _ in 0..5 {
+            a.apply(&[0.3]).unwrap();
+        }
+        b.apply(&[0.3]).unwrap();
+        b.elapse(4).unwrap();
+        let (mut ra, mut rb) = ([MasterSample::default()], [MasterSample::default()]);
+        a.read(&mut ra).unwrap();
+        b.read(&mut rb).unwrap();
+        assert_eq!(ra, rb);
     }
 }

@@ -65,6 +65,8 @@ pub struct LoopConfig {
     pub divergence: DivergenceConfig,
     /// `--playout-ms` as ns (None: the newest slave state each tick).
     pub playout_margin_ns: Option<u64>,
+    /// Catch-up stepping (see the module documentation); off with `--no-catch-up`.
+    pub catch_up: bool,
 }
 
 /// Counts of limit hits per actuator.
@@ -104,6 +106,14 @@ pub struct LoopSummary {
     /// Of those, the ones missed while the loop's thread was kept from running (the
     /// machine's, not the loop's work; see `teleop_site::ticker`).
     pub deadline_misses_not_running: u64,
+    /// Deadlines that never got a tick (the loop ran late past them).
+    pub deadlines_skipped: u64,
+    /// Of those, the ones skipped while the loop's thread was kept from running.
+    pub deadlines_skipped_not_running: u64,
+    /// Extra controller steps taken to catch up with skipped deadlines (per axis).
+    pub catch_up_steps: u64,
+    /// Ticks after a gap longer than [`MAX_CATCH_UP_STEPS`] periods: caught up only that far.
+    pub catch_up_gaps: u64,
     /// Times the loop engaged.
     pub engagements: u64,
     /// Times it left Engaged for a fault.
@@ -124,9 +134,17 @@ pub struct LoopSummary {
     pub playout: Option<PlayoutSummary>,
 }
 
+/// Most controller steps one tick takes to catch up with skipped deadlines: 20 periods (20 ms
+/// at 1 kHz, 2 µs of stepping at ~100 ns a step). A longer gap is beyond what holding the
+/// inputs approximates — the slave's state is then near the master's 50 ms stale limit — so
+/// it is caught up only this far, counted (`catch_up_gaps`) and logged.
+pub const MAX_CATCH_UP_STEPS: u64 = 20;
+
 /// Per-axis working values, allocated once.
 struct AxisState {
     sample: MasterSample,
+    /// The controller's inputs at the last tick it stepped (held over skipped deadlines).
+    last_inputs: Option<(MasterSample, f64, f64)>,
     f_ma_hold: f64,
     f_ma: f64,
     f_sa: f64,
@@ -199,6 +217,7 @@ impl<'a> MasterLoop<'a> {
         let axes = (0..n)
             .map(|_| AxisState {
                 sample: MasterSample::default(),
+                last_inputs: None,
                 f_ma_hold: 0.0,
                 f_ma: 0.0,
                 f_sa: 0.0,
@@ -310,10 +329,17 @@ impl<'a> MasterLoop<'a> {
         reset: bool,
         gain: f64,
         received: Option<crate::io::Received>,
+        skipped: u64,
     ) -> Result<()> {
         if reset {
             self.bank.reset();
             self.detector.reset();
+            for ax in &mut self.axes {
+                ax.last_inputs = None;
+            }
+        }
+        if run && self.cfg.catch_up && skipped > 0 {
+            self.catch_up(skipped)?;
         }
         for (i, ax) in self.axes.iter_mut().enumerate() {
             let (x_s, f_e) = received.map_or((0.0, 0.0), |r| {
@@ -325,8 +351,10 @@ impl<'a> MasterLoop<'a> {
             let (f_ma_want, f_sa_want) = if run {
                 let (f_ma, f_sa) = self.bank.step(i, &ax.sample, x_s, f_e)?;
                 ax.f_ma_hold = f_ma;
+                ax.last_inputs = Some((ax.sample, x_s, f_e));
                 (f_ma, f_sa)
             } else {
+                ax.last_inputs = None;
                 (ax.f_ma_hold * gain, 0.0)
             };
             let (f_ma, h_ma) = ax.lim_ma.apply(f_ma_want);
@@ -346,6 +374,44 @@ impl<'a> MasterLoop<'a> {
         }
         if run && self.tripped.is_none() {
             self.tripped = self.detector.end_tick();
+        }
+        Ok(())
+    }
+
+    /// Catch-up: `skipped` deadlines passed without a tick, so the controller — a difference
+    /// equation at `Ts` — steps once for each of them before this tick's step, with the inputs
+    /// of its last step held (a zero-order hold of the measurements: the only causal choice,
+    /// and the one the actuators make too; extrapolating would amplify the sensors' noise).
+    /// The outputs of these steps are discarded: the actuators held their force through the
+    /// gap. Without it the controller's time falls behind wall time by every skipped period,
+    /// a time-varying delay its design does not cover (issue 18).
+    fn catch_up(&mut self, skipped: u64) -> Result<()> {
+        let steps = skipped.min(MAX_CATCH_UP_STEPS);
+        if skipped > MAX_CATCH_UP_STEPS {
+            self.summary.catch_up_gaps += 1;
+            self.events.emit(
+                clock::now_ns(),
+                EventKind::Warning,
+                FaultCode::None,
+                format_args!(
+                    "the loop did not run for {skipped} periods: caught up {steps} controller \
+                     steps (the limit); the controller's time is {} periods behind",
+                    skipped - steps
+                ),
+            );
+        }
+        let mut stepped = false;
+        for (i, ax) in self.axes.iter().enumerate() {
+            let Some((sample, x_s, f_e)) = ax.last_inputs else {
+                continue;
+            };
+            for _ in 0..steps {
+                self.bank.step(i, &sample, x_s, f_e)?;
+            }
+            stepped = true;
+        }
+        if stepped {
+            self.summary.catch_up_steps += steps;
         }
         Ok(())
     }
@@ -433,6 +499,12 @@ impl<'a> MasterLoop<'a> {
             self.summary.deadline_misses += tick.missed;
             self.summary.ticks += 1;
             let seq = tick.index + 1;
+            // Deadlines that got no tick: the device held its force through them.
+            let skipped = tick.missed.saturating_sub(1);
+            if skipped > 0 {
+                self.device
+                    .elapse(u32::try_from(skipped).unwrap_or(u32::MAX))?;
+            }
 
             self.device.read_into(&mut self.axes)?;
             let (received, health, rtt_ms) = self.take_state(wake_ns);
@@ -445,6 +517,7 @@ impl<'a> MasterLoop<'a> {
                 decision.reset_controller,
                 decision.feedback_gain,
                 received,
+                skipped,
             )?;
             if let Some(d) = self.tripped.take() {
                 self.on_divergence(d, wake_ns);
@@ -453,9 +526,7 @@ impl<'a> MasterLoop<'a> {
             for (dst, a) in self.f_ma_buf.iter_mut().zip(&self.axes) {
                 *dst = a.f_ma;
             }
-            let periods = u32::try_from(tick.missed.max(1)).unwrap_or(u32::MAX);
-            self.device
-                .apply(&self.f_ma_buf[..self.axes.len()], periods)?;
+            self.device.apply(&self.f_ma_buf[..self.axes.len()])?;
 
             self.share_status(rtt_ms);
             // Stopping: fade out, then a few Disengage ticks, then leave.
@@ -529,6 +600,9 @@ impl<'a> MasterLoop<'a> {
         self.summary.loop_period_error_us = self.period_error.quantiles().scaled(1e3);
         self.summary.deadline_misses = ticker.missed();
         self.summary.deadline_misses_not_running = ticker.missed_not_running();
+        let stats = ticker.stats();
+        self.summary.deadlines_skipped = stats.skipped;
+        self.summary.deadlines_skipped_not_running = stats.skipped_not_running;
         self.summary.engagements = self.supervisor.engagements();
         self.summary.faults = self.supervisor.faults();
         self.summary.peer_disappearances = self.io.peer.disappearances();

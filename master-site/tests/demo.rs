@@ -1,6 +1,9 @@
 //! `master-site demo` end to end: both sites, the design (under a second in release),
 //! recordings, report and plots; the report holds every required key.
 
+// Test helpers fail by panicking, with the reason.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 mod common;
 
 use std::process::Command;
@@ -84,7 +87,20 @@ fn demo_runs_end_to_end_and_writes_every_file() {
         assert!(r["rtt_ms"][k].as_f64().unwrap() > 0.0);
         assert!(r["loop_period_us"][k].as_f64().unwrap() > 0.0);
     }
-    assert!(r["commands_sent"].as_u64().unwrap() >= 3000);
+    // One command per tick, and a tick for every deadline of the 3 s scenario but those the
+    // host took: deadlines skipped while the loop's thread was kept from running (a quiet
+    // host takes none, and the bound is then the 3000 it always was).
+    let m = &json(&out.join("run-summaries.json"))["master"];
+    assert_eq!(
+        m["commands_sent"], m["ticks"],
+        "a tick sent no command: {m}"
+    );
+    let taken = m["deadlines_skipped_not_running"].as_u64().unwrap();
+    assert!(
+        r["commands_sent"].as_u64().unwrap() + taken >= 3000,
+        "{} commands, the host took {taken} deadlines: {m}",
+        r["commands_sent"]
+    );
     assert!(r["position_tracking_rms_m"].as_f64().unwrap().is_finite());
     assert!(
         stdout.contains("round trip") && stdout.contains("report.json"),
@@ -127,15 +143,21 @@ fn demo_over_a_jittery_link_buffers_to_a_constant_delay() {
         "{stderr}"
     );
     let sums = json(&out.join("run-summaries.json"));
-    for (site, p) in [
-        ("master", &sums["master"]["playout"]),
-        ("slave", &sums["slave"]["playout"]),
+    let mut delayed_by_host = 0;
+    for (site, p, direction) in [
+        ("master", &sums["master"]["playout"], "b_to_a"),
+        ("slave", &sums["slave"]["playout"], "a_to_b"),
     ] {
         assert_eq!(p["margin_ms"].as_f64(), Some(7.0), "{site}: {p}");
         let (released, late) = (p["released"].as_u64().unwrap(), p["late"].as_u64().unwrap());
-        assert!(released >= 1900, "{site}: {p}");
-        // Late: only what a stall of this shared machine delays beyond the margin.
-        assert!(late * 20 <= released, "{site}: {p}");
+        let host = machine_delayed(&sums, direction);
+        delayed_by_host += host;
+        eprintln!("{site}: {late} late of {released} released; the host delayed {host}");
+        // Released: one per tick of the 2 s, less the ticks the host took from the receiver.
+        assert!(released + host >= 1900, "{site}: {p}");
+        // Late: the link's jitter never exceeds the margin, so late samples are the host's
+        // (a stall beyond the margin), 5 % of them and those the host measurably delayed.
+        assert!(late * 20 <= released + 20 * host, "{site}: {p}");
     }
     assert_eq!(
         sums["master"]["faults"].as_u64(),
@@ -160,10 +182,30 @@ fn demo_over_a_jittery_link_buffers_to_a_constant_delay() {
         .map(|(d, n)| n + delays.get(&(d + 1)).copied().unwrap_or(0))
         .max()
         .unwrap();
+    // Each sample or tick the host delayed can put one tick's delay off the constant.
     assert!(
-        best_two as f64 >= 0.95 * total as f64,
-        "the loop delay is not constant to a sample: {delays:?}"
+        best_two as f64 + delayed_by_host as f64 >= 0.95 * total as f64,
+        "the loop delay is not constant to a sample ({delayed_by_host} samples and ticks \
+         delayed by the host): {delays:?}"
     );
+}
+
+/// Samples of one direction (`a_to_b`: master → slave, `b_to_a`: slave → master) that the host
+/// measurably delayed, from the run's own counts: deadlines either site's loop skipped while
+/// kept from running (a paused sender stamps nothing; a paused receiver stamps arrivals late)
+/// and packets linkem released more than 0.5 ms late (linkem itself held). On a quiet host
+/// all are 0.
+fn machine_delayed(sums: &serde_json::Value, direction: &str) -> u64 {
+    let master = sums["master"]["deadlines_skipped_not_running"]
+        .as_u64()
+        .unwrap();
+    let slave = sums["slave"]["loop_period_us"]["skipped_not_running"]
+        .as_u64()
+        .unwrap();
+    let link = sums["link"][direction]["release_late_over_500us"]
+        .as_u64()
+        .unwrap();
+    master + slave + link
 }
 
 #[test]

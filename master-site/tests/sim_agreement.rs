@@ -6,10 +6,17 @@
 //! needs D alone, measured from the recording: at master tick k the controller used a slave
 //! state whose position was integrated under command s' (the command the slave applied in
 //! its previous tick, known from the previous state's echo), which in the simulator's terms is
-//! D = k − 1 − s'. The real loop's D jitters by a sample and its sampling phase differs from
-//! the master's by a fraction of a period, so the tolerance is what one sample of delay does:
-//! the RMS difference of x_m between simulations at D and D ± 1 (relative to the RMS of x_m),
-//! with a factor 1.5 for the fraction of ticks that sit a sample off.
+//! D = k − 1 − s'.
+//!
+//! The timing the run had is fed to the simulator (`simulate_observed`): the deadlines at
+//! which the master ticked (a host that holds the process past deadlines makes it skip them;
+//! the master then catches its controller up on held inputs, and so does the simulator) and
+//! the delay D observed at each tick. So a run on a host that steals CPU is compared with the
+//! loop it actually ran, and a loop whose software differs from the simulator's still fails.
+//! What remains is the sampling phase between the sites (a fraction of a period) and the
+//! ticks at which D is not observed, so the tolerance is what one sample of delay does: the
+//! RMS difference of x_m between fixed-delay simulations at D and D ± 1 (relative to the RMS
+//! of x_m, D the median), with a factor 1.5.
 
 // Test helpers fail by panicking, with the reason.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -21,7 +28,7 @@ use std::time::Duration;
 use common::*;
 use teleop_protocol::MasterMode;
 use teleop_synth::control::StateSpaceController;
-use teleop_synth::sim::{simulate, SignalLayout, SimSetup};
+use teleop_synth::sim::{simulate, simulate_observed, SignalLayout, SimSetup, TickPattern};
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut n) = (0.0, 0.0);
@@ -35,7 +42,7 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
 /// Runs both sites for 4 s of scenario with kappa1; returns the master's recording. A run in
 /// which the host held a site beyond `SITE_STALL_LIMIT_MS` is repeated (a CI run's 35 ms VM
 /// stall let the master's state go stale: a fault that says nothing about the loop).
-fn networked_run() -> MasterData {
+fn networked_run() -> (MasterData, serde_json::Value) {
     let cache = cache_dir();
     let ((), dir) = run_unstalled("sim-agreement", |dir| {
         let (name, port) = (session("simagree"), free_port());
@@ -64,20 +71,83 @@ fn networked_run() -> MasterData {
         "the run had a fault: {summary}"
     );
 
-    MasterData::from_recording(&read_recording(&dir.join("master.mcap")).unwrap())
+    let m = MasterData::from_recording(&read_recording(&dir.join("master.mcap")).unwrap());
+    (m, summary)
 }
 
-/// The dominant total loop delay D in samples (see the module documentation).
-fn loop_delay(m: &MasterData, k0: u64) -> i64 {
+/// The median total loop delay D in samples (see the module documentation).
+fn median_loop_delay(m: &MasterData, k0: u64) -> i64 {
     let delays = loop_delay_histogram(m, k0);
-    let (&d, &count) = delays.iter().max_by_key(|(_, c)| **c).unwrap();
-    let total: usize = delays.values().sum();
     eprintln!("loop delay histogram (samples: ticks): {delays:?}");
-    assert!(
-        count as f64 >= 0.5 * total as f64,
-        "no dominant loop delay: {delays:?}"
-    );
-    d
+    let total: usize = delays.values().sum();
+    let mut seen = 0;
+    for (&d, &n) in &delays {
+        seen += n;
+        if 2 * seen >= total {
+            return d;
+        }
+    }
+    panic!("no loop delay observed")
+}
+
+/// The run's timing from sim step 0 (= master seq `k0`) over `span` steps, all from the
+/// master's recording (both sites' clocks are this host's):
+/// - where the master ticked (its tick sequence numbers are grid indices + 1);
+/// - the command the slave applied in each period: each slave state, stamped with its
+///   tick's deadline, names the command it applied from then on; a period with no state (the
+///   slave skipped it) holds the last command, as the slave's actuator did;
+/// - the age of the state the master used at each tick, in periods.
+///
+/// Sim step i starts at the master's grid deadline of seq k0 + i: the earliest wake less its
+/// grid offset (a wake is never before its deadline).
+fn tick_pattern(m: &MasterData, k0: u64, span: usize) -> TickPattern {
+    const TS_NS: f64 = 1e6;
+    let engaged: Vec<_> = m
+        .ticks
+        .iter()
+        .filter(|t| t.msg.mode == MasterMode::Engaged && t.msg.seq >= k0)
+        .collect();
+    let origin_ns = engaged
+        .iter()
+        .map(|t| t.msg.master_time_ns as f64 - (t.msg.seq - k0) as f64 * TS_NS)
+        .fold(f64::INFINITY, f64::min);
+    let step_of = |ns: u64| ((ns as f64 - origin_ns) / TS_NS).round() as i64;
+    let mut ran = vec![false; span];
+    let mut meas = vec![0usize; span];
+    for t in &engaged {
+        let i = (t.msg.seq - k0) as usize;
+        if i < span {
+            ran[i] = true;
+            if let Some(s) = t.msg.slave_state {
+                meas[i] = usize::try_from(i as i64 - step_of(s.slave_time_ns)).unwrap_or(0);
+            }
+        }
+    }
+    // The sim index of the command applied from each step on (None: not yet known).
+    let mut applied: Vec<Option<i64>> = vec![None; span];
+    for s in &m.states {
+        let j = step_of(s.msg.slave_time_ns);
+        if let Ok(j) = usize::try_from(j) {
+            if j < span {
+                applied[j] = Some(s.msg.applied_cmd_seq as i64 - k0 as i64);
+            }
+        }
+    }
+    let mut last = applied.iter().flatten().next().copied().unwrap_or(0);
+    let cmd_delay_samples = applied
+        .iter()
+        .enumerate()
+        .map(|(j, a)| {
+            last = a.unwrap_or(last);
+            usize::try_from(j as i64 - last).unwrap_or(0)
+        })
+        .collect();
+    TickPattern {
+        ran,
+        cmd_delay_samples,
+        meas_delay_samples: meas,
+        catch_up: true,
+    }
 }
 
 /// The kappa1 controller the run used (from the shared cache) and its signal layout.
@@ -97,40 +167,49 @@ fn kappa1() -> (teleop_synth::DSs, SignalLayout) {
     )
 }
 
+/// Tick seq of the engaged stretch is simulator step seq − k0. Deadlines the host took (the
+/// loop held from running past them) are skipped and fed to the simulator; those the loop
+/// itself skipped (its own overrun) may be one in a hundred, no more.
+fn assert_few_skipped_by_the_loop(ran: u64, span: u64, machine: u64) {
+    let own = (span - ran).saturating_sub(machine);
+    assert!(
+        own as f64 <= 0.01 * span as f64,
+        "{ran} of {span} ticks ran; the host took {machine}, so the loop skipped {own} itself"
+    );
+}
+
 #[test]
 fn networked_run_agrees_with_the_simulator() {
-    let m = networked_run();
+    let (m, summary) = networked_run();
     let engaged: Vec<_> = m
         .ticks
         .iter()
         .filter(|t| t.msg.mode == MasterMode::Engaged)
         .collect();
     let k0 = engaged[0].msg.seq;
-    let d = loop_delay(&m, k0);
-    // Tick seq of the engaged stretch is simulator tick seq − k0 (after a missed deadline the
-    // master device integrates the skipped periods, so time stays aligned; the controller
-    // stepped once for them, a real difference the tolerance has to cover): few may be missing.
+    let d = median_loop_delay(&m, k0);
     let span = engaged.last().unwrap().msg.seq - k0 + 1;
-    assert!(
-        engaged.len() as f64 >= 0.99 * span as f64,
-        "{} of {span} ticks",
-        engaged.len()
-    );
+    let machine = summary["deadlines_skipped_not_running"].as_u64().unwrap();
+    assert_few_skipped_by_the_loop(engaged.len() as u64, span, machine);
     let (sys, layout) = kappa1();
     let mut scenario = master_site::demo::scenario("free-then-wall").unwrap();
     scenario.duration_s = span as f64 * 1e-3;
-    let sim = |delay: i64| {
-        let setup = SimSetup {
-            ts_s: 1e-3,
-            delay_cmd_samples: delay.max(0) as usize,
-            delay_meas_samples: 0,
-            substeps: 4,
-            layout: layout.clone(),
-        };
-        let mut k = StateSpaceController::new("kappa1", sys.clone());
-        simulate(&setup, &scenario, &mut k).unwrap()
+    let setup = |delay: i64| SimSetup {
+        ts_s: 1e-3,
+        delay_cmd_samples: delay.max(0) as usize,
+        delay_meas_samples: 0,
+        substeps: 4,
+        layout: layout.clone(),
     };
-    let base = sim(d);
+    let controller = || StateSpaceController::new("kappa1", sys.clone());
+    let sim = |delay: i64| simulate(&setup(delay), &scenario, &mut controller()).unwrap();
+    let pattern = tick_pattern(&m, k0, span as usize);
+    let skipped = pattern.ran.iter().filter(|r| !**r).count();
+    eprintln!("{skipped} of {span} deadlines skipped (the host took {machine})");
+    let base = simulate_observed(&setup(d), &scenario, &mut controller(), &pattern).unwrap();
+    let meas_mean = pattern.meas_delay_samples.iter().sum::<usize>() as f64 / span as f64;
+    eprintln!("measurement age at the master: mean {meas_mean:.2} periods");
+    let fixed = sim(d);
     let idx: Vec<usize> = engaged
         .iter()
         .map(|t| (t.msg.seq - k0) as usize)
@@ -147,7 +226,14 @@ fn networked_run_agrees_with_the_simulator() {
             net[1][i] = t.msg.slave_state.map_or(f64::NAN, |s| s.x_s.as_slice()[0]);
         }
     }
-    let b = signals(&base);
+    let (mut b, f) = (signals(&base), signals(&fixed));
+    // The observed simulation's x_s as its master saw it (its measurement delay at each step).
+    b[1] = (0..base.len())
+        .map(|i| {
+            let j = i.saturating_sub(pattern.meas_delay_samples[i]);
+            base.x_s_m[j]
+        })
+        .collect();
     let others: Vec<_> = [d - 1, d + 1]
         .into_iter()
         .filter(|x| *x >= 0)
@@ -155,12 +241,17 @@ fn networked_run_agrees_with_the_simulator() {
         .collect();
     for (j, name) in ["x_m", "x_s (as received)"].into_iter().enumerate() {
         let scale = rms(idx.iter().map(|i| b[j][*i]));
-        let diff = |a: &[f64]| rms(idx.iter().map(|i| a[*i] - b[j][*i])) / scale;
-        let err = diff(&net[j]);
-        let one_sample = others.iter().map(|o| diff(&o[j])).fold(0.0, f64::max);
+        let diff = |a: &[f64], to: &[f64]| rms(idx.iter().map(|i| a[*i] - to[*i])) / scale;
+        let err = diff(&net[j], &b[j]);
+        let one_sample = others
+            .iter()
+            .map(|o| diff(&o[j], &f[j]))
+            .fold(0.0, f64::max);
         let tol = 1.5 * one_sample;
         eprintln!(
-            "{name}, D = {d}: rms(net − sim)/rms = {err:.5}; one sample of delay moves it {one_sample:.5}; tolerance {tol:.5}"
+            "{name}, D = {d}: rms(net − sim)/rms = {err:.5} (against a fixed-delay, every-tick \
+             simulation {:.5}); one sample of delay moves it {one_sample:.5}; tolerance {tol:.5}",
+            diff(&net[j], &f[j])
         );
         assert!(
             tol < 0.1,

@@ -74,6 +74,9 @@ pub struct PeriodStats {
     /// Of `missed`, those missed while the thread was kept from running (see the module
     /// documentation).
     pub missed_not_running: u64,
+    /// Of `skipped`, those skipped while the thread was kept from running: the deadlines the
+    /// machine, not the loop, took away (a test compares ticks run with ticks due less these).
+    pub skipped_not_running: u64,
 }
 
 /// Absolute-deadline periodic timer. See the module documentation.
@@ -92,6 +95,7 @@ pub struct Ticker {
     missed: u64,
     skipped: u64,
     missed_not_running: u64,
+    skipped_not_running: u64,
 }
 
 /// Default spin margin: a quarter period, at most 200 µs.
@@ -133,6 +137,7 @@ impl Ticker {
             missed: 0,
             skipped: 0,
             missed_not_running: 0,
+            skipped_not_running: 0,
         }
     }
 
@@ -179,6 +184,7 @@ impl Ticker {
             deadline = self.deadline_of(index);
             if self.kept_from_running(entered) >= self.period / 2 {
                 self.missed_not_running += missed;
+                self.skipped_not_running += behind;
             }
         } else {
             self.sleep_until(deadline);
@@ -281,6 +287,7 @@ impl Ticker {
             missed: self.missed,
             skipped: self.skipped,
             missed_not_running: self.missed_not_running,
+            skipped_not_running: self.skipped_not_running,
         }
     }
 

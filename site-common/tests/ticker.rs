@@ -110,6 +110,9 @@ fn a_miss_while_the_thread_did_not_run_is_told_from_an_overrun_of_its_work() {
     assert!(b.missed >= 2, "{b:?}");
     assert_eq!(t.missed_not_running(), t.missed(), "{:?}", t.stats());
     assert_eq!(t.stats().missed_not_running, t.missed());
+    // The deadlines it never ticked are the machine's too.
+    assert_eq!(t.stats().skipped_not_running, t.stats().skipped);
+    assert_eq!(t.stats().skipped, b.missed - 1);
 
     // Running: the same overrun spent computing. Only a stall of half a period (10 ms) inside
     // it could count it as not running; that is the machine, so such an attempt is repeated.

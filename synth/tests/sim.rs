@@ -4,7 +4,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use teleop_synth::control::{IdealLaw, PositionPd};
-use teleop_synth::sim::{simulate, Environment, Operator, Scenario, SignalLayout, SimSetup};
+use teleop_synth::sim::{
+    simulate, simulate_observed, Environment, Operator, Scenario, SignalLayout, SimSetup,
+    TickPattern,
+};
 
 fn names(v: &[&str]) -> Vec<String> {
     v.iter().map(|s| s.to_string()).collect()
@@ -120,4 +123,81 @@ fn force_scale_is_the_impulse_ratio_and_survives_delay_and_bouncing() {
     // No contact, no scale.
     tr.f_e_n.iter_mut().for_each(|f| *f = 0.0);
     assert_eq!(tr.force_scale_achieved(0.05), None);
+}
+
+fn pd() -> PositionPd {
+    PositionPd::new(300.0, 5.0, 10.0, 40.0, 1e-3, 200.0).unwrap()
+}
+
+/// A pattern in which every step ran at a constant delay is the fixed-delay simulation, to
+/// the bit; a pattern that does not cover the scenario, or starts on a skipped step, is refused.
+#[test]
+fn an_observed_pattern_of_every_tick_at_one_delay_is_the_fixed_delay_loop() {
+    let layout = SignalLayout::positions_only();
+    let setup = SimSetup {
+        delay_meas_samples: 7,
+        ..SimSetup::with_delay(1e-3, 0.02, layout).unwrap()
+    };
+    let scenario = Scenario::free_then_wall();
+    let fixed = simulate(&setup, &scenario, &mut pd()).unwrap();
+    let steps = fixed.len();
+    let pattern = TickPattern {
+        ran: vec![true; steps],
+        cmd_delay_samples: vec![20; steps],
+        meas_delay_samples: vec![7; steps],
+        catch_up: true,
+    };
+    let observed = simulate_observed(&setup, &scenario, &mut pd(), &pattern).unwrap();
+    assert_eq!(fixed.x_m_m, observed.x_m_m);
+    assert_eq!(fixed.f_sa_n, observed.f_sa_n);
+
+    let short = TickPattern {
+        ran: vec![true; steps - 1],
+        ..pattern.clone()
+    };
+    let e = simulate_observed(&setup, &scenario, &mut pd(), &short).unwrap_err();
+    assert!(e.to_string().contains("tick pattern"), "{e}");
+    let mut late_start = pattern.clone();
+    late_start.ran[0] = false;
+    let e = simulate_observed(&setup, &scenario, &mut pd(), &late_start).unwrap_err();
+    assert!(e.to_string().contains("first step"), "{e}");
+}
+
+/// At a skipped step the actuators hold their forces; the catching-up controller steps on
+/// its held inputs, the other does not, and the two loops then differ.
+#[test]
+fn skipped_steps_hold_the_forces_and_catch_up_steps_the_controller() {
+    let layout = SignalLayout::positions_only();
+    let setup = SimSetup {
+        delay_meas_samples: 0,
+        ..SimSetup::with_delay(1e-3, 0.0, layout).unwrap()
+    };
+    let scenario = Scenario::free_then_wall();
+    let steps = (scenario.duration_s / setup.ts_s).round() as usize;
+    // Five periods in every hundred skipped, from 1 s on.
+    let ran: Vec<bool> = (0..steps).map(|k| k < 1000 || k % 100 >= 5).collect();
+    let run = |catch_up| {
+        let pattern = TickPattern {
+            ran: ran.clone(),
+            cmd_delay_samples: vec![2; steps],
+            meas_delay_samples: vec![0; steps],
+            catch_up,
+        };
+        simulate_observed(&setup, &scenario, &mut pd(), &pattern).unwrap()
+    };
+    let (with, without) = (run(true), run(false));
+    for tr in [&with, &without] {
+        for (k, &r) in ran.iter().enumerate().skip(1) {
+            if !r {
+                assert_eq!(tr.f_ma_n[k], tr.f_ma_n[k - 1], "f_ma not held at {k}");
+                assert_eq!(
+                    tr.f_sa_cmd_n[k],
+                    tr.f_sa_cmd_n[k - 1],
+                    "a command sent at {k}"
+                );
+            }
+        }
+    }
+    assert_eq!(with.x_m_m[..1000], without.x_m_m[..1000]);
+    assert_ne!(with.x_m_m[1100..], without.x_m_m[1100..]);
 }

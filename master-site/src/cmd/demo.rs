@@ -113,6 +113,7 @@ pub fn main(args: &DemoArgs) -> Result<()> {
         "slave": run.slave,
         "slave_exit_status": run.slave_status,
         "slave_killed": run.slave_killed,
+        "link": run.link_stats,
     });
     let path = args.out.join("run-summaries.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summaries)?)

@@ -124,6 +124,12 @@ pub struct RunArgs {
     #[arg(long, value_name = "N_S_PER_M", default_value_t = PdGains::default().kd_n_s_per_m)]
     pub pd_kd: f64,
 
+    /// No catch-up: after the host held the loop for k periods, step the controller once, not
+    /// k + 1 times (its discrete time then falls behind wall time by k periods). For
+    /// comparisons; catch-up is on by default (see `master_loop`, "Catch-up").
+    #[arg(long)]
+    pub no_catch_up: bool,
+
     /// No status line once a second on stderr.
     #[arg(long)]
     pub quiet: bool,
@@ -323,6 +329,7 @@ fn loop_config(args: &RunArgs, scenario: &Scenario) -> Result<LoopConfig> {
         stop_ticks: 20,
         divergence,
         playout_margin_ns,
+        catch_up: !args.no_catch_up,
     })
 }
 

@@ -65,6 +65,8 @@ pub struct PairOutcome {
     pub slave_mcap: Option<PathBuf>,
     /// How the sites were linked.
     pub link: String,
+    /// The link emulator's counters (its stdout JSON at exit), when it ran.
+    pub link_stats: Option<serde_json::Value>,
 }
 
 fn s(v: impl ToString) -> String {
@@ -230,9 +232,9 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
     // Stop the children whatever the master's outcome; the link last (the slave's final
     // states still cross it).
     let slave_end = slave.stop(Duration::from_secs(5));
-    if let Some(l) = link {
-        let _ = l.stop(Duration::from_secs(2));
-    }
+    let link_stats = link
+        .and_then(|l| l.stop(Duration::from_secs(2)).ok())
+        .and_then(|end| serde_json::from_str(end.stdout.trim()).ok());
     let master = outcome?;
     let slave_end = slave_end?;
     if slave_end.killed {
@@ -246,5 +248,6 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
         master_mcap,
         slave_mcap,
         link: link_note,
+        link_stats,
     })
 }

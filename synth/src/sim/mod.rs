@@ -9,12 +9,14 @@
 pub mod delay_line;
 pub mod dynamics;
 pub mod layout;
+pub mod pattern;
 pub mod run;
 pub mod scenario;
 pub mod trace;
 
 pub use delay_line::DelayLine;
 pub use layout::SignalLayout;
-pub use run::{simulate, SimSetup};
+pub use pattern::TickPattern;
+pub use run::{simulate, simulate_observed, SimSetup};
 pub use scenario::{Device, Environment, Operator, Scenario};
 pub use trace::Trace;

@@ -7,9 +7,9 @@
 use crate::control::Controller;
 use crate::error::{Result, SynthError};
 
-use super::delay_line::DelayLine;
 use super::dynamics::{environment_force, hand_force, Twin, TwinState};
 use super::layout::{Measurement, SignalLayout};
+use super::pattern::TickPattern;
 use super::scenario::{interpolate, Operator, Scenario};
 use super::trace::Trace;
 
@@ -69,6 +69,29 @@ pub fn simulate(
     scenario: &Scenario,
     controller: &mut dyn Controller,
 ) -> Result<Trace> {
+    run_loop(setup, scenario, controller, None)
+}
+
+/// [`simulate`] under the timing a real run showed ([`TickPattern`]): the master ticks only
+/// where it did, and the slave applies each period the command the pattern's delay names
+/// (`setup.delay_cmd_samples` is then unused).
+pub fn simulate_observed(
+    setup: &SimSetup,
+    scenario: &Scenario,
+    controller: &mut dyn Controller,
+    pattern: &TickPattern,
+) -> Result<Trace> {
+    scenario.validate()?;
+    pattern.validate((scenario.duration_s / setup.ts_s).round() as usize)?;
+    run_loop(setup, scenario, controller, Some(pattern))
+}
+
+fn run_loop(
+    setup: &SimSetup,
+    scenario: &Scenario,
+    controller: &mut dyn Controller,
+    pattern: Option<&TickPattern>,
+) -> Result<Trace> {
     scenario.validate()?;
     let layout = &setup.layout;
     if controller.ninputs() != layout.inputs.len() || controller.noutputs() != layout.noutputs {
@@ -89,28 +112,42 @@ pub fn simulate(
     };
     let steps = (scenario.duration_s / setup.ts_s).round() as usize;
     let mut trace = Trace::with_capacity(steps);
-    let mut meas_line = DelayLine::new(2, setup.delay_meas_samples);
-    let mut cmd_line = DelayLine::new(1, setup.delay_cmd_samples);
+    // Every command sent and every slave measurement, by step: the slave applies the command
+    // `delay_cmd` steps back, the master sees the measurement `delay_meas` steps back.
+    let mut sent = Vec::with_capacity(steps);
+    let mut measured: Vec<[f64; 2]> = Vec::with_capacity(steps);
     let (mut y, mut u) = (vec![0.0; layout.inputs.len()], vec![0.0; layout.noutputs]);
-    let (mut remote, mut f_sa_applied) = ([0.0; 2], [0.0; 1]);
+    let mut discarded = vec![0.0; layout.noutputs];
+    let mut f_ma = 0.0;
     let mut s = TwinState::default();
     for k in 0..steps {
         let t = k as f64 * setup.ts_s;
         let f_h = hand_force(&scenario.operator, t, s.x_m, s.v_m);
         let f_e = environment_force(&scenario.environment, s.x_s, s.v_s);
-        meas_line.push(&[s.x_s, f_e], &mut remote);
-        for (yi, m) in y.iter_mut().zip(&layout.inputs) {
-            *yi = match m {
-                Measurement::MasterPosition => s.x_m,
-                Measurement::HandForce => f_h,
-                Measurement::SlavePosition => remote[0],
-                Measurement::EnvironmentForce => remote[1],
-            };
+        let (delay_cmd, delay_meas) = pattern
+            .and_then(|p| p.delays(k))
+            .unwrap_or((setup.delay_cmd_samples, setup.delay_meas_samples));
+        measured.push([s.x_s, f_e]);
+        let remote = k.checked_sub(delay_meas).map_or([0.0; 2], |j| measured[j]);
+        if pattern.is_none_or(|p| p.ran(k)) {
+            for (yi, m) in y.iter_mut().zip(&layout.inputs) {
+                *yi = match m {
+                    Measurement::MasterPosition => s.x_m,
+                    Measurement::HandForce => f_h,
+                    Measurement::SlavePosition => remote[0],
+                    Measurement::EnvironmentForce => remote[1],
+                };
+            }
+            controller.step(&y, &mut u)?;
+            f_ma = saturate(u[layout.f_ma], scenario.force_limit_n);
+        } else if pattern.is_some_and(|p| p.catch_up) {
+            // Skipped by the host: the actuator holds f_ma, no command goes out, and the
+            // catching-up controller steps on its last inputs (outputs unused).
+            controller.step(&y, &mut discarded)?;
         }
-        controller.step(&y, &mut u)?;
-        let f_ma = saturate(u[layout.f_ma], scenario.force_limit_n);
-        cmd_line.push(&[u[layout.f_sa]], &mut f_sa_applied);
-        let f_sa = saturate(f_sa_applied[0], scenario.force_limit_n);
+        sent.push(u[layout.f_sa]);
+        let applied = k.checked_sub(delay_cmd).map_or(0.0, |j| sent[j]);
+        let f_sa = saturate(applied, scenario.force_limit_n);
         let x_ref = match &scenario.operator {
             Operator::Impedance { reference, .. } => interpolate(reference, t).0,
             Operator::Force { .. } => f64::NAN,
