@@ -109,14 +109,45 @@ pub const STALL_ATTEMPTS: usize = 3;
 /// shared 2-core machine, and the sites' safety timeouts are 50 ms.
 pub const SITE_STALL_LIMIT_MS: f64 = 20.0;
 
+/// Share of a site's ticks whose deadline was missed while its loop was kept from running,
+/// beyond which a run is repeated like a stalled one, however short each stall was: a quiet
+/// host takes under 0.5 % (17 of 4116 ticks in a 4 s pair run, measured), a host that steals
+/// 5–10 % of the CPUs in bursts of a few ms 3–8 %. Bounds that are stated relative to what the
+/// host took hold either way; this is for those that cannot be, so that a noisy host costs a
+/// repeat, not a landing.
+pub const NOT_RUNNING_SHARE_LIMIT: f64 = 0.02;
+
 /// How long the host held either site beyond one 1 ms period, ms, from the sites' JSON
 /// summaries: the longer of the two loops' longest periods — `loop_period_us.max` in the
-/// master's, `loop_period_us.max_us` in the slave's — less the period. A summary that is
-/// missing counts as no stall (the test then fails on it, or on what it lacks).
+/// master's, `loop_period_us.max_us` in the slave's — less the period; infinite when either
+/// site missed more than [`NOT_RUNNING_SHARE_LIMIT`] of its deadlines while not running (said
+/// on stderr). A summary that is missing counts as no stall (the test then fails on it, or on
+/// what it lacks).
 pub fn summaries_stall_ms(
     master: Option<&serde_json::Value>,
     slave: Option<&serde_json::Value>,
 ) -> f64 {
+    let share = |missed: Option<u64>, ticks: Option<u64>| match (missed, ticks) {
+        (Some(m), Some(t)) if t > 0 => m as f64 / t as f64,
+        _ => 0.0,
+    };
+    let shares = [
+        master.map_or(0.0, |v| {
+            share(v["deadline_misses_not_running"].as_u64(), v["ticks"].as_u64())
+        }),
+        slave.map_or(0.0, |v| {
+            let p = &v["loop_period_us"];
+            share(p["missed_not_running"].as_u64(), p["ticks"].as_u64())
+        }),
+    ];
+    if let Some(s) = shares.iter().find(|s| **s > NOT_RUNNING_SHARE_LIMIT) {
+        eprintln!(
+            "the host kept a site's loop from running at {:.1} % of its deadlines (limit {:.1} %)",
+            100.0 * s,
+            100.0 * NOT_RUNNING_SHARE_LIMIT
+        );
+        return f64::INFINITY;
+    }
     let master = master.and_then(|v| v["loop_period_us"]["max"].as_f64());
     let slave = slave.and_then(|v| v["loop_period_us"]["max_us"].as_f64());
     master.unwrap_or(0.0).max(slave.unwrap_or(0.0)) * 1e-3 - 1.0
