@@ -133,7 +133,10 @@ pub fn summaries_stall_ms(
     };
     let shares = [
         master.map_or(0.0, |v| {
-            share(v["deadline_misses_not_running"].as_u64(), v["ticks"].as_u64())
+            share(
+                v["deadline_misses_not_running"].as_u64(),
+                v["ticks"].as_u64(),
+            )
         }),
         slave.map_or(0.0, |v| {
             let p = &v["loop_period_us"];
