@@ -118,14 +118,30 @@ fn sites_killed_mid_recording_leave_files_readable_to_a_second_before_the_kill()
     // The master's ticks read back in order, without holes beyond its missed deadlines.
     let m = master_data(&dir).unwrap();
     assert!(m.ticks.windows(2).all(|w| w[1].msg.seq > w[0].msg.seq));
+    // A hole is either a deadline the loop skipped (the host held it past; no command went
+    // out) or a record the recorder lost. The slave's recording tells them apart: a command it
+    // received for a tick the master's recording lacks was a tick that ran.
     let holes: u64 = m
         .ticks
         .windows(2)
         .map(|w| w[1].msg.seq - w[0].msg.seq - 1)
         .sum();
+    let recorded: std::collections::HashSet<u64> = m.ticks.iter().map(|t| t.msg.seq).collect();
+    let span = m.ticks.first().unwrap().msg.seq..=m.ticks.last().unwrap().msg.seq;
+    let s = slave_data(&dir, "slave.mcap").unwrap();
+    let lost = s
+        .commands
+        .iter()
+        .filter(|c| span.contains(&c.msg.seq) && !recorded.contains(&c.msg.seq))
+        .count() as u64;
+    eprintln!(
+        "{holes} ticks missing of {}, {lost} of them ticks that ran",
+        m.ticks.len()
+    );
     assert!(
-        holes * 100 < m.ticks.len() as u64,
-        "{holes} ticks missing of {}",
+        lost * 100 < m.ticks.len() as u64,
+        "{lost} ticks that ran (the slave received their commands) missing from the master's \
+         recording of {} ({holes} holes in all)",
         m.ticks.len()
     );
     let rec = read_recording(&dir.join("slave.mcap")).unwrap();
