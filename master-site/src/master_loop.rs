@@ -1,11 +1,13 @@
 //! The master's real-time loop (DESIGN.md, "Runtime", master tick). Each tick, on an absolute
 //! deadline ([`Ticker`]):
 //!
-//! 1. sample the master device (position, velocity, hand force);
+//! 1. sample the master device (position, velocity, hand force) — after deadlines the host
+//!    made the loop skip, the device first `elapse`s them with its force held;
 //! 2. take the newest slave state from its slot; a new echo closes a round trip ([`RttRing`]);
 //! 3. let the [`Supervisor`] decide the mode (stale state, peer gone → fade; re-arm → reset
 //!    and engage);
-//! 4. step the controller of each axis (or fade the held feedback), limit both actuator forces
+//! 4. step the controller of each axis (or fade the held feedback; after k skipped deadlines
+//!    it first catches up k steps on its held inputs, see `MasterLoop::catch_up`), limit both actuator forces
 //!    in magnitude and rate ([`ForceLimiter`]), and watch the engaged loop for divergence
 //!    ([`DivergenceDetector`]: a trip fades out, disengages the slave and stops the run);
 //! 5. publish the `SlaveCommand` (sequence number = tick number + 1, send time), then apply
@@ -598,9 +600,9 @@ impl<'a> MasterLoop<'a> {
         self.summary.rtt_ms = self.rtt.quantiles().scaled(1e6);
         self.summary.loop_period_us = self.period.quantiles().scaled(1e3);
         self.summary.loop_period_error_us = self.period_error.quantiles().scaled(1e3);
-        self.summary.deadline_misses = ticker.missed();
-        self.summary.deadline_misses_not_running = ticker.missed_not_running();
         let stats = ticker.stats();
+        self.summary.deadline_misses = stats.missed;
+        self.summary.deadline_misses_not_running = stats.missed_not_running;
         self.summary.deadlines_skipped = stats.skipped;
         self.summary.deadlines_skipped_not_running = stats.skipped_not_running;
         self.summary.engagements = self.supervisor.engagements();

@@ -2,11 +2,10 @@
 //!
 //! Devices with their local PD loops (`m ẍ + b ẋ + k x = f`, DESIGN.md's `P_m`, `P_s`), an
 //! operator (a hand impedance pulled toward a reference trajectory, or a scripted force), an
-//! environment (free space, or a unilateral spring–damper wall), sample-exact delay lines in
+//! environment (free space, or a unilateral spring–damper wall), sample-exact delays in
 //! each direction and the discrete controller, all at a fixed step. The same inputs always give
 //! the same trace; the sites' integration tests compare against it.
 
-pub mod delay_line;
 pub mod dynamics;
 pub mod layout;
 pub mod pattern;
@@ -14,7 +13,6 @@ pub mod run;
 pub mod scenario;
 pub mod trace;
 
-pub use delay_line::DelayLine;
 pub use layout::SignalLayout;
 pub use pattern::TickPattern;
 pub use run::{simulate, simulate_observed, SimSetup};

@@ -81,7 +81,6 @@ pub fn simulate_observed(
     controller: &mut dyn Controller,
     pattern: &TickPattern,
 ) -> Result<Trace> {
-    scenario.validate()?;
     pattern.validate((scenario.duration_s / setup.ts_s).round() as usize)?;
     run_loop(setup, scenario, controller, Some(pattern))
 }
