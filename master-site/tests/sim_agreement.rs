@@ -28,7 +28,7 @@ use std::time::Duration;
 use common::*;
 use teleop_protocol::MasterMode;
 use teleop_synth::control::StateSpaceController;
-use teleop_synth::sim::{simulate, simulate_observed, SignalLayout, SimSetup, TickPattern};
+use teleop_synth::sim::{simulate, simulate_observed, SignalLayout, SimSetup};
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut n) = (0.0, 0.0);
@@ -88,66 +88,6 @@ fn median_loop_delay(m: &MasterData, k0: u64) -> i64 {
         }
     }
     panic!("no loop delay observed")
-}
-
-/// The run's timing from sim step 0 (= master seq `k0`) over `span` steps, all from the
-/// master's recording (both sites' clocks are this host's):
-/// - where the master ticked (its tick sequence numbers are grid indices + 1);
-/// - the command the slave applied in each period: each slave state, stamped with its
-///   tick's deadline, names the command it applied from then on; a period with no state (the
-///   slave skipped it) holds the last command, as the slave's actuator did;
-/// - the age of the state the master used at each tick, in periods.
-///
-/// Sim step i starts at the master's grid deadline of seq k0 + i: the earliest wake less its
-/// grid offset (a wake is never before its deadline).
-fn tick_pattern(m: &MasterData, k0: u64, span: usize) -> TickPattern {
-    const TS_NS: f64 = 1e6;
-    let engaged: Vec<_> = m
-        .ticks
-        .iter()
-        .filter(|t| t.msg.mode == MasterMode::Engaged && t.msg.seq >= k0)
-        .collect();
-    let origin_ns = engaged
-        .iter()
-        .map(|t| t.msg.master_time_ns as f64 - (t.msg.seq - k0) as f64 * TS_NS)
-        .fold(f64::INFINITY, f64::min);
-    let step_of = |ns: u64| ((ns as f64 - origin_ns) / TS_NS).round() as i64;
-    let mut ran = vec![false; span];
-    let mut meas = vec![0usize; span];
-    for t in &engaged {
-        let i = (t.msg.seq - k0) as usize;
-        if i < span {
-            ran[i] = true;
-            if let Some(s) = t.msg.slave_state {
-                meas[i] = usize::try_from(i as i64 - step_of(s.slave_time_ns)).unwrap_or(0);
-            }
-        }
-    }
-    // The sim index of the command applied from each step on (None: not yet known).
-    let mut applied: Vec<Option<i64>> = vec![None; span];
-    for s in &m.states {
-        let j = step_of(s.msg.slave_time_ns);
-        if let Ok(j) = usize::try_from(j) {
-            if j < span {
-                applied[j] = Some(s.msg.applied_cmd_seq as i64 - k0 as i64);
-            }
-        }
-    }
-    let mut last = applied.iter().flatten().next().copied().unwrap_or(0);
-    let cmd_delay_samples = applied
-        .iter()
-        .enumerate()
-        .map(|(j, a)| {
-            last = a.unwrap_or(last);
-            usize::try_from(j as i64 - last).unwrap_or(0)
-        })
-        .collect();
-    TickPattern {
-        ran,
-        cmd_delay_samples,
-        meas_delay_samples: meas,
-        catch_up: true,
-    }
 }
 
 /// The kappa1 controller the run used (from the shared cache) and its signal layout.
@@ -228,12 +168,7 @@ fn networked_run_agrees_with_the_simulator() {
     }
     let (mut b, f) = (signals(&base), signals(&fixed));
     // The observed simulation's x_s as its master saw it (its measurement delay at each step).
-    b[1] = (0..base.len())
-        .map(|i| {
-            let j = i.saturating_sub(pattern.meas_delay_samples[i]);
-            base.x_s_m[j]
-        })
-        .collect();
+    b[1] = x_s_as_seen(&base, &pattern);
     let others: Vec<_> = [d - 1, d + 1]
         .into_iter()
         .filter(|x| *x >= 0)

@@ -12,22 +12,22 @@
 //! `common::sim`) is the round trip 2·T plus the sites' own share, 0 to 4 samples.
 //!
 //! **Tracking, and the bounds.** The yardstick is the offline twin, `teleop_synth::sim` with
-//! the same controller, scenario and the measured D (as master-site's `tests/sim_agreement.rs`
-//! does without delay):
+//! the same controller, scenario and the timing the run had (as master-site's
+//! `tests/sim_agreement.rs` does without delay):
 //! - the master's trajectory x_m agrees with the twin's to 0.5 % (relative RMS difference).
 //!   The bilateral coupling is what the network carries, and it moves x_m by 15–22 % (the twin
 //!   without a controller, computed here: the bound must be a tenth of it or less), the delay
-//!   itself by 0.2–1.5 % (the twin at 0 against 5–50 ms); one sample of delay by 0.02 %. What
-//!   the twin does not model — the sites' missed deadlines (the device integrates the skipped
-//!   periods with the force held, the controller steps once) and their drifting sampling
-//!   phase — cost up to 0.26 % on this shared 2-core machine, typically 0.01–0.06 %;
+//!   itself by 0.2–1.5 % (the twin at 0 against 5–50 ms); one sample of delay by 0.02 %. The
+//!   twin is fed the run's own timing (`testkit`'s `tick_pattern`: the deadlines the master
+//!   skipped, the command the slave applied in each period, the age of each measurement), so
+//!   a host that holds the sites past deadlines is in the twin too (issue 17); what it does
+//!   not model is the sites' sampling phase, a fraction of a period;
 //! - the tracking error's RMS (x_m − n_p·x_s, x_s as the master received it, the report's
 //!   `position_tracking_rms_m`) is within 1 % of the twin's. One sample of delay moves it by
 //!   about 0.003 % (the error is dominated by the slave lagging the hand through the stiff
 //!   local loops, not by the link), so the twin pins it down: 3.89 mm at 0 and 5 ms, 4.10 mm
-//!   at 20 ms, 4.23 mm at 50 ms. 1 % is a margin for what the twin does not model — deadline
-//!   misses (each leaves the controller a step behind the devices) and the sites' sampling
-//!   phase — measured at ≤ 0.06 %.
+//!   at 20 ms, 4.23 mm at 50 ms. 1 % is a margin for what the twin does not model — the sites'
+//!   sampling phase — measured at ≤ 0.06 %.
 
 // Test helpers fail by panicking, with the reason.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -100,7 +100,10 @@ fn check_against_the_twin(run: &PairRun, law: &Law, delay_ms: f64) {
     let k0 = engaged[0].msg.seq;
     let span = engaged.last().unwrap().msg.seq - k0 + 1;
     let scenario = sim::scenario(span as f64 * 1e-3);
-    let twin = sim::simulate_law(law, &scenario, d);
+    // The twin runs the timing this run had: a host that held the sites past deadlines is
+    // then in the twin too, and only the software is compared.
+    let pattern = tick_pattern(&run.m, k0, span as usize);
+    let twin = sim::simulate_law_observed(law, &scenario, &pattern);
     assert_eq!(twin.diverged_at_s, None);
     let net: Vec<(usize, f64)> = engaged
         .iter()

@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 pub use master_site::report::{read_recording, MasterData, SlaveData};
 pub use procs::{free_port, json, poll, session, wait_exit, SITE_STALL_LIMIT_MS};
-pub use sites::scenario_file;
+pub use sites::{scenario_file, tick_pattern, x_s_as_seen};
 
 #[path = "../../../testkit/procs.rs"]
 mod procs;

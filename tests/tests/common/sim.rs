@@ -14,7 +14,9 @@ use std::collections::HashMap;
 
 use teleop_protocol::MasterMode;
 use teleop_synth::control::{Controller, PositionPd, StateSpaceController};
-use teleop_synth::sim::{simulate, Scenario, SignalLayout, SimSetup, Trace};
+use teleop_synth::sim::{
+    simulate, simulate_observed, Scenario, SignalLayout, SimSetup, TickPattern, Trace,
+};
 
 use super::pair::Law;
 use super::MasterData;
@@ -113,4 +115,22 @@ pub fn simulate_law(law: &Law, scenario: &Scenario, d: i64) -> Trace {
         layout,
     };
     simulate(&setup, scenario, k.as_mut()).unwrap()
+}
+
+/// Simulates `scenario` with `law` under the timing a run had (`testkit`'s `tick_pattern`):
+/// the master's skipped deadlines, the command the slave applied in each period and the age of
+/// each measurement. Its `x_s_m` is replaced by the slave position as the master saw it, so the
+/// trace's tracking error is the report's (x_s as the master received it).
+pub fn simulate_law_observed(law: &Law, scenario: &Scenario, pattern: &TickPattern) -> Trace {
+    let (mut k, layout) = controller(law);
+    let setup = SimSetup {
+        ts_s: 1e-3,
+        delay_cmd_samples: 0,
+        delay_meas_samples: 0,
+        substeps: 4,
+        layout,
+    };
+    let mut tr = simulate_observed(&setup, scenario, k.as_mut(), pattern).unwrap();
+    tr.x_s_m = super::x_s_as_seen(&tr, pattern);
+    tr
 }
