@@ -119,10 +119,12 @@ pub const NOT_RUNNING_SHARE_LIMIT: f64 = 0.02;
 
 /// How long the host held either site beyond one 1 ms period, ms, from the sites' JSON
 /// summaries: the longer of the two loops' longest periods — `loop_period_us.max` in the
-/// master's, `loop_period_us.max_us` in the slave's — less the period; infinite when either
-/// site missed more than [`NOT_RUNNING_SHARE_LIMIT`] of its deadlines while not running (said
-/// on stderr). A summary that is missing counts as no stall (the test then fails on it, or on
-/// what it lacks).
+/// master's, `loop_period_us.max_us` in the slave's — less the period; and when either site
+/// missed more than [`NOT_RUNNING_SHARE_LIMIT`] of its deadlines while not running (said on
+/// stderr), at least that share on the stall scale: [`SITE_STALL_LIMIT_MS`] times the share
+/// over the limit, so such a run is over the stall limit and, of runs that all are, the one
+/// the host took least from ranks first. A summary that is missing counts as no stall (the
+/// test then fails on it, or on what it lacks).
 pub fn summaries_stall_ms(
     master: Option<&serde_json::Value>,
     slave: Option<&serde_json::Value>,
@@ -143,24 +145,30 @@ pub fn summaries_stall_ms(
             share(p["missed_not_running"].as_u64(), p["ticks"].as_u64())
         }),
     ];
-    if let Some(s) = shares.iter().find(|s| **s > NOT_RUNNING_SHARE_LIMIT) {
-        eprintln!(
-            "the host kept a site's loop from running at {:.1} % of its deadlines (limit {:.1} %)",
-            100.0 * s,
-            100.0 * NOT_RUNNING_SHARE_LIMIT
-        );
-        return f64::INFINITY;
-    }
+    let share = shares.iter().copied().fold(0.0, f64::max);
     let master = master.and_then(|v| v["loop_period_us"]["max"].as_f64());
     let slave = slave.and_then(|v| v["loop_period_us"]["max_us"].as_f64());
-    master.unwrap_or(0.0).max(slave.unwrap_or(0.0)) * 1e-3 - 1.0
+    let longest = master.unwrap_or(0.0).max(slave.unwrap_or(0.0)) * 1e-3 - 1.0;
+    if share > NOT_RUNNING_SHARE_LIMIT {
+        eprintln!(
+            "the host kept a site's loop from running at {:.1} % of its deadlines (limit {:.1} %)",
+            100.0 * share,
+            100.0 * NOT_RUNNING_SHARE_LIMIT
+        );
+        // Strictly above the limit (by a µs), however close the share is to its own.
+        let on_stall_scale = SITE_STALL_LIMIT_MS * share / NOT_RUNNING_SHARE_LIMIT;
+        return longest.max(on_stall_scale.max(SITE_STALL_LIMIT_MS + 1e-3));
+    }
+    longest
 }
 
 /// Runs `run(attempt)` (attempt 1, 2, …) until a run's `stall` (how long the host held the
 /// processes, in the caller's unit) is at most `limit`, or [`STALL_ATTEMPTS`] runs; says so on
-/// stderr for each run it repeats and when every run stalled. Returns the last run, for the
+/// stderr for each run it repeats and when every run stalled. Returns the first unstalled run,
+/// or when every run stalled the one the host stalled least (the earliest of equals), for the
 /// test to judge as it is: a stall on this shared VM says nothing about the system under test,
-/// so a spoiled run is repeated rather than any bound loosened.
+/// so a spoiled run is repeated rather than any bound loosened. The choice looks only at what
+/// the host did, never at the outcome the test will judge.
 pub fn repeat_unstalled<T>(
     what: &str,
     limit: f64,
@@ -168,15 +176,22 @@ pub fn repeat_unstalled<T>(
     stall: impl Fn(&T) -> f64,
 ) -> T {
     let mut attempt = 1;
+    let mut least: Option<(f64, usize, T)> = None;
     loop {
         let r = run(attempt);
         let s = stall(&r);
         if s <= limit {
             return r;
         }
+        // A NaN stall never wins over a number: `<` is false for it.
+        if least.as_ref().is_none_or(|(l, _, _)| s < *l || l.is_nan()) {
+            least = Some((s, attempt, r));
+        }
         if attempt == STALL_ATTEMPTS {
+            let (s, n, r) = least.expect("at least one attempt ran");
             eprintln!(
-                "{what}: the host stalled ({s:.1} against a limit of {limit}) in every attempt"
+                "{what}: the host stalled in every attempt; judging attempt {n}, the least \
+                 stalled ({s:.1} against a limit of {limit})"
             );
             return r;
         }
@@ -201,4 +216,51 @@ pub fn json(path: &Path) -> serde_json::Value {
     let text =
         std::fs::read_to_string(path).unwrap_or_else(|e| panic!("reading {}: {e}", path.display()));
     serde_json::from_str(&text).unwrap_or_else(|e| panic!("parsing {}: {e}", path.display()))
+}
+
+#[cfg(test)]
+mod repeat_tests {
+    // A bench that includes this file (harness = false) drops the tests, not the import.
+    #[allow(unused_imports)]
+    use super::*;
+
+    #[test]
+    fn the_first_unstalled_run_is_returned_else_the_least_stalled() {
+        let stalls = [30.0, 5.0, 1.0];
+        let first_ok = repeat_unstalled("t", 20.0, |a| stalls[a - 1], |s| *s);
+        assert_eq!(first_ok, 5.0, "attempt 2 was under the limit");
+        let all = [40.0, 25.0, 31.0];
+        let least = repeat_unstalled("t", 20.0, |a| (a, all[a - 1]), |r| r.1);
+        assert_eq!(least, (2, 25.0));
+        let nan_first = [f64::NAN, 50.0, 60.0];
+        assert_eq!(
+            repeat_unstalled("t", 20.0, |a| (a, nan_first[a - 1]), |r| r.1).0,
+            2
+        );
+    }
+
+    #[test]
+    fn a_share_of_deadlines_missed_while_not_running_ranks_by_its_size() {
+        let summaries = |share: f64| {
+            let ticks = 10_000u64;
+            let missed = (share * ticks as f64) as u64;
+            (
+                serde_json::json!({"ticks": ticks, "deadline_misses_not_running": missed,
+                                   "loop_period_us": {"max": 3000.0}}),
+                serde_json::json!({"loop_period_us": {"ticks": ticks, "missed_not_running": 0,
+                                                      "max_us": 2000.0}}),
+            )
+        };
+        let stall = |share| {
+            let (m, s) = summaries(share);
+            summaries_stall_ms(Some(&m), Some(&s))
+        };
+        assert!(
+            (stall(0.01) - 2.0).abs() < 1e-9,
+            "under the share: the longest period"
+        );
+        let (a, b) = (stall(0.021), stall(0.06));
+        assert!(a > SITE_STALL_LIMIT_MS && b > a, "{a} {b}");
+        assert!((b - SITE_STALL_LIMIT_MS * 3.0).abs() < 1e-9);
+    }
 }

@@ -91,6 +91,8 @@ pub struct LoopSummary {
     pub ticks: u64,
     /// Commands published.
     pub commands_sent: u64,
+    /// Of those, `Engage` commands: what an engaged slave is to apply, one per tick.
+    pub engage_commands_sent: u64,
     /// Commands whose publication failed.
     pub commands_failed: u64,
     /// Slave states accepted by the subscriber.
@@ -359,8 +361,10 @@ impl<'a> MasterLoop<'a> {
                 ax.last_inputs = None;
                 (ax.f_ma_hold * gain, 0.0)
             };
-            let (f_ma, h_ma) = ax.lim_ma.apply(f_ma_want);
-            let (f_sa, h_sa) = ax.lim_sa.apply(f_sa_want);
+            // The slew limits are rates: a tick after skipped deadlines comes that much later.
+            let periods = skipped + 1;
+            let (f_ma, h_ma) = ax.lim_ma.apply_after(f_ma_want, periods);
+            let (f_sa, h_sa) = ax.lim_sa.apply_after(f_sa_want, periods);
             count_hits(&mut self.summary.limit_hits, h_ma, h_sa);
             ax.f_ma = f_ma;
             ax.f_sa = f_sa;
@@ -458,7 +462,10 @@ impl<'a> MasterLoop<'a> {
         };
         self.ring.sent(seq, send_ns);
         match self.io.cmd.put(&cmd) {
-            Ok(()) => self.summary.commands_sent += 1,
+            Ok(()) => {
+                self.summary.commands_sent += 1;
+                self.summary.engage_commands_sent += u64::from(command == CommandMode::Engage);
+            }
             Err(_) => self.summary.commands_failed += 1,
         }
         if let Some(r) = &self.recorder {

@@ -50,12 +50,24 @@ impl ForceLimiter {
         }
     }
 
-    /// The limited force for `want_n` (NaN is treated as 0: never pass a NaN to an actuator).
+    /// The limited force for `want_n` (NaN is treated as 0: never pass a NaN to an actuator),
+    /// one period after the last output.
     pub fn apply(&mut self, want_n: f64) -> (f64, LimitHits) {
+        self.apply_after(want_n, 1)
+    }
+
+    /// The limited force for `want_n`, `periods` periods (at least 1) after the last output:
+    /// the slew limit is a rate, so it allows `rate · periods · Ts`. After deadlines the host
+    /// skipped, the caught-up controller's output has moved that much time further; holding
+    /// the step to one period's would make the limiter lag it for many ticks after every
+    /// pause — a saturation inside the loop, the kind of phase lag a delayed loop cannot
+    /// afford (issue 18).
+    pub fn apply_after(&mut self, want_n: f64, periods: u64) -> (f64, LimitHits) {
         let want = if want_n.is_finite() { want_n } else { 0.0 };
         let clipped = want.clamp(-self.limit_n, self.limit_n);
-        let lo = self.last_n - self.max_step_n;
-        let hi = self.last_n + self.max_step_n;
+        let step = self.max_step_n * periods.max(1) as f64;
+        let lo = self.last_n - step;
+        let hi = self.last_n + step;
         let out = clipped.clamp(lo, hi);
         let hits = LimitHits {
             force: clipped != want,
@@ -341,6 +353,9 @@ mod tests {
         assert_eq!(f, 1.5);
         assert!(hits.force && hits.rate);
         assert_eq!(l.apply(f64::NAN).0, 0.5);
+        // Five periods after the last output, five periods' slew.
+        assert_eq!(l.apply_after(100.0, 5).0, 5.5);
+        assert_eq!(l.apply_after(100.0, 0).0, 6.5, "never less than one period");
         let mut free = ForceLimiter::new(10.0, f64::INFINITY, 1e-3);
         assert_eq!(
             free.apply(-20.0),

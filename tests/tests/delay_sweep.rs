@@ -74,7 +74,7 @@ fn sweep(delay_ms: f64) {
         link,
         DURATION_S,
     );
-    let run = run_pair(&spec, |_| {});
+    let (run, ()) = run_pair(&spec, |_| {});
     assert_stable(&run, delay_ms);
     check_against_the_twin(&run, &law, delay_ms);
 }

@@ -66,7 +66,7 @@ pub fn assert_divergence_caught(
     spec.scenario = scenario;
     spec.master_flags = vec!["--fade-ms".into(), FADE_MS.to_string()];
     spec.slave_flags = vec!["--ramp-ms".into(), RAMP_MS.to_string()];
-    let run = run_pair(&spec, |_| {});
+    let (run, ()) = run_pair(&spec, |_| {});
     check_caught(&run);
     run
 }

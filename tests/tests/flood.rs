@@ -177,14 +177,12 @@ fn flood_against_a_slave_alone_applies_nothing_and_counts_every_rejection() {
 fn flood_beside_a_real_master_applies_only_the_masters_commands() {
     let _guard = serial();
     let spec = PairSpec::new("flood-master", Law::demo_design(0.0), Link::Direct, 8.0);
-    let reports = std::cell::RefCell::new(None);
-    let run = run_pair(&spec, |live| {
+    let (run, (report, t0, t1)) = run_pair(&spec, |live| {
         live.wait_engaged(1000);
         let t0 = wall_ns();
         let r = flood(live.session, live.slave_endpoint, false);
-        reports.replace(Some((r, t0, wall_ns())));
+        (r, t0, wall_ns())
     });
-    let (report, t0, t1) = reports.into_inner().unwrap();
     assert!(
         run.master_status.success(),
         "master exit {:?}",

@@ -32,7 +32,7 @@ fn spec(count: usize, interval_ms: u64) -> ProbeSpec {
 
 /// A run in which linkem's own releaser (SCHED_FIFO) woke this late measured the host, not the
 /// emulator: the whole VM stops now and then for milliseconds (BENCHMARKS.md, the machine's
-/// floor). Such a run is repeated (`procs::repeat_unstalled`); the last is judged as it is.
+/// floor). Such a run is repeated (`procs::repeat_unstalled`, which says which run it judges).
 const HOST_STALL_US: f64 = 5_000.0;
 
 /// The measured added delay: its median and the 99th percentile of |error|, ms, and how late

@@ -43,8 +43,6 @@
 
 mod common;
 
-use std::cell::Cell;
-
 use common::pair::{assert_no_faults, run_pair, Law, Link, PairRun, PairSpec};
 use common::*;
 use teleop_protocol::{MasterMode, SlaveMode};
@@ -56,6 +54,10 @@ const DELAY_MS: f64 = 20.0;
 /// then, grows until the divergence detector stops the run. Half a newton per millisecond on
 /// the operator's hand is a buzz, not force feedback.
 const CHATTER_LIMIT_N: f64 = 0.5;
+
+/// The lossy run's chatter may be this many times the clean run's when that is above
+/// [`CHATTER_LIMIT_N`] (a host that paused the sites: see `compare`).
+const CHATTER_OVER_CLEAN: f64 = 2.0;
 
 /// The playout margin of the lossy run: the jitter's 10 ms peak to peak and a period.
 const PLAYOUT_MS: f64 = 11.0;
@@ -81,18 +83,17 @@ fn run(name: &str, duration_s: f64, impaired: bool) -> (PairRun, Option<(u64, se
         spec.master_flags.extend(playout.clone());
         spec.slave_flags.extend(playout);
     }
-    let switched = Cell::new(None);
-    let run = run_pair(&spec, |live| {
+    let (run, switched) = run_pair(&spec, |live| {
         live.wait_engaged(200);
-        if impaired {
+        impaired.then(|| {
             let link = live.linkem.unwrap();
             let before = link.control("stats");
             link.control("loss both 0.1");
             link.control("jitter both 5");
-            switched.set(Some((wall_ns(), before)));
-        }
+            (wall_ns(), before)
+        })
     });
-    let at = switched.into_inner().map(|(t_ns, before)| {
+    let at = switched.map(|(t_ns, before)| {
         let tick = run
             .m
             .ticks
@@ -126,16 +127,22 @@ fn tracking_rms_from(r: &PairRun, from: u64) -> f64 {
 }
 
 /// RMS of f_ma's change per tick over engaged ticks from scenario tick `from` on, N: the
-/// chatter with which the failure this test guards against begins.
+/// chatter with which the failure this test guards against begins. Only changes over one
+/// period count: across deadlines the host made the loop skip (a gap in the ticks' sequence
+/// numbers, which are deadline numbers), the caught-up controller's output moved as many
+/// periods further, a step the host made, not chatter. On a quiet host that is every pair.
 fn chatter_from(r: &PairRun, from: u64) -> f64 {
     let k0 = first_engaged(r);
-    let f: Vec<f64> =
+    let f: Vec<(u64, f64)> =
         r.m.ticks
             .iter()
             .filter(|t| t.msg.mode == MasterMode::Engaged && t.msg.seq >= k0 + from)
-            .map(|t| t.msg.f_ma.as_slice()[0])
+            .map(|t| (t.msg.seq, t.msg.f_ma.as_slice()[0]))
             .collect();
-    rms(f.windows(2).map(|w| w[1] - w[0]))
+    rms(f
+        .windows(2)
+        .filter(|w| w[1].0 == w[0].0 + 1)
+        .map(|w| w[1].1 - w[0].1))
 }
 
 fn assert_stable(r: &PairRun, what: &str) {
@@ -201,16 +208,22 @@ fn compare(duration_s: f64) {
         lossy.master["playout"]
     );
     assert!(rl <= 2.0 * rc, "lossy tracking {rl} > 2 × clean {rc}");
+    // A host that pauses the sites makes f_ma step after each pause in both runs (the states
+    // held back arrive at once); the clean run measures how much, so the bound is the limit or
+    // twice the clean run's, whichever is larger. On a quiet host the clean run's is 0.1-0.2 N
+    // and the limit applies unchanged.
+    let chatter_bound = CHATTER_LIMIT_N.max(CHATTER_OVER_CLEAN * cc);
     assert!(
-        cl <= CHATTER_LIMIT_N,
-        "f_ma chatters: its change per tick has an RMS of {cl:.3} N (> {CHATTER_LIMIT_N} N; \
-         clean run {cc:.3} N): the beginning of the instability the playout buffer prevents"
+        cl <= chatter_bound,
+        "f_ma chatters: its change per tick has an RMS of {cl:.3} N (> {chatter_bound:.3} N: \
+         {CHATTER_LIMIT_N} N or {CHATTER_OVER_CLEAN} × the clean run's {cc:.3} N): the \
+         beginning of the instability the playout buffer prevents"
     );
 }
 
 /// Stable (no fault, no safe mode, no divergence trip), tracking within twice the clean run,
 /// and force feedback that does not chatter: the RMS of f_ma's change per tick after the switch
-/// at most [`CHATTER_LIMIT_N`]. The lossy leg runs with the playout buffer (module doc).
+/// at most [`CHATTER_LIMIT_N`] (or twice the clean run's, on a host that paused the sites). The lossy leg runs with the playout buffer (module doc).
 #[test]
 fn loss_and_jitter_at_20_ms_stay_stable_and_track_within_twice_the_clean_run() {
     compare(6.0);

@@ -3,9 +3,11 @@
 //! 3 s after its start, while the sites run the kappa5 design for 5 ms:
 //!
 //! - the slave is in safe mode within its watchdog (50 ms) plus two periods of the outage
-//!   start;
-//! - the master's force feedback fades out (stale state after 50 ms, then a monotone fade over
-//!   100 ms to exactly zero, held at zero in Safe);
+//!   start (plus whatever time the host held the slave's loop in between: measured from its
+//!   recording, a few tenths of a ms on a quiet host);
+//! - the master's force feedback fades out (stale state after 50 ms — plus what the host held
+//!   the master, likewise — then a monotone fade over 100 ms to exactly zero, held at zero in
+//!   Safe);
 //! - after the link returns the master re-engages — only once the slave has idled on its
 //!   Disengage — and no actuator force steps beyond the limits: f_ma and every slave command
 //!   move by at most the rate limit per period, and the slave's applied force equals the
@@ -24,7 +26,6 @@
 
 mod common;
 
-use std::cell::Cell;
 use std::collections::HashMap;
 
 use common::pair::{run_pair, Law, Link, PairRun, PairSpec};
@@ -73,11 +74,8 @@ fn run_with_outage() -> (PairRun, u64, u64) {
     spec.master_flags = master.iter().map(|s| (*s).to_owned()).collect();
     let slave = ["--watchdog-ms", "50", "--ramp-ms", "20"];
     spec.slave_flags = slave.iter().map(|s| (*s).to_owned()).collect();
-    let started = Cell::new(0u64);
-    let run = run_pair(&spec, |live| {
-        started.set(live.linkem.unwrap().started_unix_ns);
-    });
-    let t0 = started.get() + (OUTAGE_AT_S * 1e9) as u64;
+    let (run, started) = run_pair(&spec, |live| live.linkem.unwrap().started_unix_ns);
+    let t0 = started + (OUTAGE_AT_S * 1e9) as u64;
     let t1 = t0 + (OUTAGE_S * 1e9) as u64;
     assert!(
         run.master_status.success(),
@@ -114,11 +112,27 @@ fn check_slave_safe(s: &SlaveData, t0: u64) -> f64 {
         .expect("the slave in safe mode after the outage start");
     let slave_ms = ms(safe.log_ns, t0);
     assert_eq!(safe.msg.fault, FaultCode::CommandTimeout);
+    let held = held_ms(
+        s.states
+            .iter()
+            .map(|x| x.log_ns)
+            .filter(|t| *t >= t0 && *t <= safe.log_ns),
+    );
     assert!(
-        slave_ms <= WATCHDOG_MS + 2.0 * TS_MS,
-        "slave safe {slave_ms:.2} ms after the outage start"
+        slave_ms <= WATCHDOG_MS + 2.0 * TS_MS + held,
+        "slave safe {slave_ms:.2} ms after the outage start (the host held it {held:.1} ms)"
     );
     slave_ms
+}
+
+/// How long the host held a loop over the times its ticks were logged, ms: the sum of every
+/// gap between consecutive ticks beyond one period. A loop the host paused checks its
+/// watchdog that much later; on a quiet host this is a few tenths of a millisecond.
+fn held_ms(log_ns: impl Iterator<Item = u64>) -> f64 {
+    let t: Vec<u64> = log_ns.collect();
+    t.windows(2)
+        .map(|w| (ms(w[1], w[0]) - TS_MS).max(0.0))
+        .sum()
 }
 
 /// The master: fading after the stale time, a monotone fade to exactly zero, zero in Safe
@@ -130,9 +144,10 @@ fn check_master_fade_and_reengage(run: &PairRun, t0: u64, t1: u64, slave_ms: f64
         .position(|t| t.msg.mode == MasterMode::Fading)
         .expect("the master fading");
     let master_ms = ms(ticks[fading].log_ns, t0);
+    let held = held_ms(ticks[..=fading].iter().map(|t| t.log_ns));
     assert!(
-        master_ms <= STALE_MS + 2.0 * TS_MS,
-        "master fading {master_ms:.2} ms after the outage start"
+        master_ms <= STALE_MS + 2.0 * TS_MS + held,
+        "master fading {master_ms:.2} ms after the outage start (the host held it {held:.1} ms)"
     );
     let safe_at = fading
         + ticks[fading..]

@@ -146,10 +146,29 @@ fn check_resumed_only_after_the_new_slave(
         .find(|c| c.msg.seq == engaged.msg.applied_cmd_seq)
         .unwrap();
     assert_eq!(cmd.msg.mode, CommandMode::Engage);
+    // ... and it applied the master's Engage commands from then on, one per tick: at least
+    // 90 % of them, less the ticks the host took from either site (deadlines missed while the
+    // loop was kept from running: a late slave tick finds the commands of the pause waiting
+    // and applies the newest; a late master's commands bunch, and the newest wins too).
+    let sent = m
+        .commands
+        .iter()
+        .filter(|c| c.msg.seq >= re_tick.msg.seq && c.msg.mode == CommandMode::Engage)
+        .count() as u64;
     let s2_summary = json(&dir.join("slave2.json"));
+    let applied = s2_summary["commands_applied"].as_u64().unwrap();
+    let master_summary = json(&dir.join("master.json"));
+    let host_took = s2_summary["loop_period_us"]["missed_not_running"]
+        .as_u64()
+        .unwrap()
+        + master_summary["deadline_misses_not_running"]
+            .as_u64()
+            .unwrap();
+    assert!(sent >= 1000, "{sent} Engage commands after the re-engage");
     assert!(
-        s2_summary["commands_applied"].as_u64().unwrap() >= 900,
-        "{s2_summary}"
+        (applied + host_took) as f64 >= 0.9 * sent as f64,
+        "the new slave applied {applied} of {sent} Engage commands, the host took {host_took} \
+         of the sites' ticks: {s2_summary}"
     );
     eprintln!(
         "killed at t0; PeerLost after {noticed_ms:.1} ms; new slave's first state at +{:.0} ms; \

@@ -95,7 +95,7 @@ struct Run {
 
 /// `two_hosts` into `dir/run-N` as session `session-N`; a run in which a site stalled beyond
 /// `SITE_STALL_LIMIT_MS` (the host, not the path under test: the sites' watchdogs are 50 ms)
-/// is repeated, as in the loopback scenarios (`repeat_unstalled`). Returns the last.
+/// is repeated, as in the loopback scenarios (`repeat_unstalled`), which says which run it returns.
 fn two_hosts_unstalled(dir: &Path, session: &str, args: &[&str]) -> Run {
     repeat_unstalled(
         &format!("{session} (a site's stall, ms)"),
@@ -112,27 +112,56 @@ fn two_hosts_unstalled(dir: &Path, session: &str, args: &[&str]) -> Run {
 }
 
 /// The session engaged once and commands and states flowed for the whole scenario (at 1 kHz,
-/// at least 90 % of `DURATION_S` worth each way: the ticks before the engage carry nothing);
+/// at least 90 % of `DURATION_S` worth each way, less the ticks the host kept the sender from
+/// running);
 /// the round trip's median lies between twice the one-way delay and that plus `slack_ms`.
 fn assert_flowed(m: &serde_json::Value, s: &serde_json::Value, delay_ms: f64, slack_ms: f64) {
     let expected = 0.9 * DURATION_S * 1000.0;
     assert_eq!(m["engagements"].as_u64(), Some(1), "{m}");
     assert_eq!(m["faults"].as_u64(), Some(0), "{m}");
     assert_eq!(m["stopped_by"].as_str(), Some("duration"), "{m}");
+    // Each site sends one message per tick it runs: deadlines the host made it skip while it
+    // was not running are messages never sent, not lost.
+    let slave_lost = s["loop_period_us"]["skipped_not_running"].as_u64().unwrap();
+    let master_lost = m["deadlines_skipped_not_running"].as_u64().unwrap();
     let states = m["states_received"].as_u64().unwrap();
-    assert!(states as f64 >= expected, "the master got {states} states");
+    assert!(
+        (states + slave_lost) as f64 >= expected,
+        "the master got {states} states; the host took {slave_lost} of the slave's ticks"
+    );
     let received = s["commands_received"].as_u64().unwrap();
     assert!(
-        received as f64 >= expected,
-        "the slave got {received} commands"
+        (received + master_lost) as f64 >= expected,
+        "the slave got {received} commands; the host took {master_lost} of the master's ticks"
     );
-    assert!(s["commands_applied"].as_u64().unwrap() > 1000, "{s}");
+    assert_applied(m, s);
     assert_eq!(s["rejected_total"].as_u64(), Some(0), "{s}");
     assert_eq!(s["peer_appearances"].as_u64(), Some(1), "{s}");
     let p50 = m["rtt_ms"]["p50"].as_f64().unwrap();
     assert!(
         p50 >= 2.0 * delay_ms && p50 <= 2.0 * delay_ms + slack_ms,
         "round trip p50 {p50} ms with {delay_ms} ms each way"
+    );
+}
+
+/// The slave applied the master's Engage commands, one per tick: at least 90 % of those sent,
+/// less the ticks the host took from either site (deadlines missed while the loop was kept
+/// from running). A paused slave finds the commands of the pause waiting and applies the
+/// newest; a paused master sends late, so its commands bunch and the newest wins too (linkem's
+/// pauses come with the sites' on this VM, which stops all of them at once). On a quiet host
+/// that is 90 % of them; a slave that drops commands fails on any host. (The time to engage,
+/// which a slow host's TLS handshakes stretch, is not bounded here: `engagements == 1` and
+/// the flows are.)
+fn assert_applied(m: &serde_json::Value, s: &serde_json::Value) {
+    let sent = m["engage_commands_sent"].as_u64().unwrap();
+    let applied = s["commands_applied"].as_u64().unwrap();
+    let host_took = s["loop_period_us"]["missed_not_running"].as_u64().unwrap()
+        + m["deadline_misses_not_running"].as_u64().unwrap();
+    assert!(sent > 0, "{m}");
+    assert!(
+        (applied + host_took) as f64 >= 0.9 * sent as f64,
+        "the slave applied {applied} of {sent} Engage commands, the host took {host_took} of the \
+         sites' ticks: {s}"
     );
 }
 

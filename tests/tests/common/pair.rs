@@ -212,18 +212,20 @@ pub struct PairRun {
     pub link_stats: Option<serde_json::Value>,
 }
 
-/// The longest stall of the sites, ms: the master's longest loop period, the slave's longest
-/// gap between two states it sent, less a period. (linkem's own lateness is not counted: it
-/// runs SCHED_FIFO, and during an outage it holds data on purpose.)
+/// The longest stall of the sites, ms: the longer of the loops' longest periods and the
+/// slave's longest gap between two states it sent, less a period; over the limit when a site
+/// missed more than `NOT_RUNNING_SHARE_LIMIT` of its deadlines while not running
+/// ([`procs::summaries_stall_ms`]). (linkem's own lateness is not counted: it runs SCHED_FIFO,
+/// and during an outage it holds data on purpose.)
 pub fn host_stall_ms(run: &PairRun) -> f64 {
-    let master = run.master["loop_period_us"]["max"].as_f64().unwrap_or(0.0) * 1e-3;
+    let loops = super::procs::summaries_stall_ms(Some(&run.master), Some(&run.slave));
     let slave = run
         .s
         .states
         .windows(2)
         .map(|w| (w[1].log_ns - w[0].log_ns) as f64 * 1e-6)
         .fold(0.0, f64::max);
-    master.max(slave) - 1.0
+    loops.max(slave - 1.0)
 }
 
 /// The run ended without a fault on either side: the master exited 0 with no fault, watchdog
@@ -241,20 +243,22 @@ pub fn assert_no_faults(run: &PairRun, what: &str) {
     assert_eq!(run.slave["safe_entries"], 0, "{what}: {}", run.slave);
 }
 
-/// Runs `spec`; `during` runs once the master has started. A run in which a site stalled
-/// beyond [`procs::SITE_STALL_LIMIT_MS`] (a loaded host, not the system under test) is
-/// repeated ([`procs::repeat_unstalled`]); the last is returned as it is, for the test to judge.
-pub fn run_pair(spec: &PairSpec, during: impl Fn(&Live<'_>)) -> PairRun {
+/// Runs `spec`; `during` runs once the master has started, and what it returns comes back
+/// with the run it belongs to. A run in which a site stalled beyond
+/// [`procs::SITE_STALL_LIMIT_MS`] (a loaded host, not the system under test) is repeated
+/// ([`procs::repeat_unstalled`]: it returns the first unstalled run, else the least stalled),
+/// each attempt in its own directory; the run it returns is judged as it is.
+pub fn run_pair<D>(spec: &PairSpec, during: impl Fn(&Live<'_>) -> D) -> (PairRun, D) {
     super::procs::repeat_unstalled(
         &format!("{} (a site's stall, ms)", spec.name),
         super::procs::SITE_STALL_LIMIT_MS,
-        |_| run_once(spec, &during),
-        host_stall_ms,
+        |attempt| run_once(spec, attempt, &during),
+        |(run, _)| host_stall_ms(run),
     )
 }
 
-fn run_once(spec: &PairSpec, during: &dyn Fn(&Live<'_>)) -> PairRun {
-    let dir = test_dir(&spec.name);
+fn run_once<D>(spec: &PairSpec, attempt: usize, during: &dyn Fn(&Live<'_>) -> D) -> (PairRun, D) {
+    let dir = test_dir(&format!("{}-{attempt}", spec.name));
     let name = session(&spec.name);
     // The master runs `--duration-s`; the slave reads only the environment and device.
     let mut scenario = spec.scenario.clone();
@@ -292,7 +296,7 @@ fn run_once(spec: &PairSpec, during: &dyn Fn(&Live<'_>)) -> PairRun {
     flags.extend(spec.master_flags.iter().cloned());
     let flags: Vec<&str> = flags.iter().map(String::as_str).collect();
     let mut master = spawn_master(&name, &[connect.as_str()], &dir, &flags);
-    during(&Live {
+    let during = during(&Live {
         dir: &dir,
         session: &name,
         slave_endpoint: &slave_ep,
@@ -311,7 +315,7 @@ fn run_once(spec: &PairSpec, during: &dyn Fn(&Live<'_>)) -> PairRun {
     let m = master_data(&dir).expect("the master's recording");
     let s = slave_data(&dir, "slave.mcap").expect("the slave's recording");
     let report = master_site::report::compute(&m, Some(&s)).unwrap();
-    PairRun {
+    let run = PairRun {
         master: json(&dir.join("master.json")),
         slave: json(&dir.join("slave.json")),
         dir,
@@ -320,5 +324,6 @@ fn run_once(spec: &PairSpec, during: &dyn Fn(&Live<'_>)) -> PairRun {
         s,
         report,
         link_stats,
-    }
+    };
+    (run, during)
 }
