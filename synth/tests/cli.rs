@@ -293,6 +293,17 @@ fn a_reader_that_goes_away_is_not_a_crash() {
     assert_eq!(out.status.code(), Some(0), "stderr: {err}");
 }
 
+/// κ₁ on the stiff devices is delay-independent (Section II, remark 1): jitter of every
+/// amplitude of the grid leaves it stable.
+fn check_delay_variation(v: &serde_json::Value) {
+    assert_eq!(v["delay_samples"], 0, "{v}");
+    assert_eq!(
+        v["tolerated_jitter_ms"].as_f64(),
+        teleop_synth::sim::jitter::JITTER_GRID_MS.last().copied(),
+        "{v}"
+    );
+}
+
 #[test]
 fn simulate_and_analyze_write_their_outputs() {
     let file = tmp("k1-sim.toml");
@@ -343,7 +354,9 @@ fn simulate_and_analyze_write_their_outputs() {
         "--json",
     ]);
     assert!(a.is_object(), "{a}");
+    check_delay_variation(&a["delay_variation"]);
     for f in [
+        "delay_variation.json",
         "bode.csv",
         "bode_force.png",
         "bode_position.svg",

@@ -246,3 +246,58 @@ fn catching_up_on_held_inputs_stays_closer_to_the_every_tick_loop() {
         assert!(with < without, "{burst}/{period}: {with} against {without}");
     }
 }
+
+/// The delay-variation sweep (`sim::jitter`): zero jitter is the fixed-delay loop to the bit;
+/// a weakly coupled law tolerates every amplitude of the grid, a stiffer one less (small-gain
+/// intuition: the variation is an uncertainty the loop gain multiplies); a loop that is
+/// unstable under the fixed delay is refused.
+#[test]
+fn jitter_tolerance_orders_laws_by_loop_gain_and_starts_from_the_fixed_loop() {
+    use teleop_synth::sim::jitter::{jitter_pattern, jitter_tolerance, JITTER_GRID_MS};
+    let layout = SignalLayout::positions_only();
+    let setup = SimSetup::with_delay(1e-3, 0.02, layout).unwrap();
+    let scenario = Scenario::free_then_wall();
+    let steps = (scenario.duration_s / 1e-3).round() as usize;
+    let fixed = simulate(
+        &SimSetup {
+            delay_meas_samples: 20,
+            ..setup.clone()
+        },
+        &scenario,
+        &mut pd(),
+    )
+    .unwrap();
+    // Around a delay smaller than the jitter the delay is never negative.
+    let short = teleop_synth::sim::jitter::fifo_delays(2000, 1, 3, 5);
+    assert!(short.iter().all(|d| *d <= 4), "{short:?}");
+    let none = simulate_observed(
+        &setup,
+        &scenario,
+        &mut pd(),
+        &jitter_pattern(steps, 20, 0, 9),
+    )
+    .unwrap();
+    assert_eq!(fixed.x_m_m, none.x_m_m);
+
+    let law = |kp: f64, kd: f64| PositionPd::new(kp, kd, 10.0, 40.0, 1e-3, 200.0).unwrap();
+    let soft = jitter_tolerance(&setup, &scenario, &mut law(30.0, 0.5), 10.0).unwrap();
+    assert_eq!(
+        soft.tolerated_jitter_ms,
+        *JITTER_GRID_MS.last().unwrap(),
+        "{soft:?}"
+    );
+    // Near its fixed-delay limit at 20 ms (kp = 1000 N/m oscillates at the force limit).
+    let stiff = jitter_tolerance(&setup, &scenario, &mut law(500.0, 20.0), 10.0).unwrap();
+    assert!(
+        stiff.tolerated_jitter_ms < soft.tolerated_jitter_ms,
+        "{stiff:?}"
+    );
+    let last = stiff.points.last().unwrap();
+    assert!(
+        last.diverged_seeds > 0 || last.worst_tracking_ratio > 1.5,
+        "{last:?}"
+    );
+
+    let unstable = jitter_tolerance(&setup, &scenario, &mut law(1000.0, 5.0), 10.0).unwrap_err();
+    assert!(unstable.to_string().contains("fixed delay"), "{unstable}");
+}

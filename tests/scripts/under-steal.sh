@@ -32,7 +32,7 @@ timing_tests() {
         -p master-site --test demo --test sim_agreement --test flow --test kill_master \
         --test slave_loss \
         -p teleop-tests --test delay_sweep --test divergence --test loss_jitter --test outage \
-        --test slave_restart --test kill_recording --test linkem_timing \
+        --test slave_restart --test kill_recording --test linkem_timing --test two_hosts \
         -p slave-site --test slave -p teleop-site --test ticker --test playout
 }
 

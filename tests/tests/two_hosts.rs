@@ -165,8 +165,18 @@ fn assert_applied(m: &serde_json::Value, s: &serde_json::Value) {
     );
 }
 
+/// One session at a time: each is three to five real-time processes (sites, linkem, router)
+/// on this 2-CPU machine, and two at once measured each other (the CI run of 2026-12-20 had
+/// both in parallel on a host stealing 4 %).
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 #[test]
 fn direct_session_across_namespaces_with_delay() {
+    let _guard = serial();
     if !root_or_skip("direct_session_across_namespaces_with_delay") {
         return;
     }
@@ -183,6 +193,7 @@ fn direct_session_across_namespaces_with_delay() {
 
 #[test]
 fn routed_tls_session_across_namespaces() {
+    let _guard = serial();
     if !root_or_skip("routed_tls_session_across_namespaces") {
         return;
     }

@@ -1,5 +1,7 @@
 //! `teleop-synth analyze`: closed-loop Bode data and stability sweeps over environment
-//! stiffness and delay, for the continuous loop and the discrete loop at Ts.
+//! stiffness and delay, for the continuous loop and the discrete loop at Ts; and, simulated,
+//! the delay variation (order-preserving jitter) the discrete loop tolerates at its design
+//! delay (`teleop_synth::sim::jitter`).
 
 use super::output::outln;
 use std::path::{Path, PathBuf};
@@ -9,8 +11,10 @@ use teleop_protocol::controller_file::ControllerFile;
 use teleop_synth::analysis::progress::Progress;
 use teleop_synth::analysis::report::{write_analysis, AnalysisInput, AnalysisOptions};
 use teleop_synth::analysis::teleop_loop::{Delays, TeleopSystem};
+use teleop_synth::control::StateSpaceController;
 use teleop_synth::design::controllers;
 use teleop_synth::plant::PlantConfig;
+use teleop_synth::sim::{jitter, Scenario, SignalLayout, SimSetup};
 
 use super::output::{bad_input, print_json};
 
@@ -81,10 +85,55 @@ pub fn run(args: &Args) -> Result<()> {
         ..Default::default()
     };
     let summary = write_analysis(&args.out, &input, &opts)?;
+    let variation = delay_variation(&file, &disc, &args.out)?;
     if args.json {
-        return print_json(&serde_json::to_value(&summary)?);
+        let mut v = serde_json::to_value(&summary)?;
+        v["delay_variation"] = serde_json::to_value(&variation)?;
+        return print_json(&v);
     }
     outln!("{}", summary.to_string().trim_end());
+    outln!(
+        "delay variation (simulated, free-then-wall, order-preserving jitter around the design \
+         delay of {:.0} ms each way): tolerates ±{} ms (tracking within {}× the fixed delay's \
+         {:.3} mm, no saturation, {} seeds per amplitude); {}",
+        file.design_delay_s * 1e3,
+        variation.tolerated_jitter_ms,
+        jitter::TRACKING_RATIO_LIMIT,
+        variation.fixed_tracking_rms_m * 1e3,
+        jitter::SEEDS,
+        first_failure(&variation)
+    );
     outln!("wrote {}", args.out.display());
     Ok(())
+}
+
+/// The jitter the discrete controller tolerates at its design delay (`sim::jitter`), also
+/// written to `out/delay_variation.json`.
+fn delay_variation(
+    file: &ControllerFile,
+    disc: &teleop_synth::DSs,
+    out: &Path,
+) -> Result<jitter::JitterTolerance> {
+    let layout = SignalLayout::from_names(&file.inputs, &file.outputs).map_err(bad_input)?;
+    let setup = SimSetup::with_delay(file.ts_s, file.design_delay_s, layout).map_err(bad_input)?;
+    let mut k = StateSpaceController::new("H∞", disc.clone());
+    let t = jitter::jitter_tolerance(&setup, &Scenario::free_then_wall(), &mut k, file.n_p)
+        .map_err(bad_input)?;
+    let path = out.join("delay_variation.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&t)? + "\n")
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))?;
+    Ok(t)
+}
+
+fn first_failure(t: &jitter::JitterTolerance) -> String {
+    match t.points.last() {
+        Some(p) if p.jitter_ms > t.tolerated_jitter_ms => format!(
+            "at ±{} ms: tracking {:.2}×, {} of {} seeds diverged or saturated",
+            p.jitter_ms,
+            p.worst_tracking_ratio,
+            p.diverged_seeds,
+            jitter::SEEDS
+        ),
+        _ => "no amplitude of the grid failed".into(),
+    }
 }

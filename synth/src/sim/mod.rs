@@ -7,12 +7,14 @@
 //! the same trace; the sites' integration tests compare against it.
 
 pub mod dynamics;
+pub mod jitter;
 pub mod layout;
 pub mod pattern;
 pub mod run;
 pub mod scenario;
 pub mod trace;
 
+pub use jitter::{jitter_tolerance, JitterTolerance};
 pub use layout::SignalLayout;
 pub use pattern::TickPattern;
 pub use run::{simulate, simulate_observed, SimSetup};
