@@ -102,7 +102,14 @@ pub fn eventually(timeout: Duration, step: Duration, mut cond: impl FnMut() -> b
 }
 
 /// Runs of a cross-process test, in all, when host stalls spoil them ([`repeat_unstalled`]).
-pub const STALL_ATTEMPTS: usize = 3;
+/// Five: a host that throttles this VM does so for minutes at a time, in spells (measured
+/// 2026-12-20: quiet at one moment, 20–56 % stolen a quarter of an hour later); more attempts,
+/// each after [`STALL_PAUSE`], give a spell more chance to end. A quiet host never repeats, so
+/// this costs time only where the host already does.
+pub const STALL_ATTEMPTS: usize = 5;
+
+/// Idle time before repeating a stalled run: the host's stall may be a spell of its own load.
+pub const STALL_PAUSE: Duration = Duration::from_secs(3);
 
 /// A stall of a site longer than this (ms) makes a run of the two sites say nothing about the
 /// link or the controller: the loops run at 1 kHz, their longest periods are 2–9 ms on the
@@ -172,6 +179,17 @@ pub fn summaries_stall_ms(
 pub fn repeat_unstalled<T>(
     what: &str,
     limit: f64,
+    run: impl FnMut(usize) -> T,
+    stall: impl Fn(&T) -> f64,
+) -> T {
+    repeat_unstalled_pausing(what, limit, STALL_PAUSE, run, stall)
+}
+
+/// [`repeat_unstalled`] with `pause` before each repeat.
+fn repeat_unstalled_pausing<T>(
+    what: &str,
+    limit: f64,
+    pause: Duration,
     mut run: impl FnMut(usize) -> T,
     stall: impl Fn(&T) -> f64,
 ) -> T {
@@ -197,9 +215,10 @@ pub fn repeat_unstalled<T>(
         }
         eprintln!(
             "{what}: the host stalled ({s:.1} against a limit of {limit}), not the system under \
-             test; running it again (attempt {} of {STALL_ATTEMPTS})",
+             test; running it again in {pause:?} (attempt {} of {STALL_ATTEMPTS})",
             attempt + 1
         );
+        std::thread::sleep(pause);
         attempt += 1;
     }
 }
@@ -226,17 +245,16 @@ mod repeat_tests {
 
     #[test]
     fn the_first_unstalled_run_is_returned_else_the_least_stalled() {
-        let stalls = [30.0, 5.0, 1.0];
-        let first_ok = repeat_unstalled("t", 20.0, |a| stalls[a - 1], |s| *s);
-        assert_eq!(first_ok, 5.0, "attempt 2 was under the limit");
-        let all = [40.0, 25.0, 31.0];
-        let least = repeat_unstalled("t", 20.0, |a| (a, all[a - 1]), |r| r.1);
-        assert_eq!(least, (2, 25.0));
-        let nan_first = [f64::NAN, 50.0, 60.0];
+        let repeat = |stalls: [f64; STALL_ATTEMPTS]| {
+            repeat_unstalled_pausing("t", 20.0, Duration::ZERO, |a| (a, stalls[a - 1]), |r| r.1)
+        };
         assert_eq!(
-            repeat_unstalled("t", 20.0, |a| (a, nan_first[a - 1]), |r| r.1).0,
-            2
+            repeat([30.0, 5.0, 1.0, 1.0, 1.0]),
+            (2, 5.0),
+            "attempt 2 was under the limit"
         );
+        assert_eq!(repeat([40.0, 25.0, 31.0, 26.0, 33.0]), (2, 25.0));
+        assert_eq!(repeat([f64::NAN, 50.0, 60.0, 70.0, 80.0]).0, 2);
     }
 
     #[test]

@@ -29,7 +29,7 @@ fn slave_engaged_for(dir: &std::path::Path, min_states: usize) -> Option<()> {
 #[test]
 fn killed_master_puts_the_slave_in_safe_mode_within_watchdog_plus_two_periods() {
     // A run in which the host held a site beyond SITE_STALL_LIMIT_MS says nothing about the
-    // watchdog (the slave's own tick was late): repeated, up to three runs.
+    // watchdog (the slave's own tick was late): repeated, up to `STALL_ATTEMPTS` runs.
     let ((), dir) = run_unstalled("kill-master", |dir| {
         let (name, port) = (session("kill"), free_port());
         scenario_file(dir, 30.0);
