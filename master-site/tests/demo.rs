@@ -122,7 +122,7 @@ fn demo_runs_end_to_end_and_writes_every_file() {
     assert_eq!(json(&again.join("report.json")), r);
 }
 
-/// 10 ± 3 ms each way through linkem: the demo turns the playout buffer on (2·3 + 1 ms) on
+/// 10 ± 3 ms each way through linkem: the demo turns the playout buffer on (2·3 + 5 ms) on
 /// both sites and designs for the delay it makes; the loop then sees a constant delay, where
 /// the link's would spread over the 12 ms its jitter spans both ways.
 #[test]
@@ -139,7 +139,7 @@ fn demo_over_a_jittery_link_buffers_to_a_constant_delay() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "demo failed: {stderr}");
     assert!(
-        stderr.contains("10 ± 3 ms each way") && stderr.contains("designed for 14 ms"),
+        stderr.contains("10 ± 3 ms each way") && stderr.contains("designed for 18 ms"),
         "{stderr}"
     );
     let sums = json(&out.join("run-summaries.json"));
@@ -148,7 +148,7 @@ fn demo_over_a_jittery_link_buffers_to_a_constant_delay() {
         ("master", &sums["master"]["playout"], "b_to_a"),
         ("slave", &sums["slave"]["playout"], "a_to_b"),
     ] {
-        assert_eq!(p["margin_ms"].as_f64(), Some(7.0), "{site}: {p}");
+        assert_eq!(p["margin_ms"].as_f64(), Some(11.0), "{site}: {p}");
         let (released, late) = (p["released"].as_u64().unwrap(), p["late"].as_u64().unwrap());
         let host = machine_delayed(&sums, direction);
         delayed_by_host += host;

@@ -11,7 +11,8 @@
 //!   the delay the loop sees vary from tick to tick.
 //!
 //! Bursts are drawn uniformly from `burst_ms`; the gap before each is drawn uniformly from
-//! 0.2–1.8 times the mean gap that gives the asked share, `mean_burst·(100 − p)/p`. Deadlines
+//! 0.2–1.8 times the mean gap that gives the asked share, `mean_burst·(100 − p)/p` (or
+//! another spread, down to 0: periodic bursts, as a host's CPU quota throttles a VM). Deadlines
 //! are absolute (from one start instant), so the share does not drift with sleep overshoot.
 //! What each CPU actually lost is measured (wall time spun), not assumed, and reported.
 //!
@@ -26,6 +27,9 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
 use crate::linkem::realtime::{allowed_cpus, pin_current_thread, promote_current_thread};
+
+/// Default spread of the gaps around their mean (0.2–1.8 times it).
+pub const DEFAULT_GAP_SPREAD: f64 = 0.8;
 
 /// Largest share of each CPU the tool takes, percent.
 pub const MAX_PERCENT: f64 = 50.0;
@@ -58,6 +62,10 @@ pub struct StealConfig {
     pub priority: u8,
     /// Seed of the schedules.
     pub seed: u64,
+    /// Spread of the gaps around their mean, 0 to 1: each gap is drawn from
+    /// `mean·(1 ± spread)`. 0.8 (the default) is random; 0 is periodic — a burst every
+    /// `mean gap + burst`, as a host's CPU quota throttles a VM once per quota period.
+    pub gap_spread: f64,
 }
 
 /// A setting that cannot be used, naming it.
@@ -72,6 +80,9 @@ pub enum StealError {
     /// `--priority` out of range.
     #[error("--priority {0}: give 1 to 98")]
     Priority(u8),
+    /// `--gap-spread` out of range.
+    #[error("--gap-spread {0}: give 0 (periodic) to 1")]
+    GapSpread(f64),
     /// No CPU to run on.
     #[error("no CPU could be read from this process's affinity mask")]
     NoCpu,
@@ -122,6 +133,9 @@ impl StealConfig {
         if self.priority == 0 || self.priority > 98 {
             return Err(StealError::Priority(self.priority));
         }
+        if !(0.0..=1.0).contains(&self.gap_spread) {
+            return Err(StealError::GapSpread(self.gap_spread));
+        }
         Ok(())
     }
 
@@ -138,6 +152,7 @@ pub struct Schedule {
     rng: StdRng,
     at_s: f64,
     mean_gap_s: f64,
+    gap_spread: f64,
     burst_s: (f64, f64),
 }
 
@@ -148,13 +163,19 @@ impl Schedule {
             rng: StdRng::seed_from_u64(seed),
             at_s: 0.0,
             mean_gap_s: cfg.mean_gap_s(),
+            gap_spread: cfg.gap_spread,
             burst_s: (cfg.burst_ms.0 * 1e-3, cfg.burst_ms.1 * 1e-3),
         }
     }
 
     /// The next burst: its start offset and length, s.
     pub fn next_burst(&mut self) -> (f64, f64) {
-        let gap = self.mean_gap_s * self.rng.gen_range(0.2..=1.8);
+        let spread = self.gap_spread;
+        let gap = if spread > 0.0 {
+            self.mean_gap_s * self.rng.gen_range(1.0 - spread..=1.0 + spread)
+        } else {
+            self.mean_gap_s
+        };
         let (lo, hi) = self.burst_s;
         let len = if hi > lo {
             self.rng.gen_range(lo..=hi)
@@ -320,7 +341,26 @@ mod tests {
             pattern: Pattern::Independent,
             priority: DEFAULT_PRIORITY,
             seed: 7,
+            gap_spread: DEFAULT_GAP_SPREAD,
         }
+    }
+
+    #[test]
+    fn a_zero_spread_is_periodic() {
+        let c = StealConfig {
+            gap_spread: 0.0,
+            ..cfg(20.0, (20.0, 20.0))
+        };
+        let mut s = Schedule::new(&c, 3);
+        let starts: Vec<f64> = (0..5).map(|_| s.next_burst().0).collect();
+        for w in starts.windows(2) {
+            assert!((w[1] - w[0] - 0.1).abs() < 1e-12, "{starts:?}");
+        }
+        let bad = StealConfig {
+            gap_spread: 1.5,
+            ..c
+        };
+        assert_eq!(bad.validate(), Err(StealError::GapSpread(1.5)));
     }
 
     #[test]

@@ -205,6 +205,7 @@ fn loop_run(
         record,
         quiet: true,
         realtime,
+        catch_up: true,
     };
     let (r, steal_ms) = bench_floor::with_steal(|| run_pair(&c, shutdown))?;
     let m = &r.master.run;

@@ -41,11 +41,18 @@ pub struct DemoArgs {
     )]
     pub jitter_ms: f64,
 
-    /// Playout buffer of both sites (README, "Jittery links"): `auto` (default) is off on a
-    /// link without jitter and 2J plus a period with; or a margin in ms, or `off`. With the
+    /// Playout buffer of both sites (README, "Jittery links"): `auto` (default) is off without
+    /// delay and jitter, else 2J + 5 ms (the link's jitter and the host's: a machine that
+    /// pauses the sites makes the delay vary too); or a margin in ms, or `off`. With the
     /// buffer the controller is designed for the delay it makes: D − J + margin.
     #[arg(long, value_name = "MS|auto|off", default_value = "auto")]
     pub playout_ms: String,
+
+    /// Step the master's controller once per tick even after skipped deadlines (catch-up off,
+    /// as `run --no-catch-up`): for comparing what catch-up buys on a host that pauses the
+    /// sites (README, "A host that steals CPU").
+    #[arg(long)]
+    pub no_catch_up: bool,
 
     /// Scenario: free-then-wall (free motion, then a push into a stiff wall), free, or a
     /// scenario TOML file.
@@ -59,6 +66,12 @@ pub struct DemoArgs {
     /// Control law (the baselines run on the same runtime).
     #[arg(long, value_enum, default_value_t = ControllerKind::Hinf)]
     pub controller_kind: ControllerKind,
+
+    /// Plant preset of the H∞ design (kappa1 … kappa5, soft1); by default chosen for the
+    /// design delay: kappa1 without delay, kappa5 up to 20 ms, kappa1 beyond (README, "The
+    /// demo"). Designed with a second-order Padé approximant of the delay when there is one.
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
 
     /// Control period, s.
     #[arg(long = "ts", value_name = "SECS", default_value_t = 0.001)]
@@ -148,7 +161,17 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
         Some(m) => (args.delay_ms - args.jitter_ms).max(0.0) + m,
         None => args.delay_ms,
     };
-    let (preset, pade) = preset_for_delay(design_delay_ms);
+    let (preset, pade) = match &args.preset {
+        Some(name) if teleop_synth::plant::preset_toml(name).is_some() => {
+            (name.as_str(), if design_delay_ms > 0.0 { 2 } else { 0 })
+        }
+        Some(name) => {
+            let known = teleop_synth::plant::preset_names().join(", ");
+            let why = format!("unknown preset \"{name}\" (built in: {known})");
+            return Err(SiteError::config("--preset", why).into());
+        }
+        None => preset_for_delay(design_delay_ms),
+    };
     Ok(PairConfig {
         out: args.out.clone(),
         stem: String::new(),
@@ -168,14 +191,69 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
             priority: args.rt_priority,
             cpu_latency_us: args.cpu_latency_us.0,
         },
+        catch_up: !args.no_catch_up,
     })
 }
 
-/// `--playout-ms` of the demo: `auto` is 2J plus a period with jitter, else off.
+/// The playout margin `auto` adds for the host's own jitter, ms: a host that pauses the sites
+/// and linkem irregularly for 1–4 ms at a time (tests/scripts/pauser.py, 30 % of the time)
+/// made the κ₅ design for 20 ms diverge in 4 of 5 demo runs without a buffer and in none of 5
+/// with 5 ms (BENCHMARKS.md, "A host that pauses the sites"); the κ₅ design tolerates ±3 ms
+/// of delay variation at 20 ms (`teleop-synth analyze`). It covers those pauses and a period;
+/// longer ones no buffer can re-time (a paused sender sends nothing).
+pub const HOST_MARGIN_MS: f64 = 5.0;
+
+/// `--playout-ms` of the demo: `auto` is off on a direct link (no delay, no jitter), else 2J
+/// plus [`HOST_MARGIN_MS`].
 fn playout(args: &DemoArgs) -> Result<Option<f64>> {
     if args.playout_ms.trim().eq_ignore_ascii_case("auto") {
-        return Ok((args.jitter_ms > 0.0).then_some(2.0 * args.jitter_ms + args.ts_s * 1e3));
+        let linked = args.delay_ms > 0.0 || args.jitter_ms > 0.0;
+        return Ok(linked.then_some(2.0 * args.jitter_ms + HOST_MARGIN_MS));
     }
     teleop_site::playout::parse_margin_ms(&args.playout_ms)
         .map_err(|m| SiteError::config("--playout-ms", format!("{m} (or `auto`)")).into())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        demo: DemoArgs,
+    }
+
+    fn config(flags: &[&str]) -> PairConfig {
+        let cli = Cli::try_parse_from(std::iter::once("demo").chain(flags.iter().copied()));
+        pair_config(&cli.unwrap().demo).unwrap()
+    }
+
+    #[test]
+    fn auto_buffers_every_delayed_link_for_the_host_and_designs_for_the_delay_it_makes() {
+        let direct = config(&[]);
+        assert_eq!((direct.playout_ms, direct.design_delay_ms), (None, 0.0));
+        assert_eq!(direct.preset.0, "kappa1");
+        let delayed = config(&["--delay-ms", "10"]);
+        assert_eq!(delayed.playout_ms, Some(HOST_MARGIN_MS));
+        assert_eq!(delayed.design_delay_ms, 10.0 + HOST_MARGIN_MS);
+        assert_eq!(delayed.preset, ("kappa5".to_owned(), 2));
+        let jittery = config(&["--delay-ms", "10", "--jitter-ms", "3"]);
+        assert_eq!(jittery.playout_ms, Some(6.0 + HOST_MARGIN_MS));
+        assert_eq!(jittery.design_delay_ms, 7.0 + 6.0 + HOST_MARGIN_MS);
+        let off = config(&["--delay-ms", "20", "--playout-ms", "off"]);
+        assert_eq!((off.playout_ms, off.design_delay_ms), (None, 20.0));
+        assert_eq!(off.preset.0, "kappa5");
+        let chosen = config(&["--delay-ms", "20", "--preset", "kappa1"]);
+        assert_eq!(chosen.preset, ("kappa1".to_owned(), 2));
+        let e = pair_config(
+            &Cli::try_parse_from(["demo", "--preset", "kappa9"])
+                .unwrap()
+                .demo,
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("--preset"), "{e}");
+    }
 }

@@ -46,6 +46,8 @@ pub struct PairConfig {
     pub quiet: bool,
     /// What both loops ask of the operating system (`--rt-priority`, `--cpu-latency-us`).
     pub realtime: RtConfig,
+    /// The master catches up on skipped deadlines (`run --no-catch-up` when false).
+    pub catch_up: bool,
 }
 
 /// What a run gave.
@@ -153,6 +155,9 @@ fn master_argv(
         s("--playout-ms"),
         s(PlayoutMargin(c.playout_ms)),
     ];
+    if !c.catch_up {
+        v.push(s("--no-catch-up"));
+    }
     if c.controller_kind == ControllerKind::Hinf {
         v.extend([
             s("--preset"),

@@ -42,6 +42,11 @@ struct Args {
     /// Seed of the random schedules.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Spread of the gaps around their mean, 0 to 1 (gaps drawn from mean·(1 ± S)); 0 makes
+    /// the bursts periodic, as a host's CPU quota throttles a VM once per quota period (e.g.
+    /// `--percent 25 --burst-ms 25 --gap-spread 0`: 25 ms of every 100 ms).
+    #[arg(long, default_value_t = steal::DEFAULT_GAP_SPREAD)]
+    gap_spread: f64,
     /// Stop after this many seconds (default: at SIGINT or SIGTERM).
     #[arg(long)]
     duration_s: Option<f64>,
@@ -59,6 +64,7 @@ fn main() -> ExitCode {
         pattern: args.pattern,
         priority: args.priority,
         seed: args.seed,
+        gap_spread: args.gap_spread,
     };
     if let Err(e) = cfg.validate() {
         eprintln!("teleop-steal: {e}");
