@@ -1,8 +1,10 @@
 //! The delay sweep: 0, 5, 20 and 50 ms one way through linkem (TCP, between the sites' Zenoh
 //! endpoints, as `master-site demo --delay-ms` places it), each with the controller the demo
-//! designs for that delay (`master_site::demo::preset_for_delay`: kappa1 without delay, kappa5
-//! with a second-order Padé approximant up to 20 ms, kappa1 with it beyond; designs cached in
-//! `CARGO_TARGET_TMPDIR/controller-cache`), on the free-then-wall scenario for 5 s.
+//! designs for that delay (`master_site::demo::preset_for_delay`: kappa1, with a second-order
+//! Padé approximant of the delay when there is one — kappa5 up to 20 ms until issue 18 showed
+//! it tolerates ±1–3 ms of delay variation; designs cached in
+//! `CARGO_TARGET_TMPDIR/controller-cache`), on the free-then-wall scenario for 5 s. Unlike the
+//! demo the sites run without a playout buffer, so the loop delay is the link's.
 //!
 //! **Stable**: the run ends by its duration, engaged once from start to end, with no fault at
 //! the master, no watchdog trip and no safe mode at the slave, no divergence trip, and the
@@ -199,12 +201,12 @@ fn delay_0_ms_kappa1_stable_and_tracking_like_its_twin() {
 }
 
 #[test]
-fn delay_5_ms_kappa5_stable_and_tracking_like_its_twin() {
+fn delay_5_ms_kappa1_stable_and_tracking_like_its_twin() {
     sweep(5.0);
 }
 
 #[test]
-fn delay_20_ms_kappa5_stable_and_tracking_like_its_twin() {
+fn delay_20_ms_kappa1_stable_and_tracking_like_its_twin() {
     sweep(20.0);
 }
 

@@ -28,9 +28,15 @@
 //! design, stable under every fixed delay, went unstable in about one run in ten to twenty
 //! (f_ma chattering from ~0.7 s after the switch, growing until the divergence detector stopped
 //! the run); `TELEOP_LOSS_JITTER_PLAYOUT_MS=off` runs it so (BENCHMARKS.md, "loss and jitter").
-//! The clean run is the plain deployment, without the buffer: the stricter baseline. Tracking
-//! RMS hardly tells the two apart (the scenario's motion dominates it); the chatter of f_ma
-//! does, and is bounded too.
+//! The clean run is the deployment `master-site demo` makes over a delayed link since issue 18:
+//! behind the 5 ms margin that covers the host's own jitter (`HOST_MARGIN_MS`). Without it, on
+//! a host that pauses the sites, κ₅ — which tolerates ±3 ms of delay variation at 20 ms
+//! (`teleop-synth analyze`) — tripped the divergence detector in the clean leg too (the CI run
+//! of 2026-12-20). Tracking RMS hardly tells the two apart (the scenario's motion dominates
+//! it); the chatter of f_ma does, and is bounded too.
+//!
+//! **The design** is κ₅ for 20 ms, named here rather than taken from the demo (which now runs
+//! κ₁): the sharp design is the one the buffer is for, and the one this test guards.
 //!
 //! The bound: 2× the clean run's tracking RMS (x_m − n_p·x_s, x_s as the master received it)
 //! over the ticks after the switch. Losing 10 % of the samples holds the previous value one
@@ -72,17 +78,20 @@ fn playout_ms() -> String {
 /// jitter on once the master has engaged. Returns the run and the master tick from which the
 /// impairment applied (the same tick of scenario time is used for the clean run).
 fn run(name: &str, duration_s: f64, impaired: bool) -> (PairRun, Option<(u64, serde_json::Value)>) {
-    let mut spec = PairSpec::new(
-        name,
-        Law::demo_design(DELAY_MS),
-        Link::Udp { delay_ms: DELAY_MS },
-        duration_s,
-    );
-    if impaired {
-        let playout = vec!["--playout-ms".to_owned(), playout_ms()];
-        spec.master_flags.extend(playout.clone());
-        spec.slave_flags.extend(playout);
-    }
+    let law = Law::Hinf {
+        preset: "kappa5".into(),
+        design_delay_ms: DELAY_MS,
+        pade_order: 2,
+    };
+    let mut spec = PairSpec::new(name, law, Link::Udp { delay_ms: DELAY_MS }, duration_s);
+    let margin = if impaired {
+        playout_ms()
+    } else {
+        master_site::cmd::demo::HOST_MARGIN_MS.to_string()
+    };
+    let playout = vec!["--playout-ms".to_owned(), margin];
+    spec.master_flags.extend(playout.clone());
+    spec.slave_flags.extend(playout);
     let (run, switched) = run_pair(&spec, |live| {
         live.wait_engaged(200);
         impaired.then(|| {

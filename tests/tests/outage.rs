@@ -1,13 +1,13 @@
 //! A 2 s outage of the link (linkem over TCP, 5 ms each way, `stall`: nothing crosses while
 //! the link is down, and what was held is delivered when it comes back), scheduled in linkem
-//! 3 s after its start, while the sites run the kappa5 design for 5 ms:
+//! 3 s after its start, while the sites run the demo's design for 5 ms (kappa1):
 //!
 //! - the slave is in safe mode within its watchdog (50 ms) plus two periods of the outage
 //!   start (plus whatever time the host held the slave's loop in between: measured from its
 //!   recording, a few tenths of a ms on a quiet host);
 //! - the master's force feedback fades out (stale state after 50 ms — plus what the host held
-//!   the master, likewise — then a monotone fade over 100 ms to exactly zero, held at zero in
-//!   Safe);
+//!   the master, likewise — then a monotone fade over 100 ms (likewise) to exactly zero, held
+//!   at zero in Safe);
 //! - after the link returns the master re-engages — only once the slave has idled on its
 //!   Disengage — and no actuator force steps beyond the limits: f_ma and every slave command
 //!   move by at most the rate limit per period, and the slave's applied force equals the
@@ -155,9 +155,12 @@ fn check_master_fade_and_reengage(run: &PairRun, t0: u64, t1: u64, slave_ms: f64
             .position(|t| t.msg.mode == MasterMode::Safe)
             .expect("the master in Safe");
     let fade_ms = ms(ticks[safe_at].log_ns, ticks[fading].log_ns);
+    // The fade is a schedule in time: it ends at the first tick past it, later by what the
+    // host held the loop then.
+    let held = held_ms(ticks[fading..=safe_at].iter().map(|t| t.log_ns));
     assert!(
-        fade_ms <= FADE_MS + 2.0 * TS_MS,
-        "fade took {fade_ms:.1} ms"
+        fade_ms <= FADE_MS + 2.0 * TS_MS + held,
+        "fade took {fade_ms:.1} ms (the host held the master {held:.1} ms of it)"
     );
     for w in ticks[fading..=safe_at].windows(2) {
         let (a, b) = (w[0].msg.f_ma.as_slice()[0], w[1].msg.f_ma.as_slice()[0]);

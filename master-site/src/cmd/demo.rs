@@ -67,9 +67,10 @@ pub struct DemoArgs {
     #[arg(long, value_enum, default_value_t = ControllerKind::Hinf)]
     pub controller_kind: ControllerKind,
 
-    /// Plant preset of the H∞ design (kappa1 … kappa5, soft1); by default chosen for the
-    /// design delay: kappa1 without delay, kappa5 up to 20 ms, kappa1 beyond (README, "The
-    /// demo"). Designed with a second-order Padé approximant of the delay when there is one.
+    /// Plant preset of the H∞ design (kappa1 … kappa5, soft1); default kappa1, the design that
+    /// tolerates the delay variation a pausing host makes (kappa5 is more transparent to force
+    /// but tolerates ±1–3 ms: `teleop-synth analyze`). Designed with a second-order Padé
+    /// approximant of the delay when there is one.
     #[arg(long, value_name = "NAME")]
     pub preset: Option<String>,
 
@@ -239,15 +240,15 @@ mod tests {
         let delayed = config(&["--delay-ms", "10"]);
         assert_eq!(delayed.playout_ms, Some(HOST_MARGIN_MS));
         assert_eq!(delayed.design_delay_ms, 10.0 + HOST_MARGIN_MS);
-        assert_eq!(delayed.preset, ("kappa5".to_owned(), 2));
+        assert_eq!(delayed.preset, ("kappa1".to_owned(), 2));
         let jittery = config(&["--delay-ms", "10", "--jitter-ms", "3"]);
         assert_eq!(jittery.playout_ms, Some(6.0 + HOST_MARGIN_MS));
         assert_eq!(jittery.design_delay_ms, 7.0 + 6.0 + HOST_MARGIN_MS);
         let off = config(&["--delay-ms", "20", "--playout-ms", "off"]);
         assert_eq!((off.playout_ms, off.design_delay_ms), (None, 20.0));
-        assert_eq!(off.preset.0, "kappa5");
-        let chosen = config(&["--delay-ms", "20", "--preset", "kappa1"]);
-        assert_eq!(chosen.preset, ("kappa1".to_owned(), 2));
+        assert_eq!(off.preset.0, "kappa1");
+        let chosen = config(&["--delay-ms", "20", "--preset", "kappa5"]);
+        assert_eq!(chosen.preset, ("kappa5".to_owned(), 2));
         let e = pair_config(
             &Cli::try_parse_from(["demo", "--preset", "kappa9"])
                 .unwrap()

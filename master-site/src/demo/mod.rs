@@ -46,21 +46,25 @@ pub fn scenario(name: &str) -> Result<Scenario> {
     }
 }
 
-/// The preset and Padé order the demo designs for a one-way delay of `delay_ms`.
+/// The preset and Padé order the demo designs for a one-way delay of `delay_ms`: kappa1, with
+/// a second-order Padé approximant of the delay when there is one.
 ///
-/// Without delay: `kappa1`, the paper's design example. With delay, both kappa1 and kappa5
-/// (E = 10 N/m in the plant) designed with the delay as a second-order Padé approximant stay
-/// stable on the demo's scenario up to 50 ms each way and on walls of 3 000 and 30 000 N/m
-/// (`cargo run --release -p master-site --example delay_choice`); they differ in force
-/// transparency. At 5 and 20 ms kappa5 reaches β = 0.443 / 0.438 (kappa1 0.346) and a force
-/// scale of 39.0 / 41.7 against n_f = 40 (kappa1 31.6 / 32.6) with the same tracking
-/// (3.55 / 3.74 mm RMS against 3.59 / 3.70 mm); at 50 ms kappa5 overshoots to 54 while kappa1
-/// gives 36. So: kappa5 up to 20 ms, kappa1 beyond.
+/// Why kappa1 at every delay (issue 18). Both kappa1 and kappa5 (E = 10 N/m in the plant),
+/// designed with the delay as a second-order Padé approximant, stay stable on the demo's
+/// scenario up to 50 ms each way and on walls of 3 000 and 30 000 N/m (`cargo run --release
+/// -p master-site --example delay_choice`), with the same tracking; kappa5 is more
+/// transparent to force (β = 0.443 / 0.438 at 5 / 20 ms against 0.346, force scale 39.0 /
+/// 41.7 against 31.6 / 32.6 for n_f = 40). But kappa5 tolerates only ±1, ±2, ±3 and ±7.5 ms
+/// of delay variation at 5, 10, 20 and 25 ms (`teleop-synth analyze`, "delay variation"),
+/// kappa1 the whole ±30 ms grid; and a host that pauses the sites makes the delay vary more
+/// than that: under `tests/scripts/pauser.py` kappa5 for 20 ms diverged in 6 of 10 demo runs,
+/// kappa1 in none (BENCHMARKS.md, "A host that pauses the sites"), and kappa5 for 5 ms
+/// tripped the divergence detector in 4 of 5 runs of the delay sweep on a host stealing 6 %.
+/// So the default is the design that holds; `demo --preset kappa5` is there for the force
+/// transparency on a host that does not pause.
 pub fn preset_for_delay(delay_ms: f64) -> (&'static str, usize) {
     if delay_ms <= 0.0 {
         ("kappa1", 0)
-    } else if delay_ms <= 20.0 {
-        ("kappa5", 2)
     } else {
         ("kappa1", 2)
     }
