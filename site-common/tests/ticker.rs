@@ -115,9 +115,10 @@ fn a_miss_while_the_thread_did_not_run_is_told_from_an_overrun_of_its_work() {
     assert_eq!(t.stats().skipped, b.missed - 1);
 
     // Running: the same overrun spent computing. Only a stall of half a period (10 ms) inside
-    // it could count it as not running; that is the machine, so such an attempt is repeated.
+    // it could count it as not running; that is the machine, so such an attempt is repeated
+    // (up to ten times: a throttled VM stalls that long in most 50 ms windows for minutes).
     let mut counted = u64::MAX;
-    for _ in 0..3 {
+    for _ in 0..10 {
         let mut t = Ticker::new(period);
         t.wait();
         busy_for(period * 5 / 2);

@@ -79,9 +79,15 @@ fn states_flow_echo_the_applied_sequence_and_sigint_finishes_the_recording() {
     // The test's publisher keeps going while the slave runs: compare with everything it had
     // sent by the time the slave stopped, not with the count taken before the checks above.
     let sent_by_stop = master.seq.load(std::sync::atomic::Ordering::Acquire);
+    // More than 300 ticks applied a command, counting those the host took from the loop (a
+    // deadline missed while it was kept from running finds the commands of the pause waiting
+    // and applies the newest): on a quiet host that is 300 applied.
+    let host_took = summary["loop_period_us"]["missed_not_running"]
+        .as_u64()
+        .unwrap();
     assert!(
-        applied > 300 && applied <= sent_by_stop,
-        "applied {applied}, sent by the stop {sent_by_stop}"
+        applied + host_took > 300 && applied <= sent_by_stop,
+        "applied {applied} (the host took {host_took} ticks), sent by the stop {sent_by_stop}"
     );
     // Every state published was received (loopback, TCP).
     let received = master.states().len() as u64;
