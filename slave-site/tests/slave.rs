@@ -79,12 +79,8 @@ fn states_flow_echo_the_applied_sequence_and_sigint_finishes_the_recording() {
     // The test's publisher keeps going while the slave runs: compare with everything it had
     // sent by the time the slave stopped, not with the count taken before the checks above.
     let sent_by_stop = master.seq.load(std::sync::atomic::Ordering::Acquire);
-    // More than 300 ticks applied a command, counting those the host took from the loop (a
-    // deadline missed while it was kept from running finds the commands of the pause waiting
-    // and applies the newest): on a quiet host that is 300 applied.
-    let host_took = summary["loop_period_us"]["missed_not_running"]
-        .as_u64()
-        .unwrap();
+    // Over 300 applied, counting the ticks the host took (a late tick applies the newest).
+    let host_took = missed_not_running(&summary);
     assert!(
         applied + host_took > 300 && applied <= sent_by_stop,
         "applied {applied} (the host took {host_took} ticks), sent by the stop {sent_by_stop}"
@@ -530,4 +526,11 @@ fn bad_input_exits_2_naming_the_field_and_a_busy_endpoint_is_named() {
         err.contains(&endpoint) && err.to_lowercase().contains("in use"),
         "{err}"
     );
+}
+
+/// Deadlines the slave missed while its loop was kept from running (its summary).
+fn missed_not_running(summary: &serde_json::Value) -> u64 {
+    summary["loop_period_us"]["missed_not_running"]
+        .as_u64()
+        .unwrap()
 }
