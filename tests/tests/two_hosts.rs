@@ -150,14 +150,15 @@ fn assert_flowed(m: &serde_json::Value, s: &serde_json::Value, delay_ms: f64, sl
 /// newest; a paused master sends late, so its commands bunch and the newest wins too (linkem's
 /// pauses come with the sites' on this VM, which stops all of them at once). On a quiet host
 /// that is 90 % of them; a slave that drops commands fails on any host. (The time to engage,
-/// which a slow host's TLS handshakes stretch, is not bounded here: `engagements == 1` and
-/// the flows are.)
+/// which a slow host's TLS handshakes stretch, is bounded only loosely: a quarter of the run.)
 fn assert_applied(m: &serde_json::Value, s: &serde_json::Value) {
     let sent = m["engage_commands_sent"].as_u64().unwrap();
     let applied = s["commands_applied"].as_u64().unwrap();
     let host_took = s["loop_period_us"]["missed_not_running"].as_u64().unwrap()
         + m["deadline_misses_not_running"].as_u64().unwrap();
-    assert!(sent > 0, "{m}");
+    // Engaged for at least a quarter of the run: the run of the failed CI (2026-12-20), whose
+    // routed TLS session engaged about half-way on a loaded host, clears it.
+    assert!(sent >= 500, "engaged for only {sent} ticks: {m}");
     assert!(
         (applied + host_took) as f64 >= 0.9 * sent as f64,
         "the slave applied {applied} of {sent} Engage commands, the host took {host_took} of the \

@@ -198,10 +198,10 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
 
 /// The playout margin `auto` adds for the host's own jitter, ms: a host that pauses the sites
 /// and linkem irregularly for 1–4 ms at a time (tests/scripts/pauser.py, 30 % of the time)
-/// made the κ₅ design for 20 ms diverge in 4 of 5 demo runs without a buffer and in none of 5
-/// with 5 ms (BENCHMARKS.md, "A host that pauses the sites"); the κ₅ design tolerates ±3 ms
-/// of delay variation at 20 ms (`teleop-synth analyze`). It covers those pauses and a period;
-/// longer ones no buffer can re-time (a paused sender sends nothing).
+/// made the κ₅ design for 20 ms diverge in 6 of 10 demo runs without a buffer, and κ₅ for
+/// 25 ms behind 5 ms in none of 5 (BENCHMARKS.md, "A host that pauses the sites"); κ₅
+/// tolerates ±3 ms of delay variation at 20 ms (`teleop-synth analyze`). It covers those
+/// pauses and a period; longer ones no buffer can re-time (a paused sender sends nothing).
 pub const HOST_MARGIN_MS: f64 = 5.0;
 
 /// `--playout-ms` of the demo: `auto` is off on a direct link (no delay, no jitter), else 2J
