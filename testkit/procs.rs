@@ -124,6 +124,25 @@ pub const SITE_STALL_LIMIT_MS: f64 = 20.0;
 /// repeat, not a landing.
 pub const NOT_RUNNING_SHARE_LIMIT: f64 = 0.02;
 
+/// Deadlines the master's loop missed while it was kept from running, from its JSON summary.
+pub fn master_missed_not_running(summary: &serde_json::Value) -> Option<u64> {
+    summary["deadline_misses_not_running"].as_u64()
+}
+
+/// Deadlines the slave's loop missed while it was kept from running, from its JSON summary.
+pub fn slave_missed_not_running(summary: &serde_json::Value) -> Option<u64> {
+    summary["loop_period_us"]["missed_not_running"].as_u64()
+}
+
+/// The ticks the host took from both sites: the deadlines each loop missed while kept from
+/// running, summed (a paused site finds the commands of the pause waiting, or sends its own
+/// late in a bunch; either way the newest wins). Fails if a summary lacks its count.
+pub fn host_took_ticks(master: &serde_json::Value, slave: &serde_json::Value) -> u64 {
+    let m = master_missed_not_running(master).expect("the master's deadline_misses_not_running");
+    let s = slave_missed_not_running(slave).expect("the slave's loop_period_us.missed_not_running");
+    m + s
+}
+
 /// How long the host held either site beyond one 1 ms period, ms, from the sites' JSON
 /// summaries: the longer of the two loops' longest periods — `loop_period_us.max` in the
 /// master's, `loop_period_us.max_us` in the slave's — less the period; and when either site
@@ -142,14 +161,13 @@ pub fn summaries_stall_ms(
     };
     let shares = [
         master.map_or(0.0, |v| {
-            share(
-                v["deadline_misses_not_running"].as_u64(),
-                v["ticks"].as_u64(),
-            )
+            share(master_missed_not_running(v), v["ticks"].as_u64())
         }),
         slave.map_or(0.0, |v| {
-            let p = &v["loop_period_us"];
-            share(p["missed_not_running"].as_u64(), p["ticks"].as_u64())
+            share(
+                slave_missed_not_running(v),
+                v["loop_period_us"]["ticks"].as_u64(),
+            )
         }),
     ];
     let share = shares.iter().copied().fold(0.0, f64::max);

@@ -345,6 +345,8 @@ impl<'a> MasterLoop<'a> {
         if run && self.cfg.catch_up && skipped > 0 {
             self.catch_up(skipped)?;
         }
+        // The slew limits are rates: a tick after skipped deadlines comes that much later.
+        let periods = skipped + 1;
         for (i, ax) in self.axes.iter_mut().enumerate() {
             let (x_s, f_e) = received.map_or((0.0, 0.0), |r| {
                 (
@@ -361,8 +363,6 @@ impl<'a> MasterLoop<'a> {
                 ax.last_inputs = None;
                 (ax.f_ma_hold * gain, 0.0)
             };
-            // The slew limits are rates: a tick after skipped deadlines comes that much later.
-            let periods = skipped + 1;
             let (f_ma, h_ma) = ax.lim_ma.apply_after(f_ma_want, periods);
             let (f_sa, h_sa) = ax.lim_sa.apply_after(f_sa_want, periods);
             count_hits(&mut self.summary.limit_hits, h_ma, h_sa);

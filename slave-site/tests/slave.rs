@@ -80,7 +80,7 @@ fn states_flow_echo_the_applied_sequence_and_sigint_finishes_the_recording() {
     // sent by the time the slave stopped, not with the count taken before the checks above.
     let sent_by_stop = master.seq.load(std::sync::atomic::Ordering::Acquire);
     // Over 300 applied, counting the ticks the host took (a late tick applies the newest).
-    let host_took = missed_not_running(&summary);
+    let host_took = slave_missed_not_running(&summary).unwrap();
     assert!(
         applied + host_took > 300 && applied <= sent_by_stop,
         "applied {applied} (the host took {host_took} ticks), sent by the stop {sent_by_stop}"
@@ -526,11 +526,4 @@ fn bad_input_exits_2_naming_the_field_and_a_busy_endpoint_is_named() {
         err.contains(&endpoint) && err.to_lowercase().contains("in use"),
         "{err}"
     );
-}
-
-/// Deadlines the slave missed while its loop was kept from running (its summary).
-fn missed_not_running(summary: &serde_json::Value) -> u64 {
-    summary["loop_period_us"]["missed_not_running"]
-        .as_u64()
-        .unwrap()
 }

@@ -157,13 +157,7 @@ fn check_resumed_only_after_the_new_slave(
         .count() as u64;
     let s2_summary = json(&dir.join("slave2.json"));
     let applied = s2_summary["commands_applied"].as_u64().unwrap();
-    let master_summary = json(&dir.join("master.json"));
-    let host_took = s2_summary["loop_period_us"]["missed_not_running"]
-        .as_u64()
-        .unwrap()
-        + master_summary["deadline_misses_not_running"]
-            .as_u64()
-            .unwrap();
+    let host_took = host_took_ticks(&json(&dir.join("master.json")), &s2_summary);
     assert!(sent >= 1000, "{sent} Engage commands after the re-engage");
     assert!(
         (applied + host_took) as f64 >= 0.9 * sent as f64,

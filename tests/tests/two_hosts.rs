@@ -161,8 +161,7 @@ const APPLIED_SHARE: f64 = 0.5;
 fn assert_applied(m: &serde_json::Value, s: &serde_json::Value) {
     let sent = m["engage_commands_sent"].as_u64().unwrap();
     let applied = s["commands_applied"].as_u64().unwrap();
-    let host_took = s["loop_period_us"]["missed_not_running"].as_u64().unwrap()
-        + m["deadline_misses_not_running"].as_u64().unwrap();
+    let host_took = host_took_ticks(m, s);
     // Engaged for at least a quarter of the run: the run of the failed CI (2026-12-20), whose
     // routed TLS session engaged about half-way on a loaded host, clears it.
     assert!(sent >= 500, "engaged for only {sent} ticks: {m}");

@@ -17,7 +17,7 @@ use teleop_site::{RtConfig, Shutdown, SiteError};
 
 use crate::controller::ControllerKind;
 use crate::demo::pair::{run_pair, PairConfig};
-use crate::demo::{preset_for_delay, scenario};
+use crate::demo::{pade_order_for_delay, preset_for_delay, scenario};
 use crate::report;
 
 /// Flags of `master-site demo`.
@@ -164,7 +164,7 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
     };
     let (preset, pade) = match &args.preset {
         Some(name) if teleop_synth::plant::preset_toml(name).is_some() => {
-            (name.as_str(), if design_delay_ms > 0.0 { 2 } else { 0 })
+            (name.as_str(), pade_order_for_delay(design_delay_ms))
         }
         Some(name) => {
             let known = teleop_synth::plant::preset_names().join(", ");

@@ -63,9 +63,14 @@ pub fn scenario(name: &str) -> Result<Scenario> {
 /// So the default is the design that holds; `demo --preset kappa5` is there for the force
 /// transparency on a host that does not pause.
 pub fn preset_for_delay(delay_ms: f64) -> (&'static str, usize) {
-    if delay_ms <= 0.0 {
-        ("kappa1", 0)
+    ("kappa1", pade_order_for_delay(delay_ms))
+}
+
+/// The Padé order the demo designs any preset with: 2 for a delay, 0 without.
+pub fn pade_order_for_delay(delay_ms: f64) -> usize {
+    if delay_ms > 0.0 {
+        2
     } else {
-        ("kappa1", 2)
+        0
     }
 }
