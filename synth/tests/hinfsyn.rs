@@ -341,11 +341,55 @@ fn random_plant(n: usize, m2: usize, p2: usize, seed: &[f64]) -> (Ss, usize, usi
     (Ss::new(a, b, c, d).unwrap(), p2, m2)
 }
 
+/// γ from which a random draw counts as ill-posed: γ in the 1e5s means an invariant zero all
+/// but on the axis, where the optimum is a numerical limit, not a design. Such draws are
+/// rejected (proptest draws another), whatever the synthesis answered.
+const ILL_POSED_GAMMA: f64 = 1e4;
+
+/// On a random well-posed plant the answer verifies itself: stable closed loop, norm within
+/// γ(1 + 1e-3), and nothing feasible a little below γ.
+fn random_plant_verifies(
+    n: usize,
+    m2: usize,
+    p2: usize,
+    seed: &[f64],
+) -> Result<(), TestCaseError> {
+    let (plant, nmeas, ncon) = random_plant(n, m2, p2, seed);
+    match hinfsyn(&plant, nmeas, ncon, &HinfOptions::default()) {
+        Ok(sol) => {
+            let (_, norm) = closed_loop(&plant, &sol.controller, nmeas, ncon);
+            prop_assert!(norm <= sol.gamma * (1.0 + CLOSED_LOOP_RTOL));
+            prop_assume!(sol.gamma < ILL_POSED_GAMMA);
+            let below = HinfOptions {
+                gamma_max: Some(sol.gamma * (1.0 - 1e-3)),
+                ..HinfOptions::default()
+            };
+            let again = hinfsyn(&plant, nmeas, ncon, &below);
+            prop_assert!(
+                matches!(again, Err(SynthError::Infeasible { .. })),
+                "γ = {} (upper end {}, back-offs {:?}) but below it: {:?}",
+                sol.gamma,
+                sol.diagnostics.gamma_upper,
+                sol.diagnostics.backoffs,
+                again.map(|s| (s.gamma, s.diagnostics.trials))
+            );
+        }
+        // A random draw may violate an assumption (an imaginary-axis zero, an
+        // unstabilizable mode); that must be reported as such, nothing else.
+        Err(SynthError::Assumption(_)) => {}
+        // Beyond the well-posed range no controller at the numerical optimum need verify; the
+        // synthesis says so (measured: 3 of 2400 draws, γ 4.8e5–2.1e6, 8 back-offs failed).
+        Err(SynthError::Infeasible { gamma, .. }) if gamma >= ILL_POSED_GAMMA => {
+            return Err(TestCaseError::reject("an ill-posed draw"));
+        }
+        Err(e) => prop_assert!(false, "unexpected error {e}"),
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(12))]
 
-    /// On random well-posed plants the answer verifies itself: stable closed loop, norm within
-    /// γ(1 + 1e-3), and nothing feasible a little below γ.
     #[test]
     fn random_plants_give_verified_controllers(
         n in 2usize..7,
@@ -353,29 +397,48 @@ proptest! {
         p2 in 1usize..3,
         seed in proptest::collection::vec(-1.0f64..1.0, 97),
     ) {
-        let (plant, nmeas, ncon) = random_plant(n, m2, p2, &seed);
-        match hinfsyn(&plant, nmeas, ncon, &HinfOptions::default()) {
-            Ok(sol) => {
-                let (_, norm) = closed_loop(&plant, &sol.controller, nmeas, ncon);
-                prop_assert!(norm <= sol.gamma * (1.0 + CLOSED_LOOP_RTOL));
-                // Well-posed draws only below: γ in the 1e5s means an invariant zero all but
-                // on the axis, where the optimum is a numerical limit, not a design.
-                prop_assume!(sol.gamma < 1e4);
-                let below = HinfOptions { gamma_max: Some(sol.gamma * (1.0 - 1e-3)), ..HinfOptions::default() };
-                let again = hinfsyn(&plant, nmeas, ncon, &below);
-                prop_assert!(
-                    matches!(again, Err(SynthError::Infeasible { .. })),
-                    "γ = {} (upper end {}, back-offs {:?}) but below it: {:?}",
-                    sol.gamma, sol.diagnostics.gamma_upper, sol.diagnostics.backoffs,
-                    again.map(|s| (s.gamma, s.diagnostics.trials))
-                );
-            }
-            // A random draw may violate an assumption (an imaginary-axis zero, an
-            // unstabilizable mode); that must be reported as such, nothing else.
-            Err(SynthError::Assumption(_)) => {}
-            Err(e) => prop_assert!(false, "unexpected error {e}"),
-        }
+        random_plant_verifies(n, m2, p2, &seed)?;
     }
+}
+
+/// The draw of [`a_near_singular_draw_backs_off_no_further_than_needed`].
+#[rustfmt::skip]
+const NEAR_SINGULAR_SEED: [f64; 97] = [0.8005981599698959, 0.625891111977242, -0.7173312585640211, -0.859037684141042, -0.11340676986836976, 0.6502334086030062, 0.9612385549713042, 0.2835249464875683, -0.34010041574942806, 0.5352734907285476, 0.46647735659060824, 0.10147364187802899, 0.9900079153539877, -0.6699622490557285, 0.7419767284308797, -0.7230199101875859, 0.7075488286619265, -0.8179797475029512, 0.7696312508661909, -0.26038138455604454, 0.912102299918569, -0.6841534767581349, 0.0, -0.17426664054579938, 0.47853838156536793, -0.6421316229359977, 0.20642470077162517, 0.999038887577051, 0.6711928187561258, -0.11183708383831627, -0.8644435801050105, -0.7661856183022775, 0.127042168702325, -0.8987302243001594, -0.10573637898085027, 0.8639889571133235, -0.7827078547584705, -0.49650013878025495, -0.21030283018680532, -0.18956663063080803, 0.9742769684774036, 0.35148606080568756, -0.8179107939392778, -0.2966156380695455, 0.9764288571827928, -0.16845810096620428, 0.8305331030287441, -0.0908772250400988, -0.8136611503545438, -0.0071221885248581316, 0.1481017574622952, -0.2378667595956673, -0.04622879093787769, -0.26661111538024296, 0.1602931069185913, -0.49083031955071593, 0.0490889856552097, 0.9542534820808986, 0.2027311002863622, -0.17656087017811206, -0.24783163000394323, -0.12546389391390786, 0.81730410220444, -0.07127267922459074, -0.998124959595272, -0.528096632639132, -0.19102189172531953, 0.8303739204176388, -0.6824502326146284, -0.45670416801681973, 0.7236119448617829, -0.06553868325385613, 0.41772861274888157, 0.3151048662555548, 0.6286951328539453, -0.29857677185692205, -0.5450928685083385, -0.35590315606865186, -0.9730245544396179, 0.6056095168617996, -0.10229170118548302, -0.6607468769064724, -0.5945907615405983, -0.6773734410971703, -0.5791854989955294, 0.8544532856157833, -0.025770129080509966, 0.11724438784649126, -0.430084091347322, 0.45169269517110516, 0.5150934807591577, 0.8565971169577821, 0.6755634569270057, 0.12592529451246254, 0.9471853169020066, 0.4260232375177416, 0.4520344040184155,];
+
+/// A draw the property found in CI (2026-12-20): γ ≈ 9.0e3, an optimum near an ill-posed one.
+/// Verification above the Riccati edge passed and failed irregularly, and the back-offs'
+/// ×√10 steps overshot to 0.32 % above the edge while γ 0.1 % lower verified; the back-off is
+/// now narrowed by bisection (`refine_backoff`).
+#[test]
+fn a_near_singular_draw_backs_off_no_further_than_needed() {
+    let seed = NEAR_SINGULAR_SEED;
+    random_plant_verifies(4, 1, 1, &seed).unwrap();
+}
+
+/// The draw of [`a_frequency_response_singular_at_the_edge_is_backed_off`].
+#[rustfmt::skip]
+const SINGULAR_RESPONSE_SEED: [f64; 97] = [0.4548060227154745, 0.8540398231325399, 0.1582847359214554, -0.46715054122446936, 0.06231713518487254, -0.11394382773417167, -0.8142523589878932, -0.7562353031563608, -0.25932693052560707, -0.6740356381977664, 0.45869516408136557, -0.10624910227814358, -0.971303635228167, 0.018854789264021735, -0.8500648003225818, 0.8438735294596553, -0.378643551706215, 0.19222066173116734, 0.5432161269712082, -0.753974316334826, -0.7632120847671994, -0.7260509578046817, 0.03150703320838767, -0.6407705305937862, 0.8177911034778975, -0.8664343412239403, -0.6146567584690117, -0.7277676141915415, -0.8021798498760447, 0.6414975605659274, -0.28576596519543135, -0.6597581469112777, 0.3593539502943665, -0.597815478639736, -0.6129772783499217, 0.98595342423694, 0.9915149010570887, -0.7083670651785673, 0.3663088676931612, 0.22000555045834572, -0.506283356419015, 0.6723743856307693, -0.3387007526785058, -0.006863898399249928, 0.10290503481396555, -0.5612732497232997, -0.139464068670305, -0.7984507076177122, 0.759413582453565, -0.19119327309080356, -0.9542748813530352, 0.334747884094997, -0.033706147213692764, -0.9401701509303856, -0.9126946521677964, 0.1234151602665709, -0.09026055112354832, 0.5580084692431129, -0.16386794094648968, 0.9914721772410984, -0.9290179847080143, 0.8773381122108024, -0.7982448467567971, -0.0036155533614245787, -0.6705835819678193, -0.7787351510999626, -0.27648348021704083, -0.8305416201576036, -0.9867059214250459, -0.321864210804647, -0.631457134103812, -0.08860585579148349, 0.5948780571742548, -0.17096849277407378, -0.8577783439689145, -0.6319558904974757, -0.6649046268924232, 0.14287465932117552, 0.4248400989761003, 0.09090870556206179, -0.22411175635216926, 0.06968412501456266, -0.9471807216969634, -0.09781674418890651, -0.5312731388987902, 0.35835701165478845, 0.5872182029359097, -0.36613385121057884, 0.9170504624063656, -0.781207097834225, -0.17658991268383495, 0.4344630066958925, -0.8828400297879065, 0.6041407731172165, -0.18881461817486242, -0.9873412947170207, -0.20299304023809606,];
+
+/// A draw the property found (γ ≈ 5.8e4): at the Riccati edge the closed loop is so badly
+/// scaled that its frequency response is singular at s = 0 to rounding. That is a reason to
+/// back off like any failed verification, not an error of the synthesis.
+#[test]
+fn a_frequency_response_singular_at_the_edge_is_backed_off() {
+    let seed = SINGULAR_RESPONSE_SEED;
+    let (plant, nmeas, ncon) = random_plant(5, 1, 1, &seed);
+    let sol = hinfsyn(&plant, nmeas, ncon, &HinfOptions::default()).unwrap();
+    assert!(
+        sol.diagnostics.backoffs[0].contains("a pole of the system"),
+        "{:?}",
+        sol.diagnostics.backoffs
+    );
+    let (abscissa, norm) = closed_loop(&plant, &sol.controller, nmeas, ncon);
+    assert!(abscissa < 0.0, "closed loop max Re λ = {abscissa}");
+    assert!(
+        norm <= sol.gamma * (1.0 + CLOSED_LOOP_RTOL),
+        "{norm} vs γ = {}",
+        sol.gamma
+    );
 }
 
 #[test]

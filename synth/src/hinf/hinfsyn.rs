@@ -251,7 +251,8 @@ pub fn hinfsyn(plant: &Ss, nmeas: usize, ncon: usize, opts: &HinfOptions) -> Res
     })
 }
 
-/// Design at the pair's γ and verify; on failure back γ off by 1 + 10ᵏ·rel_tol and retry.
+/// Design at the pair's γ and verify; on failure back γ off by 1 + 10^(k/2)·rel_tol and retry;
+/// once a back-off passes, [`refine_backoff`] narrows the step it took.
 pub(crate) fn design_with_backoff(
     plant: &Ss,
     prep: &Prepared,
@@ -262,18 +263,16 @@ pub(crate) fn design_with_backoff(
     let gamma_edge = pair.gamma;
     let mut pair = prep.data.refine(&pair)?;
     let mut k = 0;
+    // The γ of the last controller that failed verification.
+    let mut failed = gamma_edge;
     loop {
-        let failure = match design_and_verify(plant, prep, &pair, opts.norm_rel_tol)? {
-            Check::Passed(v) if v.closed_loop_hinf <= pair.gamma * (1.0 + opts.rel_tol) => {
-                return Ok((pair, v));
-            }
-            Check::Passed(v) => format!(
-                "‖F_l(P,K)‖∞ = {} > γ(1 + {:e}) at γ = {}",
-                v.closed_loop_hinf, opts.rel_tol, pair.gamma
-            ),
-            Check::Failed(why) => format!("{why} at γ = {}", pair.gamma),
+        let failure = match verify_at(plant, prep, &pair, opts)? {
+            Ok(v) if k == 0 => return Ok((pair, v)),
+            Ok(v) => return refine_backoff(plant, prep, opts, failed, (pair, v), diagnostics),
+            Err(failure) => failure,
         };
         diagnostics.backoffs.push(failure.clone());
+        failed = pair.gamma;
         k += 1;
         if k > opts.max_backoffs {
             return Err(SynthError::Infeasible {
@@ -290,7 +289,8 @@ pub(crate) fn design_with_backoff(
             return Err(SynthError::Infeasible {
                 gamma: cap,
                 reason: format!(
-                    "γ = {gamma_edge} passes the Riccati tests but its controller failed                      verification ({failure}), and backing off would exceed gamma_max"
+                    "γ = {gamma_edge} passes the Riccati tests but its controller failed \
+                     verification ({failure}), and backing off would exceed gamma_max"
                 ),
             });
         }
@@ -307,6 +307,61 @@ pub(crate) fn design_with_backoff(
             }
         };
     }
+}
+
+/// The controller at the pair's γ, if it verifies: a stable closed loop with
+/// ‖F_l(P,K)‖∞ ≤ γ(1 + rel_tol); else why not.
+fn verify_at(
+    plant: &Ss,
+    prep: &Prepared,
+    pair: &RiccatiPair,
+    opts: &HinfOptions,
+) -> Result<std::result::Result<Verified, String>> {
+    Ok(
+        match design_and_verify(plant, prep, pair, opts.norm_rel_tol)? {
+            Check::Passed(v) if v.closed_loop_hinf <= pair.gamma * (1.0 + opts.rel_tol) => Ok(v),
+            Check::Passed(v) => Err(format!(
+                "‖F_l(P,K)‖∞ = {} > γ(1 + {:e}) at γ = {}",
+                v.closed_loop_hinf, opts.rel_tol, pair.gamma
+            )),
+            Check::Failed(why) => Err(format!("{why} at γ = {}", pair.gamma)),
+        },
+    )
+}
+
+/// Bisection steps between the last back-off that failed and the one that passed.
+const REFINE_STEPS: usize = 4;
+
+/// Narrows a back-off: between γ_f, whose controller failed verification, and the passed γ_p,
+/// [`REFINE_STEPS`] bisections keep the smallest γ whose controller verifies, so the delivered γ
+/// lies within (γ_p − γ_f)/16 of the failing one instead of a whole back-off step (×√10) above
+/// it. Near an ill-posed optimum (γ in the thousands, an invariant zero close to the axis)
+/// verification passes and fails irregularly above the Riccati edge; the answer is never worse
+/// than γ_p. Each failing midpoint is recorded as a back-off.
+fn refine_backoff(
+    plant: &Ss,
+    prep: &Prepared,
+    opts: &HinfOptions,
+    mut failed: f64,
+    mut passed: (RiccatiPair, Verified),
+    diagnostics: &mut HinfDiagnostics,
+) -> Result<(RiccatiPair, Verified)> {
+    for _ in 0..REFINE_STEPS {
+        let gamma = 0.5 * (failed + passed.0.gamma);
+        let GammaTest::Feasible(p) = prep.data.test(gamma, opts.pair_tolerances())? else {
+            failed = gamma;
+            continue;
+        };
+        let pair = prep.data.refine(&p)?;
+        match verify_at(plant, prep, &pair, opts)? {
+            Ok(v) => passed = (pair, v),
+            Err(why) => {
+                diagnostics.backoffs.push(why);
+                failed = gamma;
+            }
+        }
+    }
+    Ok(passed)
 }
 
 /// The k-th back-off is γ_edge(1 + 10^(k/2)·rel_tol): 3.2, 10, 32, 100, … times the bisection
@@ -360,11 +415,15 @@ pub(crate) fn design_and_verify(
             "closed loop not internally stable (max Re λ = {spectral_abscissa:e})"
         )));
     }
+    // A closed loop so badly scaled that a pole is zero to rounding relative to ‖A‖ (an edge
+    // controller's gains in the 1e6s) fails the frequency-response solve: back off too.
     let closed_loop_hinf = match hinf_norm(&cl, norm_rel_tol) {
         Ok(h) => h.norm,
-        Err(e @ (SynthError::NoConvergence { .. } | SynthError::Unstable(_))) => {
-            return Ok(Check::Failed(e.to_string()))
-        }
+        Err(
+            e @ (SynthError::NoConvergence { .. }
+            | SynthError::Unstable(_)
+            | SynthError::Singular(_)),
+        ) => return Ok(Check::Failed(e.to_string())),
         Err(e) => return Err(e),
     };
     Ok(Check::Passed(Verified {
