@@ -18,6 +18,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ExitStatus};
 use std::time::{Duration, Instant};
 
+#[path = "host_steal.rs"]
+mod host_steal;
+#[allow(unused_imports)]
+pub use host_steal::{repeat_pause, retry_if_host_stole};
+
 /// The binary `name` in the directory of `beside` (another package's binary next to one cargo
 /// built for this test: `cargo test --workspace` builds them all before any test runs); fails
 /// with `hint` (how to build it) when it is missing.
@@ -53,9 +58,12 @@ pub fn free_udp_port() -> u16 {
         .port()
 }
 
-/// A session name unique to this test and process.
+/// A session name unique to this call and process (a repeated run never meets the sites of
+/// the run before it, should one linger).
 pub fn session(name: &str) -> String {
-    format!("{name}-{}", std::process::id())
+    static CALLS: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    format!("{name}-{}-{n}", std::process::id())
 }
 
 /// Waits for `child` to exit, at most `limit`; kills and reaps it and fails after that.
@@ -104,12 +112,9 @@ pub fn eventually(timeout: Duration, step: Duration, mut cond: impl FnMut() -> b
 /// Runs of a cross-process test, in all, when host stalls spoil them ([`repeat_unstalled`]).
 /// Five: a host that throttles this VM does so for minutes at a time, in spells (measured
 /// 2026-12-20: quiet at one moment, 20–56 % stolen a quarter of an hour later); more attempts,
-/// each after [`STALL_PAUSE`], give a spell more chance to end. A quiet host never repeats, so
-/// this costs time only where the host already does.
+/// each after a longer [`repeat_pause`], give a spell more chance to end. A quiet host never
+/// repeats, so this costs time only where the host already does.
 pub const STALL_ATTEMPTS: usize = 5;
-
-/// Idle time before repeating a stalled run: the host's stall may be a spell of its own load.
-pub const STALL_PAUSE: Duration = Duration::from_secs(3);
 
 /// A stall of a site longer than this (ms) makes a run of the two sites say nothing about the
 /// link or the controller: the loops run at 1 kHz, their longest periods are 2–9 ms on the
@@ -188,26 +193,27 @@ pub fn summaries_stall_ms(
 }
 
 /// Runs `run(attempt)` (attempt 1, 2, …) until a run's `stall` (how long the host held the
-/// processes, in the caller's unit) is at most `limit`, or [`STALL_ATTEMPTS`] runs; says so on
-/// stderr for each run it repeats and when every run stalled. Returns the first unstalled run,
-/// or when every run stalled the one the host stalled least (the earliest of equals), for the
-/// test to judge as it is: a stall on this shared VM says nothing about the system under test,
-/// so a spoiled run is repeated rather than any bound loosened. The choice looks only at what
-/// the host did, never at the outcome the test will judge.
+/// processes, in the caller's unit) is at most `limit`, or [`STALL_ATTEMPTS`] runs, idle for
+/// [`repeat_pause`] before each repeat; says so on stderr for each run it repeats and when
+/// every run stalled. Returns the first unstalled run, or when every run stalled the one the
+/// host stalled least (the earliest of equals), for the test to judge as it is: a stall on this
+/// shared VM says nothing about the system under test, so a spoiled run is repeated rather than
+/// any bound loosened. The choice looks only at what the host did, never at the outcome the
+/// test will judge.
 pub fn repeat_unstalled<T>(
     what: &str,
     limit: f64,
     run: impl FnMut(usize) -> T,
     stall: impl Fn(&T) -> f64,
 ) -> T {
-    repeat_unstalled_pausing(what, limit, STALL_PAUSE, run, stall)
+    repeat_unstalled_pausing(what, limit, repeat_pause, run, stall)
 }
 
-/// [`repeat_unstalled`] with `pause` before each repeat.
+/// [`repeat_unstalled`] with `pause(n)` before the n-th repeat.
 fn repeat_unstalled_pausing<T>(
     what: &str,
     limit: f64,
-    pause: Duration,
+    pause: impl Fn(usize) -> Duration,
     mut run: impl FnMut(usize) -> T,
     stall: impl Fn(&T) -> f64,
 ) -> T {
@@ -231,6 +237,7 @@ fn repeat_unstalled_pausing<T>(
             );
             return r;
         }
+        let pause = pause(attempt);
         eprintln!(
             "{what}: the host stalled ({s:.1} against a limit of {limit}), not the system under \
              test; running it again in {pause:?} (attempt {} of {STALL_ATTEMPTS})",
@@ -264,7 +271,13 @@ mod repeat_tests {
     #[test]
     fn the_first_unstalled_run_is_returned_else_the_least_stalled() {
         let repeat = |stalls: [f64; STALL_ATTEMPTS]| {
-            repeat_unstalled_pausing("t", 20.0, Duration::ZERO, |a| (a, stalls[a - 1]), |r| r.1)
+            repeat_unstalled_pausing(
+                "t",
+                20.0,
+                |_| Duration::ZERO,
+                |a| (a, stalls[a - 1]),
+                |r| r.1,
+            )
         };
         assert_eq!(
             repeat([30.0, 5.0, 1.0, 1.0, 1.0]),

@@ -36,6 +36,12 @@ fn one_demo() -> std::sync::MutexGuard<'static, ()> {
 
 #[test]
 fn demo_runs_end_to_end_and_writes_every_file() {
+    retry_if_host_stole("demo_runs_end_to_end_and_writes_every_file", |_| {
+        demo_runs_end_to_end_and_writes_every_file_once()
+    });
+}
+
+fn demo_runs_end_to_end_and_writes_every_file_once() {
     let _one = one_demo();
     let _ = slave_bin();
     let out = test_dir("demo");
@@ -127,6 +133,13 @@ fn demo_runs_end_to_end_and_writes_every_file() {
 /// the link's would spread over the 12 ms its jitter spans both ways.
 #[test]
 fn demo_over_a_jittery_link_buffers_to_a_constant_delay() {
+    retry_if_host_stole(
+        "demo_over_a_jittery_link_buffers_to_a_constant_delay",
+        |_| demo_over_a_jittery_link_buffers_to_a_constant_delay_once(),
+    );
+}
+
+fn demo_over_a_jittery_link_buffers_to_a_constant_delay_once() {
     let _one = one_demo();
     let _ = slave_bin();
     let out = test_dir("demo-jitter");

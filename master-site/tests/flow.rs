@@ -1,6 +1,9 @@
 //! Commands and states flow between the real binaries over loopback Zenoh, and each site's
 //! recording holds at least 95 % of the messages it sent and received.
 
+// Helpers outside #[test] functions may unwrap too: a failure there is a failed test.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
 mod common;
 
 use std::time::Duration;
@@ -9,6 +12,13 @@ use common::*;
 
 #[test]
 fn commands_and_states_flow_and_recordings_hold_95_percent() {
+    retry_if_host_stole(
+        "commands_and_states_flow_and_recordings_hold_95_percent",
+        |_| commands_and_states_flow_and_recordings_hold_95_percent_once(),
+    );
+}
+
+fn commands_and_states_flow_and_recordings_hold_95_percent_once() {
     // A run the host stalled (a fault on a 50 ms timeout) is repeated, not excused.
     let ((), dir) = run_unstalled("flow", |dir| {
         let (name, port) = (session("flow"), free_port());

@@ -28,6 +28,13 @@ fn slave_engaged_for(dir: &std::path::Path, min_states: usize) -> Option<()> {
 
 #[test]
 fn killed_master_puts_the_slave_in_safe_mode_within_watchdog_plus_two_periods() {
+    retry_if_host_stole(
+        "killed_master_puts_the_slave_in_safe_mode_within_watchdog_plus_two_periods",
+        |_| killed_master_puts_the_slave_in_safe_mode_within_watchdog_plus_two_periods_once(),
+    );
+}
+
+fn killed_master_puts_the_slave_in_safe_mode_within_watchdog_plus_two_periods_once() {
     // A run in which the host held a site beyond SITE_STALL_LIMIT_MS says nothing about the
     // watchdog (the slave's own tick was late): repeated, up to `STALL_ATTEMPTS` runs.
     let ((), dir) = run_unstalled("kill-master", |dir| {

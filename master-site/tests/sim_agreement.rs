@@ -120,6 +120,12 @@ fn assert_few_skipped_by_the_loop(ran: u64, span: u64, machine: u64) {
 
 #[test]
 fn networked_run_agrees_with_the_simulator() {
+    retry_if_host_stole("networked_run_agrees_with_the_simulator", |_| {
+        networked_run_agrees_with_the_simulator_once()
+    });
+}
+
+fn networked_run_agrees_with_the_simulator_once() {
     let (m, summary) = networked_run();
     let engaged: Vec<_> = m
         .ticks

@@ -78,6 +78,13 @@ fn swap_slaves(dir: &std::path::Path) {
 
 #[test]
 fn master_fades_out_on_slave_loss_and_reengages_with_a_new_slave() {
+    retry_if_host_stole(
+        "master_fades_out_on_slave_loss_and_reengages_with_a_new_slave",
+        |_| master_fades_out_on_slave_loss_and_reengages_with_a_new_slave_once(),
+    );
+}
+
+fn master_fades_out_on_slave_loss_and_reengages_with_a_new_slave_once() {
     let (m, summary) = run_with_slave_swap();
     let fault = m
         .events

@@ -17,8 +17,19 @@ use teleop_protocol::{
 
 const S: Duration = Duration::from_secs(1);
 
+// Each timing-dependent test runs through `retry_if_host_stole`: its bounds (engaged states
+// in half a second, the watchdog's reaction on the slave's clock) stay as strict, and a run
+// that failed while the hypervisor stole the CPU is run again rather than failing a landing.
+
 #[test]
 fn states_flow_echo_the_applied_sequence_and_sigint_finishes_the_recording() {
+    retry_if_host_stole(
+        "states_flow_echo_the_applied_sequence_and_sigint_finishes_the_recording",
+        |_| states_flow_echo_the_applied_sequence_and_sigint_finishes_the_recording_once(),
+    );
+}
+
+fn states_flow_echo_the_applied_sequence_and_sigint_finishes_the_recording_once() {
     let dir = test_dir("flow");
     let master = Master::start("flow", 2);
     // The watchdog and age limit are not the subject here: long ones keep a starved thread (on
@@ -180,6 +191,13 @@ fn check_recorded_rejections(recording: &std::path::Path, name: &SessionName) {
 
 #[test]
 fn invalid_commands_are_rejected_counted_recorded_and_reengaging_works() {
+    retry_if_host_stole(
+        "invalid_commands_are_rejected_counted_recorded_and_reengaging_works",
+        |_| invalid_commands_are_rejected_counted_recorded_and_reengaging_works_once(),
+    );
+}
+
+fn invalid_commands_are_rejected_counted_recorded_and_reengaging_works_once() {
     let dir = test_dir("invalid");
     let master = Master::start("invalid", 1);
     // A long watchdog (not the subject here) keeps a starved test thread from tripping it.
@@ -333,6 +351,13 @@ fn slave_clock_ms(recording: &std::path::Path, name: &SessionName, zero_seq: u64
 
 #[test]
 fn the_watchdog_ramps_the_force_to_zero_in_time_and_reengaging_works() {
+    retry_if_host_stole(
+        "the_watchdog_ramps_the_force_to_zero_in_time_and_reengaging_works",
+        |_| the_watchdog_ramps_the_force_to_zero_in_time_and_reengaging_works_once(),
+    );
+}
+
+fn the_watchdog_ramps_the_force_to_zero_in_time_and_reengaging_works_once() {
     let dir = test_dir("watchdog");
     let master = Master::start("watchdog", 1);
     // The default watchdog (50 ms) and ramp (20 ms); a long age limit (not the subject) keeps
@@ -390,6 +415,13 @@ fn the_watchdog_ramps_the_force_to_zero_in_time_and_reengaging_works() {
 
 #[test]
 fn the_master_vanishing_puts_the_slave_in_safe_mode_before_the_watchdog() {
+    retry_if_host_stole(
+        "the_master_vanishing_puts_the_slave_in_safe_mode_before_the_watchdog",
+        |_| the_master_vanishing_puts_the_slave_in_safe_mode_before_the_watchdog_once(),
+    );
+}
+
+fn the_master_vanishing_puts_the_slave_in_safe_mode_before_the_watchdog_once() {
     let dir = test_dir("lost");
     let mut master = Master::start("lost", 1);
     // A long watchdog: what trips here must be the liveliness token going, not silence.

@@ -197,20 +197,48 @@ fn check_range(run: &PairRun, twin: &teleop_synth::sim::Trace, delay_ms: f64) ->
 
 #[test]
 fn delay_0_ms_kappa1_stable_and_tracking_like_its_twin() {
+    retry_if_host_stole(
+        "delay_0_ms_kappa1_stable_and_tracking_like_its_twin",
+        |_| delay_0_ms_kappa1_stable_and_tracking_like_its_twin_once(),
+    );
+}
+
+fn delay_0_ms_kappa1_stable_and_tracking_like_its_twin_once() {
     sweep(0.0);
 }
 
 #[test]
 fn delay_5_ms_kappa1_stable_and_tracking_like_its_twin() {
+    retry_if_host_stole(
+        "delay_5_ms_kappa1_stable_and_tracking_like_its_twin",
+        |_| delay_5_ms_kappa1_stable_and_tracking_like_its_twin_once(),
+    );
+}
+
+fn delay_5_ms_kappa1_stable_and_tracking_like_its_twin_once() {
     sweep(5.0);
 }
 
 #[test]
 fn delay_20_ms_kappa1_stable_and_tracking_like_its_twin() {
+    retry_if_host_stole(
+        "delay_20_ms_kappa1_stable_and_tracking_like_its_twin",
+        |_| delay_20_ms_kappa1_stable_and_tracking_like_its_twin_once(),
+    );
+}
+
+fn delay_20_ms_kappa1_stable_and_tracking_like_its_twin_once() {
     sweep(20.0);
 }
 
 #[test]
 fn delay_50_ms_kappa1_stable_and_tracking_like_its_twin() {
+    retry_if_host_stole(
+        "delay_50_ms_kappa1_stable_and_tracking_like_its_twin",
+        |_| delay_50_ms_kappa1_stable_and_tracking_like_its_twin_once(),
+    );
+}
+
+fn delay_50_ms_kappa1_stable_and_tracking_like_its_twin_once() {
     sweep(50.0);
 }

@@ -160,6 +160,13 @@ fn check_caught(run: &PairRun) {
 
 #[test]
 fn unstable_pd_at_20_ms_is_caught_by_the_divergence_detector() {
+    retry_if_host_stole(
+        "unstable_pd_at_20_ms_is_caught_by_the_divergence_detector",
+        |_| unstable_pd_at_20_ms_is_caught_by_the_divergence_detector_once(),
+    );
+}
+
+fn unstable_pd_at_20_ms_is_caught_by_the_divergence_detector_once() {
     let law = Law::Pd {
         kp_n_per_m: 1500.0,
         kd_n_s_per_m: 5.0,
@@ -197,6 +204,13 @@ fn soft1_scenario(duration_s: f64) -> Scenario {
 /// link gives, so it is the delay that breaks it.
 #[test]
 fn delay_free_soft_kappa1_at_30_ms_is_caught_by_the_divergence_detector() {
+    retry_if_host_stole(
+        "delay_free_soft_kappa1_at_30_ms_is_caught_by_the_divergence_detector",
+        |_| delay_free_soft_kappa1_at_30_ms_is_caught_by_the_divergence_detector_once(),
+    );
+}
+
+fn delay_free_soft_kappa1_at_30_ms_is_caught_by_the_divergence_detector_once() {
     let law = Law::Hinf {
         preset: "soft1".into(),
         design_delay_ms: 0.0,

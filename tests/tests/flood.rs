@@ -130,6 +130,13 @@ fn rejection_events(s: &SlaveData) -> BTreeMap<String, u64> {
 
 #[test]
 fn flood_against_a_slave_alone_applies_nothing_and_counts_every_rejection() {
+    retry_if_host_stole(
+        "flood_against_a_slave_alone_applies_nothing_and_counts_every_rejection",
+        |_| flood_against_a_slave_alone_applies_nothing_and_counts_every_rejection_once(),
+    );
+}
+
+fn flood_against_a_slave_alone_applies_nothing_and_counts_every_rejection_once() {
     let _guard = serial();
     let dir = test_dir("flood-alone");
     let name = session("floodalone");
@@ -175,6 +182,13 @@ fn flood_against_a_slave_alone_applies_nothing_and_counts_every_rejection() {
 
 #[test]
 fn flood_beside_a_real_master_applies_only_the_masters_commands() {
+    retry_if_host_stole(
+        "flood_beside_a_real_master_applies_only_the_masters_commands",
+        |_| flood_beside_a_real_master_applies_only_the_masters_commands_once(),
+    );
+}
+
+fn flood_beside_a_real_master_applies_only_the_masters_commands_once() {
     let _guard = serial();
     let spec = PairSpec::new("flood-master", Law::demo_design(0.0), Link::Direct, 8.0);
     let (run, (report, t0, t1)) = run_pair(&spec, |live| {

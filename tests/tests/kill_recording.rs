@@ -91,6 +91,13 @@ fn check_file(path: &Path, killed_ns: u64, site: &str) {
 
 #[test]
 fn sites_killed_mid_recording_leave_files_readable_to_a_second_before_the_kill() {
+    retry_if_host_stole(
+        "sites_killed_mid_recording_leave_files_readable_to_a_second_before_the_kill",
+        |_| sites_killed_mid_recording_leave_files_readable_to_a_second_before_the_kill_once(),
+    );
+}
+
+fn sites_killed_mid_recording_leave_files_readable_to_a_second_before_the_kill_once() {
     let _guard = serial();
     let dir = test_dir("kill-recording");
     let name = session("killrec");

@@ -10,6 +10,9 @@ use std::net::TcpStream;
 use std::thread;
 use std::time::{Duration, Instant};
 
+#[path = "../../testkit/procs.rs"]
+mod procs;
+
 use teleop_tests::linkem::probe::TcpEcho;
 use teleop_tests::linkem::{Command, Linkem, RawConfig};
 
@@ -47,8 +50,15 @@ fn ping(stream: &mut TcpStream, tag: u8) -> Duration {
     start.elapsed()
 }
 
+/// The round trip through the test's own threads (echo server, pinger) is on the wall clock and
+/// cannot be stated relative to what the machine delivered: a run that fails while the host
+/// stole the CPU is run again ([`procs::retry_if_host_stole`]), the bounds as strict.
 #[test]
 fn tcp_delay_is_applied_to_the_stream() {
+    procs::retry_if_host_stole("tcp delay", |_| tcp_delay_once());
+}
+
+fn tcp_delay_once() {
     let echo = TcpEcho::start().unwrap();
     let link = tcp_link(&echo, "[a_to_b]\ndelay_ms = 20");
     let mut stream = connect(&link);

@@ -117,6 +117,12 @@ fn measure_once() -> Measured {
 
 #[test]
 fn udp_added_delay_is_accurate_at_20_ms() {
+    procs::retry_if_host_stole("udp_added_delay_is_accurate_at_20_ms", |_| {
+        udp_added_delay_is_accurate_at_20_ms_once()
+    });
+}
+
+fn udp_added_delay_is_accurate_at_20_ms_once() {
     let m = procs::repeat_unstalled(
         "linkem timing (the releaser's lateness, µs)",
         HOST_STALL_US,

@@ -235,6 +235,13 @@ fn compare(duration_s: f64) {
 /// at most [`CHATTER_LIMIT_N`] (or twice the clean run's, on a host that paused the sites). The lossy leg runs with the playout buffer (module doc).
 #[test]
 fn loss_and_jitter_at_20_ms_stay_stable_and_track_within_twice_the_clean_run() {
+    retry_if_host_stole(
+        "loss_and_jitter_at_20_ms_stay_stable_and_track_within_twice_the_clean_run",
+        |_| loss_and_jitter_at_20_ms_stay_stable_and_track_within_twice_the_clean_run_once(),
+    );
+}
+
+fn loss_and_jitter_at_20_ms_stay_stable_and_track_within_twice_the_clean_run_once() {
     compare(6.0);
 }
 

@@ -245,6 +245,13 @@ fn check_force_steps(m: &MasterData, s: &SlaveData) {
 
 #[test]
 fn two_second_outage_safe_mode_fade_and_a_smooth_reengage() {
+    retry_if_host_stole(
+        "two_second_outage_safe_mode_fade_and_a_smooth_reengage",
+        |_| two_second_outage_safe_mode_fade_and_a_smooth_reengage_once(),
+    );
+}
+
+fn two_second_outage_safe_mode_fade_and_a_smooth_reengage_once() {
     let _guard = serial();
     let (run, t0, t1) = run_with_outage();
     let slave_ms = check_slave_safe(&run.s, t0);

@@ -242,6 +242,12 @@ fn assert_nothing_reached_the_slave_before(
 
 #[test]
 fn only_the_masters_certificate_can_command_the_slave() {
+    retry_if_host_stole("only_the_masters_certificate_can_command_the_slave", |_| {
+        only_the_masters_certificate_can_command_the_slave_once()
+    });
+}
+
+fn only_the_masters_certificate_can_command_the_slave_once() {
     let dir = test_dir("security");
     let certs = gen_certs(&dir.join("certs"));
     let slave_cfg = copy_config(&dir, "slave-tls.json5");
@@ -328,6 +334,13 @@ fn only_the_masters_certificate_can_command_the_slave() {
 /// master's access control takes no state from it: the master never engages.
 #[test]
 fn a_fake_slave_with_another_certificate_cannot_feed_the_master() {
+    retry_if_host_stole(
+        "a_fake_slave_with_another_certificate_cannot_feed_the_master",
+        |_| a_fake_slave_with_another_certificate_cannot_feed_the_master_once(),
+    );
+}
+
+fn a_fake_slave_with_another_certificate_cannot_feed_the_master_once() {
     let dir = test_dir("security-fake-slave");
     let certs = gen_certs(&dir.join("certs"));
     let master_cfg = copy_config(&dir, "master-tls.json5");

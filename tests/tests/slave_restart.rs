@@ -66,6 +66,13 @@ fn run_with_restart() -> (std::path::PathBuf, u64) {
 
 #[test]
 fn killed_slave_restarted_on_the_same_endpoint_is_reengaged_through_liveliness() {
+    retry_if_host_stole(
+        "killed_slave_restarted_on_the_same_endpoint_is_reengaged_through_liveliness",
+        |_| killed_slave_restarted_on_the_same_endpoint_is_reengaged_through_liveliness_once(),
+    );
+}
+
+fn killed_slave_restarted_on_the_same_endpoint_is_reengaged_through_liveliness_once() {
     let _guard = serial();
     let (dir, t_kill) = run_with_restart();
     let m = master_data(&dir).unwrap();

@@ -183,6 +183,12 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 
 #[test]
 fn direct_session_across_namespaces_with_delay() {
+    retry_if_host_stole("direct_session_across_namespaces_with_delay", |_| {
+        direct_session_across_namespaces_with_delay_once()
+    });
+}
+
+fn direct_session_across_namespaces_with_delay_once() {
     let _guard = serial();
     if !root_or_skip("direct_session_across_namespaces_with_delay") {
         return;
@@ -200,6 +206,12 @@ fn direct_session_across_namespaces_with_delay() {
 
 #[test]
 fn routed_tls_session_across_namespaces() {
+    retry_if_host_stole("routed_tls_session_across_namespaces", |_| {
+        routed_tls_session_across_namespaces_once()
+    });
+}
+
+fn routed_tls_session_across_namespaces_once() {
     let _guard = serial();
     if !root_or_skip("routed_tls_session_across_namespaces") {
         return;

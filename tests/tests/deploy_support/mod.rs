@@ -13,8 +13,8 @@ use nix::unistd::Pid;
 // Not all of them are used by every includer (benches/routed_rtt.rs uses a few).
 #[allow(unused_imports)]
 pub use procs::{
-    free_port, host_took_ticks, json, poll, repeat_unstalled, summaries_stall_ms, wait_exit,
-    wait_listening, SITE_STALL_LIMIT_MS,
+    free_port, host_took_ticks, json, poll, repeat_unstalled, retry_if_host_stole,
+    summaries_stall_ms, wait_exit, wait_listening, SITE_STALL_LIMIT_MS,
 };
 
 #[path = "../../../testkit/procs.rs"]
