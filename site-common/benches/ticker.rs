@@ -1,8 +1,9 @@
 //! Ticker accuracy at 1 kHz and 4 kHz: period p50/p99/max, p99 period error and deadline
 //! misses over a few seconds each, with an empty tick body (the timer alone) and with a body
-//! that spins a fifth of the period (a loop doing work), and at 1 kHz with smaller spin margins.
-//! A plain binary (`harness = false`):
-//! criterion measures throughput, not a timer's jitter.
+//! that spins a fifth of the period (a loop doing work), and at 1 kHz with spin margins of
+//! 200, 100, 50 and 0 µs, three rounds alternating. Run it under `chrt -f 10` to see the sites'
+//! real-time case. A plain binary (`harness = false`): criterion measures throughput, not a
+//! timer's jitter.
 //!
 //! `cargo bench -p teleop-site --bench ticker [-- SECONDS]`
 
@@ -52,8 +53,11 @@ fn main() {
             run(rate, seconds, work, None);
         }
     }
-    // The spin margin's effect at 1 kHz (default: a quarter period, at most 200 µs).
-    for spin_us in [0, 50] {
-        run(1000, seconds, 0.2, Some(Duration::from_micros(spin_us)));
+    // The spin margin's effect at 1 kHz, side by side, alternating so that the host's mood
+    // hits each alike (200 µs: the default before 2026-12-20).
+    for _ in 0..3 {
+        for spin_us in [200, 100, 50, 0] {
+            run(1000, seconds, 0.0, Some(Duration::from_micros(spin_us)));
+        }
     }
 }

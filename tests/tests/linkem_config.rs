@@ -9,6 +9,7 @@ use clap::Parser;
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 use teleop_tests::linkem::cli::Args;
+use teleop_tests::linkem::clock::DEFAULT_SPIN;
 use teleop_tests::linkem::control::{Param, Scope};
 use teleop_tests::linkem::jitter::{sample_delay, JitterDist};
 use teleop_tests::linkem::loss::{GilbertElliott, LossModel};
@@ -29,6 +30,7 @@ fn the_example_file_parses_to_what_it_says() {
     assert_eq!(c.control.unwrap().port(), 17500);
     assert_eq!(c.outage_mode, OutageMode::Stall);
     assert_eq!(c.rt_priority, 10);
+    assert_eq!(c.spin, Duration::from_micros(50));
     assert_eq!(c.outages.len(), 2);
     assert_eq!(c.outages[1].start, Duration::from_secs(20));
     assert_eq!(c.outages[1].duration, Duration::from_millis(500));
@@ -81,6 +83,8 @@ fn every_bad_value_is_reported_with_its_key() {
         ("outage_mode = \"pause\"", "outage_mode"),
         ("queue_bytes = 10", "queue_bytes"),
         ("rt_priority = 100", "rt_priority"),
+        ("spin_us = 1001", "spin_us"),
+        ("spin_us = -1", "spin_us"),
         ("control = \"127.0.0.1\"", "control"),
         ("control = \"udp/127.0.0.1:5\"", "control"),
         ("control = \"192.168.1.1:5\"", "control"),
@@ -245,7 +249,7 @@ fn release_queue_hands_items_out_by_deadline_and_ties_in_push_order() {
     }
     let mut out = Vec::new();
     while out.len() < 5 {
-        assert!(queue.wait_due(Wake::Spin, &|| false).unwrap());
+        assert!(queue.wait_due(Wake::Spin(DEFAULT_SPIN), &|| false).unwrap());
         queue
             .drain_due(&mut |at, tag| {
                 assert!(Instant::now() >= at, "released before its deadline");

@@ -54,6 +54,10 @@ pub struct Args {
     /// SCHED_FIFO priority of the timing-critical threads, 0 for normal scheduling [default: 10].
     #[arg(long, value_name = "0..=99")]
     pub rt_priority: Option<i64>,
+    /// How long before each release the releaser stops sleeping and spins, µs: accuracy
+    /// bought with CPU (each packet spins it in full) [default: 50].
+    #[arg(long, value_name = "0..=1000")]
+    pub spin_us: Option<i64>,
     #[command(flatten, next_help_heading = "Both directions")]
     pub both: BothFlags,
     #[command(flatten, next_help_heading = "Client -> target only")]
@@ -162,6 +166,7 @@ impl Args {
         set(&mut raw.seed, self.seed);
         set(&mut raw.queue_bytes, self.queue_bytes);
         set(&mut raw.rt_priority, self.rt_priority);
+        set(&mut raw.spin_us, self.spin_us);
         for (i, text) in self.outages.iter().enumerate() {
             raw.outages.push(parse_outage(i, text)?);
         }

@@ -106,6 +106,8 @@ pub struct LinkConfig {
     pub outages: Vec<OutageWindow>,
     /// SCHED_FIFO priority of the timing-critical threads (0: normal scheduling).
     pub rt_priority: u8,
+    /// How long before each release the primary releaser stops sleeping and spins.
+    pub spin: Duration,
     /// Client → target.
     pub a_to_b: DirectionConfig,
     /// Target → client.
@@ -130,6 +132,8 @@ pub struct RawConfig {
     pub queue_bytes: Option<i64>,
     /// `rt_priority`.
     pub rt_priority: Option<i64>,
+    /// `spin_us`.
+    pub spin_us: Option<i64>,
     /// `outages`.
     #[serde(default)]
     pub outages: Vec<RawOutage>,
@@ -223,6 +227,7 @@ impl RawConfig {
             seed: self.seed,
             queue_bytes: parse_queue_bytes(self.queue_bytes)?,
             rt_priority: parse_rt_priority(self.rt_priority)?,
+            spin: parse_spin_us(self.spin_us)?,
             outages: self
                 .outages
                 .iter()
@@ -284,6 +289,22 @@ fn parse_rt_priority(value: Option<i64>) -> Result<u8> {
                 "{v}: must be 0 (normal scheduling) or a SCHED_FIFO priority 1..={}",
                 teleop_site::realtime::MAX_PRIORITY
             ),
+        )),
+    }
+}
+
+/// Longest spin margin accepted: a whole 1 kHz period.
+const MAX_SPIN_US: i64 = 1000;
+
+fn parse_spin_us(value: Option<i64>) -> Result<Duration> {
+    let Some(v) = value else {
+        return Ok(super::clock::DEFAULT_SPIN);
+    };
+    match u64::try_from(v) {
+        Ok(us) if v <= MAX_SPIN_US => Ok(Duration::from_micros(us)),
+        _ => Err(LinkemError::config(
+            "spin_us",
+            format!("{v}: must be 0..={MAX_SPIN_US} µs (0: sleep only)"),
         )),
     }
 }

@@ -5,7 +5,7 @@ use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::{self, JoinHandle};
-use std::time::{Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use super::config::{LinkConfig, OutageMode};
 use super::control::{self, Command};
@@ -57,6 +57,8 @@ pub(crate) struct Shared {
     pub proto: Proto,
     pub outage_mode: OutageMode,
     pub queue_bytes: usize,
+    /// The primary releasers' spin margin before each deadline.
+    pub spin: Duration,
     rt_priority: u8,
     realtime: AtomicBool,
     cpus: Vec<usize>,
@@ -83,6 +85,7 @@ impl Shared {
             proto: config.listen.proto,
             outage_mode: config.outage_mode,
             queue_bytes: config.queue_bytes,
+            spin: config.spin,
             rt_priority: config.rt_priority,
             realtime: AtomicBool::new(realtime),
             cpus: allowed_cpus(),

@@ -9,7 +9,7 @@
 //!
 //! Timing: every packet gets an absolute release instant from its arrival instant (the
 //! kernel's receive stamp on UDP, [`rxstamp`]); per direction a releaser sleeps on a
-//! deadline-ordered queue and spins the last 200 µs ([`clock`], [`queue`]), with a backup
+//! deadline-ordered queue and spins the last 50 µs (`spin_us`; [`clock`], [`queue`]), with a backup
 //! releaser on the other CPU 150 µs behind it for when the first one's CPU stalls; the
 //! timing-critical threads run SCHED_FIFO ([`realtime`]). The emulator uses std threads and
 //! blocking sockets with timeouts, no async runtime. Measured on the 2-vCPU shared machine at

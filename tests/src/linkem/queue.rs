@@ -4,7 +4,7 @@
 //! One or more threads push (socket readers); two releasers pop (see [`super::releaser`]). A
 //! releaser waits on a condvar with a timeout that ends before the earliest deadline, so that
 //! an item pushed meanwhile with an earlier deadline wakes it; the primary then spins the last
-//! [`SPIN_MARGIN`](super::clock::SPIN_MARGIN) without the lock (see [`super::clock`]). Popping
+//! spin margin (`spin_us`) without the lock (see [`super::clock`]). Popping
 //! and sending happen under a separate send lock, so two releasers never reorder items. Ties
 //! keep push order (a sequence number breaks them), so a queue fed non-decreasing deadlines
 //! is FIFO.
@@ -55,8 +55,8 @@ struct Inner<T> {
 /// How a releaser waits for a deadline.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {
-    /// At the deadline: OS wait to the spin margin, then spin.
-    Spin,
+    /// At the deadline: OS wait to the spin margin given, then spin.
+    Spin(Duration),
     /// At the deadline plus a slack, OS wait only (the backup releaser).
     After(Duration),
 }
@@ -191,7 +191,7 @@ impl<T> ReleaseQueue<T> {
     /// closed or `stop()` is true.
     pub fn wait_due(&self, wake: Wake, stop: &dyn Fn() -> bool) -> Result<bool> {
         let slack = match wake {
-            Wake::Spin => Duration::ZERO,
+            Wake::Spin(_) => Duration::ZERO,
             Wake::After(slack) => slack,
         };
         let mut inner = self.lock()?;
@@ -209,7 +209,7 @@ impl<T> ReleaseQueue<T> {
             }
             let left = due - now;
             let os_part = match wake {
-                Wake::Spin => os_sleep_part(left),
+                Wake::Spin(spin) => os_sleep_part(left, spin),
                 Wake::After(_) => Some(left),
             };
             match os_part {

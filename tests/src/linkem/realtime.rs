@@ -8,8 +8,8 @@
 //! CAP_SYS_NICE (root has it); without it the thread stays at normal priority and the
 //! emulator reports `"realtime": false`.
 //!
-//! Every promoted thread blocks on a socket or a condvar with a timeout, and spins at most
-//! [`super::clock::SPIN_MARGIN`] per deadline, so it cannot hold a core for long.
+//! Every promoted thread blocks on a socket or a condvar with a timeout, and spins at most the
+//! spin margin (`spin_us`, at most 1 ms) per deadline, so it cannot hold a core for long.
 
 use nix::sched::{sched_getaffinity, sched_setaffinity, CpuSet};
 use nix::unistd::Pid;

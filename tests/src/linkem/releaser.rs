@@ -48,7 +48,7 @@ pub(crate) fn spawn<T: Send + 'static>(shared: &Arc<Shared>, r: Releasers<T>) ->
     let slot = r.dir as usize;
     let roles = [
         (
-            Wake::Spin,
+            Wake::Spin(shared.spin),
             "primary",
             cpus.get(slot % cpus.len().max(1)).copied(),
         ),
