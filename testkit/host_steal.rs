@@ -66,12 +66,13 @@ pub fn share_between(from: Option<(u64, u64)>, to: Option<(u64, u64)>) -> f64 {
     }
 }
 
-/// Idle time before the n-th repeat (n from 1) of a run the host spoiled: 3, 10, 20 then 30 s.
-/// The host throttles this VM in spells that follow its load (measured: see BENCHMARKS.md, "A
-/// host that throttles"); waiting idle lets a spell pass, and a longer wait each time gives a
-/// long spell more chance to end, at most a minute per test in all.
+/// Idle time before the n-th repeat (n from 1) of a run the host spoiled: 3, 5, 10 then 15 s,
+/// 33 s per test at most. The host steals in spells of its own (measured: BENCHMARKS.md, "A host
+/// that throttles?"), which a longer wait each time gives more chance to end; a host that steals
+/// all along (`teleop-steal`) makes every pair test run five times, so the pauses stay short:
+/// with 3/10/20/30 s the fresh-clone CI under `teleop-steal --percent 5` took 41 minutes.
 pub fn repeat_pause(n: usize) -> Duration {
-    const PAUSES_S: [u64; 4] = [3, 10, 20, 30];
+    const PAUSES_S: [u64; 4] = [3, 5, 10, 15];
     Duration::from_secs(PAUSES_S[(n.max(1) - 1).min(PAUSES_S.len() - 1)])
 }
 
@@ -299,6 +300,6 @@ mod steal_tests {
     #[test]
     fn repeats_wait_longer_each_time() {
         let s: Vec<u64> = (1..=6).map(|n| repeat_pause(n).as_secs()).collect();
-        assert_eq!(s, [3, 10, 20, 30, 30, 30]);
+        assert_eq!(s, [3, 5, 10, 15, 15, 15]);
     }
 }
