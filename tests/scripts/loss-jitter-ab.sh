@@ -2,10 +2,23 @@
 # A/B of the playout buffer under 10 % loss and 20 ± 5 ms jitter (BENCHMARKS.md, "loss and
 # jitter"): runs the loss_jitter test N times with the lossy leg's buffer on (--playout-ms 11)
 # and N times with it off, interleaved so both see the same machine, and prints one line per
-# run and the medians. Usage: tests/scripts/loss-jitter-ab.sh [N] (default 20; ~30 s per run).
+# run and the medians. Usage: tests/scripts/loss-jitter-ab.sh [--pause "PAUSER ARGS"] [N]
+# (default 20; ~30 s per run). With --pause, tests/scripts/pauser.py ARGS (e.g. "--percent 30
+# --burst-ms 1..4") SIGSTOPs this checkout's master-site, slave-site and linkem processes each on
+# its own random schedule for the whole A/B (issue 18: the scenario on an irregular host); the
+# runs then repeat as the host-stall rule says (five attempts each) and take ~2 min.
 set -uo pipefail
 cd "$(dirname "$0")/../.."
+pause=""
+if [ "${1:-}" = "--pause" ]; then pause="$2"; shift 2; fi
 n=${1:-20}
+if [ -n "$pause" ]; then
+  # shellcheck disable=SC2086
+  python3 tests/scripts/pauser.py $pause "^$PWD/target/release/master-site run" \
+    "^$PWD/target/release/slave-site" "^$PWD/target/release/linkem" > "$(mktemp)" &
+  pauser=$!
+  trap 'kill -INT $pauser 2>/dev/null || true' EXIT
+fi
 test=loss_and_jitter_at_20_ms_stay_stable_and_track_within_twice_the_clean_run
 cargo test --workspace --release --test loss_jitter --no-run --quiet || exit 1
 log=$(mktemp)
