@@ -1,7 +1,7 @@
 //! The CPU the hypervisor took from this VM over a stretch of a test: "steal", the 8th value
 //! of `/proc/stat`'s `cpu` line — time a vCPU was ready to run and the host ran something
 //! else. No process inside the VM can cause it, so a test that failed while the host stole is
-//! a test the machine spoiled, not the system under test (see [`crate::procs`]'s repeat
+//! a test the machine spoiled, not the system under test (see `procs.rs`'s repeat
 //! rules). Included by `procs.rs`.
 
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
