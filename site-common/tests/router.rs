@@ -1,6 +1,9 @@
 //! `teleop-router` as a real process: it routes between a Zenoh client (deploy/client.json5)
 //! and a peer (the sites' default configuration), prints its endpoints and the sites whose
-//! liveliness tokens appear, stops cleanly on SIGINT, and refuses bad flags with status 2.
+//! liveliness tokens appear, stops cleanly on SIGINT, and refuses bad flags with status 2. The
+//! runs with a real router repeat when they fail while the hypervisor steals the CPU
+//! (`retry_if_host_stole`): a router's shutdown on a host stealing a quarter of the CPU took
+//! longer than the 10 s it is given (the CI under `teleop-steal` 10 %, 2026-12-20).
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -17,7 +20,7 @@ use teleop_site::{session, CommonArgs, PeerWatch};
 
 #[path = "../../testkit/procs.rs"]
 mod procs;
-use procs::{free_port, wait_exit};
+use procs::{free_port, retry_if_host_stole, wait_exit};
 
 /// Polls `cond` every 5 ms until it holds or `timeout` passes.
 fn eventually(timeout: Duration, cond: impl FnMut() -> bool) -> bool {
@@ -32,6 +35,10 @@ fn client_json5() -> PathBuf {
 
 #[test]
 fn routes_between_a_client_and_a_peer_and_stops_on_sigint() {
+    retry_if_host_stole("routes_between_a_client_and_a_peer", routes_once);
+}
+
+fn routes_once(attempt: usize) {
     let port = free_port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let mut router = Command::new(BIN)
@@ -46,7 +53,10 @@ fn routes_between_a_client_and_a_peer_and_stops_on_sigint() {
         }),
         "the router never listened on {endpoint}"
     );
-    let name: SessionName = format!("router-{}", std::process::id()).parse().unwrap();
+    let log = drain(router.stderr.take());
+    let name: SessionName = format!("router-{}-{attempt}", std::process::id())
+        .parse()
+        .unwrap();
     // The slave side: a peer (the sites' default config) connecting to the router.
     let mut peer = CommonArgs::new(name);
     peer.connect = vec![endpoint.clone()];
@@ -85,13 +95,7 @@ fn routes_between_a_client_and_a_peer_and_stops_on_sigint() {
     rustix::process::kill_process(pid, rustix::process::Signal::INT).unwrap();
     let status = wait_exit(&mut router, Duration::from_secs(10), "teleop-router");
     assert!(status.success(), "{status}");
-    let mut log = String::new();
-    router
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut log)
-        .unwrap();
+    let log = log.join().unwrap();
     assert!(
         log.contains(&format!("listening on [\"{endpoint}\"]")),
         "{log}"
@@ -130,8 +134,22 @@ fn bad_flags_and_configs_exit_2_naming_them() {
 
 /// `RUST_LOG` turns Zenoh's own log on, on stderr (stdout is for the programs' JSON), and an
 /// invalid filter is a warning, not a failure.
+/// Reads a child's pipe to its end on a thread of its own.
+fn drain(pipe: Option<impl Read + Send + 'static>) -> std::thread::JoinHandle<String> {
+    let mut pipe = pipe.expect("a piped stream");
+    std::thread::spawn(move || {
+        let mut text = String::new();
+        let _ = pipe.read_to_string(&mut text);
+        text
+    })
+}
+
 #[test]
 fn rust_log_shows_zenohs_log_on_stderr_only() {
+    retry_if_host_stole("rust_log_shows_zenohs_log", |_| rust_log_once());
+}
+
+fn rust_log_once() {
     for (filter, expect_log) in [("zenoh=info", true), ("zenoh=[bad", false)] {
         let port = free_port();
         let endpoint = format!("tcp/127.0.0.1:{port}");
@@ -145,23 +163,14 @@ fn rust_log_shows_zenohs_log_on_stderr_only() {
         assert!(eventually(Duration::from_secs(10), || {
             std::net::TcpStream::connect(("127.0.0.1", port)).is_ok()
         }));
+        // Both pipes are drained while the router runs: at info level Zenoh may write more than
+        // a pipe holds, and a router blocked on a full stderr cannot exit.
+        let (out, err) = (drain(router.stdout.take()), drain(router.stderr.take()));
         let pid = rustix::process::Pid::from_child(&router);
         rustix::process::kill_process(pid, rustix::process::Signal::INT).unwrap();
         let status = wait_exit(&mut router, Duration::from_secs(10), "teleop-router");
         assert!(status.success(), "{filter}: {status}");
-        let (mut out, mut err) = (String::new(), String::new());
-        router
-            .stdout
-            .take()
-            .unwrap()
-            .read_to_string(&mut out)
-            .unwrap();
-        router
-            .stderr
-            .take()
-            .unwrap()
-            .read_to_string(&mut err)
-            .unwrap();
+        let (out, err) = (out.join().unwrap(), err.join().unwrap());
         assert!(out.is_empty(), "{filter}: stdout got {out:?}");
         if expect_log {
             // Zenoh logs the endpoint it can be reached at, at info level, from its runtime.

@@ -13,10 +13,11 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use teleop_protocol::qos::profile;
 use teleop_protocol::{
     Axes, CdrMessage, CommandMode, SessionName, SiteName, SlaveCommand, SlaveState, Topic,
 };
-use teleop_site::qos::{subscribe, TopicPublisher};
+use teleop_site::qos::{apply, subscribe};
 use teleop_site::zenoh::pubsub::Subscriber;
 use teleop_site::zenoh::qos::CongestionControl;
 use teleop_site::zenoh::{Session, Wait};
@@ -156,7 +157,20 @@ impl Master {
     }
 
     fn spawn_sender(&self) -> JoinHandle<()> {
-        let mut publisher = TopicPublisher::declare(&self.session, &self.name, Topic::Cmd).unwrap();
+        // The commands keep their topic's profile (priority, express) but block instead of
+        // dropping when Zenoh's queue is full: the tests count what the slave received against
+        // what was sent, and a `Drop` publisher in this test process, starved of CPU, lost 5–10 %
+        // of them before they left it (CI under `teleop-steal` 10 % with the host stealing 24 %,
+        // 2026-12-20) — a loss of the harness, not of the slave. Dropping under congestion is
+        // the master's choice, tested with the real master (`master-site --test flow`).
+        let publisher = apply(
+            self.session.declare_publisher(Topic::Cmd.key(&self.name)),
+            profile(Topic::Cmd),
+        )
+        .congestion_control(CongestionControl::Block)
+        .wait()
+        .unwrap();
+        let mut buf = Vec::new();
         // Injected payloads go through a reliable publisher: the tests count them exactly, and a
         // `Drop` publisher may lose one on a loaded machine.
         let injector = self
@@ -184,7 +198,8 @@ impl Master {
                     if let Some(mode) = p.mode {
                         let s = seq.fetch_add(1, Ordering::AcqRel) + 1;
                         let cmd = command(name, s, mode, &vec![p.force_n; axes]);
-                        publisher.put(&cmd).unwrap();
+                        cmd.encode_into(&mut buf);
+                        publisher.put(buf.as_slice()).wait().unwrap();
                         last.store(t0.elapsed().as_nanos() as u64, Ordering::Release);
                     }
                 }
