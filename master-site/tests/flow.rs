@@ -39,8 +39,14 @@ fn commands_and_states_flow_and_recordings_hold_95_percent_once() {
     let s_sum = json(&dir.join("slave.json"));
     let ticks = m_sum["ticks"].as_u64().unwrap();
     let sent = m_sum["commands_sent"].as_u64().unwrap();
-    // 2 s of scenario after engaging at 1 kHz, plus the wait to engage and the fade-out.
-    assert!(ticks >= 2000, "ticks {ticks}");
+    // 2 s of scenario after engaging at 1 kHz, plus the wait to engage and the fade-out: a tick
+    // for every deadline but those the host made the loop skip while it was kept from running
+    // (the ticker tells them from overruns of the loop's own work by its thread CPU clock).
+    let master_skipped = m_sum["deadlines_skipped_not_running"].as_u64().unwrap();
+    assert!(
+        ticks + master_skipped >= 2000,
+        "ticks {ticks}, deadlines skipped while not running {master_skipped}"
+    );
     assert_eq!(sent, ticks, "one command per tick");
     let states_sent = s_sum["states_sent"].as_u64().unwrap();
     let received_by_slave = s_sum["commands_received"].as_u64().unwrap();
@@ -66,10 +72,14 @@ fn commands_and_states_flow_and_recordings_hold_95_percent_once() {
         m.ticks.len()
     );
     let accepted = m_sum["states_received"].as_u64().unwrap();
-    // The slave publishes every tick of its own: about one state per master tick arrives.
+    // The slave publishes every tick of its own: about one state per master tick arrives, but
+    // for the ticks the host made the slave skip.
+    let slave_skipped = s_sum["loop_period_us"]["skipped_not_running"]
+        .as_u64()
+        .unwrap();
     assert!(
-        accepted as f64 >= 0.95 * ticks as f64,
-        "{accepted} states in {ticks} ticks"
+        (accepted + slave_skipped) as f64 >= 0.95 * ticks as f64,
+        "{accepted} states in {ticks} ticks; the host made the slave skip {slave_skipped}"
     );
     assert!(
         pct(m.states.len(), accepted) >= 0.95,
