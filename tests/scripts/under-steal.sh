@@ -33,7 +33,7 @@ timing_tests() {
         --test slave_loss \
         -p teleop-tests --test delay_sweep --test divergence --test loss_jitter --test outage \
         --test slave_restart --test kill_recording --test linkem_timing --test two_hosts \
-        -p slave-site --test slave -p teleop-site --test ticker --test playout
+        -p slave-site --test slave -p teleop-site --test ticker --test playout --test router
 }
 
 for p in "${percents[@]}"; do
