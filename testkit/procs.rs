@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 #[path = "host_steal.rs"]
 mod host_steal;
 #[allow(unused_imports)]
-pub use host_steal::{repeat_pause, retry_if_host_stole};
+pub use host_steal::{repeat_pause, retry_if_host_stole, StealMeter};
 
 /// The binary `name` in the directory of `beside` (another package's binary next to one cargo
 /// built for this test: `cargo test --workspace` builds them all before any test runs); fails

@@ -19,6 +19,9 @@ use std::sync::Arc;
 use std::thread;
 use std::time::{Duration, Instant};
 
+#[path = "../../testkit/procs.rs"]
+mod procs;
+
 use teleop_tests::linkem::clock::sleep_until;
 use teleop_tests::linkem::probe::{quantile, TcpEcho};
 use teleop_tests::linkem::realtime::{promote_current_thread, DEFAULT_PRIORITY};
@@ -150,29 +153,11 @@ fn one_run(spin_us: u64) -> anyhow::Result<Run> {
     })
 }
 
-fn steal_share(from: (u64, u64), to: (u64, u64)) -> f64 {
-    100.0 * (to.0 - from.0) as f64 / (to.1 - from.1).max(1) as f64
-}
-
-fn cpu_line() -> (u64, u64) {
-    let stat = std::fs::read_to_string("/proc/stat").unwrap_or_default();
-    let v: Vec<u64> = stat
-        .lines()
-        .next()
-        .unwrap_or("")
-        .split_whitespace()
-        .skip(1)
-        .take(8)
-        .filter_map(|x| x.parse().ok())
-        .collect();
-    (v.get(7).copied().unwrap_or(0), v.iter().sum())
-}
-
 fn main() -> anyhow::Result<()> {
     println!(
         "linkem cost: TCP, 2 × 1 kHz, {DELAY_MS} ms each way, {ROUNDS} rounds of {WINDOW:?}, medians"
     );
-    let host0 = cpu_line();
+    let host = procs::StealMeter::start();
     let mut runs: Vec<Vec<Run>> = MARGINS_US.iter().map(|_| Vec::new()).collect();
     for round in 0..ROUNDS {
         for (i, &spin) in MARGINS_US.iter().enumerate() {
@@ -202,9 +187,6 @@ fn main() -> anyhow::Result<()> {
             med(|r| r.err_p99_ms)
         );
     }
-    println!(
-        "host steal over the bench: {:.1} %",
-        steal_share(host0, cpu_line())
-    );
+    println!("host steal over the bench: {:.1} %", 100.0 * host.share());
     Ok(())
 }

@@ -144,13 +144,6 @@ fn assert_flowed(m: &serde_json::Value, s: &serde_json::Value, delay_ms: f64, sl
     );
 }
 
-/// The slave applied the master's Engage commands, one per tick: at least half of those sent
-/// ([`APPLIED_SHARE`]), less the ticks the host took from either site (deadlines missed while
-/// the loop was kept from running). A paused slave finds the commands of the pause waiting and
-/// applies the newest; a paused master sends late, so its commands bunch and the newest wins
-/// too (linkem's pauses come with the sites' on this VM, which stops all of them at once). A
-/// slave that drops commands fails on any host. (The time to engage,
-/// which a slow host's TLS handshakes stretch, is bounded only loosely: a quarter of the run.)
 /// Share of the Engage commands the slave must apply. Half: the bound this test had before it
 /// was made relative (more than 1000 applied in a 2 s run), for a run engaged throughout. The
 /// routed TLS path delivers commands in bunches even on a quiet host (1693 of 1999 applied with
@@ -158,6 +151,13 @@ fn assert_flowed(m: &serde_json::Value, s: &serde_json::Value, delay_ms: f64, sl
 /// while the direct path applies nearly all.
 const APPLIED_SHARE: f64 = 0.5;
 
+/// The slave applied the master's Engage commands, one per tick: at least half of those sent
+/// ([`APPLIED_SHARE`]), less the ticks the host took from either site (deadlines missed while
+/// the loop was kept from running). A paused slave finds the commands of the pause waiting and
+/// applies the newest; a paused master sends late, so its commands bunch and the newest wins
+/// too (linkem's pauses come with the sites' on this VM, which stops all of them at once). A
+/// slave that drops commands fails on any host. (The time to engage,
+/// which a slow host's TLS handshakes stretch, is bounded only loosely: a quarter of the run.)
 fn assert_applied(m: &serde_json::Value, s: &serde_json::Value) {
     let sent = m["engage_commands_sent"].as_u64().unwrap();
     let applied = s["commands_applied"].as_u64().unwrap();

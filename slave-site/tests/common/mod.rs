@@ -157,12 +157,13 @@ impl Master {
     }
 
     fn spawn_sender(&self) -> JoinHandle<()> {
-        // The commands keep their topic's profile (priority, express) but block instead of
-        // dropping when Zenoh's queue is full: the tests count what the slave received against
-        // what was sent, and a `Drop` publisher in this test process, starved of CPU, lost 5–10 %
-        // of them before they left it (CI under `teleop-steal` 10 % with the host stealing 24 %,
-        // 2026-12-20) — a loss of the harness, not of the slave. Dropping under congestion is
-        // the master's choice, tested with the real master (`master-site --test flow`).
+        // Commands and injected payloads keep the command topic's profile (priority, express)
+        // but block instead of dropping when Zenoh's queue is full: the tests count what the
+        // slave received against what was sent, and a `Drop` publisher in this test process,
+        // starved of CPU, lost 5–17 % of the commands before they left it (CI under
+        // `teleop-steal` 10 % with the host stealing 24 %, 2026-12-20) — a loss of the harness,
+        // not of the slave. Dropping under congestion is the master's choice, tested with the
+        // real master (`master-site --test flow`).
         let publisher = apply(
             self.session.declare_publisher(Topic::Cmd.key(&self.name)),
             profile(Topic::Cmd),
@@ -171,14 +172,6 @@ impl Master {
         .wait()
         .unwrap();
         let mut buf = Vec::new();
-        // Injected payloads go through a reliable publisher: the tests count them exactly, and a
-        // `Drop` publisher may lose one on a loaded machine.
-        let injector = self
-            .session
-            .declare_publisher(Topic::Cmd.key(&self.name))
-            .congestion_control(CongestionControl::Block)
-            .wait()
-            .unwrap();
         let (plan, seq, last, stop) = (
             Arc::clone(&self.plan),
             Arc::clone(&self.seq),
@@ -193,7 +186,7 @@ impl Master {
                     let mut p = plan.lock().unwrap();
                     // One injected payload per tick, as a faulty master would send them.
                     if let Some(bytes) = p.inject.pop_front() {
-                        injector.put(bytes).wait().unwrap();
+                        publisher.put(bytes).wait().unwrap();
                     }
                     if let Some(mode) = p.mode {
                         let s = seq.fetch_add(1, Ordering::AcqRel) + 1;
