@@ -28,6 +28,7 @@ fn main() {
                 ts_s: 1e-3,
                 delay_s: delay_ms * 1e-3,
                 pade_order: 2,
+                delay_variation_s: 0.0,
             };
             let file = match design_now(&req) {
                 Ok(f) => f,

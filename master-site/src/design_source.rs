@@ -12,7 +12,7 @@ use sha2::{Digest, Sha256};
 use teleop_protocol::controller_file::ControllerFile;
 use teleop_site::SiteError;
 use teleop_synth::design::{design, Design, DesignOptions};
-use teleop_synth::plant::{preset_toml, PlantConfig};
+use teleop_synth::plant::{preset_toml, DelayVariation, PlantConfig};
 
 /// What to design.
 #[derive(Clone, Debug, PartialEq)]
@@ -25,6 +25,9 @@ pub struct DesignRequest {
     pub delay_s: f64,
     /// Padé order of the delay (ignored without delay).
     pub pade_order: usize,
+    /// ± range of the delay's variation designed for, s (0: a fixed delay; see
+    /// `teleop_synth::plant::delay_variation`).
+    pub delay_variation_s: f64,
 }
 
 /// Loads a controller file; its errors name the field and are usage errors (exit status 2).
@@ -51,14 +54,23 @@ pub fn design_now(req: &DesignRequest) -> Result<ControllerFile> {
     let opts = DesignOptions {
         ts_s: req.ts_s,
         delay_override: (req.delay_s > 0.0).then_some((req.delay_s, req.pade_order)),
+        delay_variation: (req.delay_variation_s > 0.0)
+            .then(|| DelayVariation::new(req.delay_variation_s, req.ts_s)),
         ..DesignOptions::default()
     };
     let t0 = Instant::now();
     let _ticker = crate::progress::Heartbeat::start(format!("designing {}", req.preset));
     let d = design(&config, &opts)
         .with_context(|| format!("designing the H∞ controller of preset {}", req.preset))?;
+    let variation = match d.variation_gain {
+        Some(g) => format!(
+            ", ±{} ms variation with ‖T_ẑŵ‖∞ = {g:.3}",
+            req.delay_variation_s * 1e3
+        ),
+        None => String::new(),
+    };
     eprintln!(
-        "master: designed {} (delay {} ms, Padé {}): β = {:.4}, γ = {:.4}, order {}, in {:.1} s",
+        "master: designed {} (delay {} ms, Padé {}{variation}): β = {:.4}, γ = {:.4}, order {}, in {:.1} s",
         req.preset,
         req.delay_s * 1e3,
         if req.delay_s > 0.0 { req.pade_order } else { 0 },
@@ -88,6 +100,11 @@ pub fn cache_key(req: &DesignRequest) -> Result<String> {
     h.update(req.ts_s.to_bits().to_le_bytes());
     h.update(req.delay_s.to_bits().to_le_bytes());
     h.update((req.pade_order as u64).to_le_bytes());
+    // Hashed only when designed for, so the keys of fixed-delay designs stay what they were.
+    if req.delay_variation_s > 0.0 {
+        h.update(b"variation\0");
+        h.update(req.delay_variation_s.to_bits().to_le_bytes());
+    }
     h.update(concat!("teleop-synth ", env!("CARGO_PKG_VERSION")).as_bytes());
     let digest = h.finalize();
     Ok(digest.iter().take(8).map(|b| format!("{b:02x}")).collect())
@@ -132,4 +149,37 @@ pub fn cached_design(req: &DesignRequest, cache_dir: Option<&Path>) -> Result<Co
     file.save(&path)
         .with_context(|| format!("saving the controller to {}", path.display()))?;
     Ok(file)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn req(variation_s: f64) -> DesignRequest {
+        DesignRequest {
+            preset: "kappa5".into(),
+            ts_s: 1e-3,
+            delay_s: 0.02,
+            pade_order: 2,
+            delay_variation_s: variation_s,
+        }
+    }
+
+    #[test]
+    fn every_design_input_is_in_the_cache_key() {
+        let base = cache_key(&req(0.0)).unwrap();
+        assert_eq!(base.len(), 16);
+        assert_ne!(base, cache_key(&req(0.002)).unwrap());
+        assert_ne!(cache_key(&req(0.002)).unwrap(), cache_key(&req(0.003)).unwrap());
+        let mut other = req(0.0);
+        other.delay_s = 0.025;
+        assert_ne!(base, cache_key(&other).unwrap());
+        other = req(0.0);
+        other.pade_order = 1;
+        assert_ne!(base, cache_key(&other).unwrap());
+        other = req(0.0);
+        other.preset = "nope".into();
+        assert!(cache_key(&other).is_err());
+    }
 }

@@ -97,6 +97,7 @@ fn kappa1() -> (teleop_synth::DSs, SignalLayout) {
         ts_s: 1e-3,
         delay_s: 0.0,
         pade_order: 2,
+        delay_variation_s: 0.0,
     };
     let path = master_site::design_source::cache_path(&cache_dir(), &req).unwrap();
     let file = teleop_protocol::ControllerFile::load(path).unwrap();

@@ -105,6 +105,7 @@ fn unit_weight_config(delay: Delay, sense_forces: bool) -> PlantConfig {
     cfg.delay = DelayConfig {
         master_to_slave: delay,
         slave_to_master: delay,
+        variation: None,
     };
     let one = Weight::constant(1.0);
     cfg.errors = [

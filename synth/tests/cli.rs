@@ -274,6 +274,36 @@ fn bad_input_exits_2_naming_the_cause() {
 }
 
 #[test]
+fn design_for_a_delay_variation_reports_its_small_gain_test_or_says_why_not() {
+    let k5 = [
+        "design",
+        "--preset",
+        "kappa5",
+        "--delay-ms",
+        "20",
+        "--pade-order",
+        "2",
+    ];
+    let fixed = json_of(&[&k5[..], &["--json"]].concat());
+    let varied = json_of(&[&k5[..], &["--delay-variation-ms", "2", "--json"]].concat());
+    assert!(fixed["variation_gain"].is_null());
+    let g = varied["variation_gain"].as_f64().unwrap();
+    assert!(g > 0.0 && g < 1.0, "{g}");
+    assert!(varied["beta"].as_f64().unwrap() < fixed["beta"].as_f64().unwrap());
+    for bad in ["0", "-1", "NaN"] {
+        expect_exit_2(
+            &[&k5[..], &["--delay-variation-ms", bad]].concat(),
+            "--delay-variation-ms",
+        );
+    }
+    // κ₅ at 20 ms has no design that passes the test for ±5 ms.
+    expect_exit_2(
+        &[&k5[..], &["--delay-variation-ms", "5"]].concat(),
+        "delay variation of ±5 ms",
+    );
+}
+
+#[test]
 fn a_reader_that_goes_away_is_not_a_crash() {
     // `teleop-synth design … | head -1`: the pipe closes early; the output must then end the
     // program quietly (status 0), not in a panic.

@@ -202,6 +202,7 @@ fn loop_run(
         scenario: teleop_synth::sim::Scenario::free_then_wall(),
         controller_kind: ControllerKind::Hinf,
         preset: ("kappa1".into(), 0),
+        design_variation_ms: 0.0,
         record,
         quiet: true,
         realtime,

@@ -74,6 +74,11 @@ pub struct DemoArgs {
     #[arg(long, value_name = "NAME")]
     pub preset: Option<String>,
 
+    /// Design the H∞ controller for a delay that varies ±R ms around the one it is designed
+    /// for (as `run --design-variation-ms`; 0: a fixed delay).
+    #[arg(long, value_name = "R", default_value_t = 0.0)]
+    pub design_variation_ms: f64,
+
     /// Control period, s.
     #[arg(long = "ts", value_name = "SECS", default_value_t = 0.001)]
     pub ts_s: f64,
@@ -145,6 +150,7 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
         ("--duration-s", args.duration_s),
         ("--delay-ms", args.delay_ms),
         ("--jitter-ms", args.jitter_ms),
+        ("--design-variation-ms", args.design_variation_ms),
     ] {
         if !v.is_finite() || v < 0.0 || (flag == "--duration-s" && v == 0.0) {
             let bound = if flag == "--duration-s" {
@@ -186,6 +192,7 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
         scenario: scenario(&args.scenario)?,
         controller_kind: args.controller_kind,
         preset: (preset.to_owned(), pade),
+        design_variation_ms: args.design_variation_ms,
         record: true,
         quiet: args.quiet,
         realtime: RtConfig {

@@ -56,6 +56,13 @@ pub struct RunArgs {
     #[arg(long, value_name = "N", default_value_t = 2)]
     pub pade_order: usize,
 
+    /// Design the preset for a delay that moves within ±R ms of `--delay-ms` (any rate, jumps
+    /// included; 0: a fixed delay): the variation is an uncertainty of the plant and the
+    /// design's small-gain test is printed. Costs β (README, "A design margin for delay
+    /// variation").
+    #[arg(long, value_name = "R", default_value_t = 0.0, requires = "preset")]
+    pub design_variation_ms: f64,
+
     /// Keep preset designs in this directory, keyed by content (default: design every time).
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
@@ -231,11 +238,18 @@ fn controller_file(args: &RunArgs) -> Result<Option<ControllerFile>> {
     if args.delay_ms > 0.0 && args.pade_order == 0 {
         return Err(config_err("--pade-order", "a delay needs a Padé order ≥ 1"));
     }
+    if !(args.design_variation_ms.is_finite() && args.design_variation_ms >= 0.0) {
+        return Err(config_err(
+            "--design-variation-ms",
+            format!("must be ≥ 0, got {}", args.design_variation_ms),
+        ));
+    }
     let req = DesignRequest {
         preset: preset.clone(),
         ts_s: args.common.ts_s,
         delay_s: args.delay_ms * 1e-3,
         pade_order: args.pade_order,
+        delay_variation_s: args.design_variation_ms * 1e-3,
     };
     design_source::cached_design(&req, args.cache_dir.as_deref()).map(Some)
 }

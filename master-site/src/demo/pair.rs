@@ -40,6 +40,8 @@ pub struct PairConfig {
     pub controller_kind: ControllerKind,
     /// Plant preset and Padé order of the H∞ design.
     pub preset: (String, usize),
+    /// ± delay variation the H∞ design accounts for, ms (0: none).
+    pub design_variation_ms: f64,
     /// Record both sites.
     pub record: bool,
     /// No status lines.
@@ -172,6 +174,9 @@ fn master_argv(
                 s("--pade-order"),
                 s(c.preset.1),
             ]);
+        }
+        if c.design_variation_ms > 0.0 {
+            v.extend([s("--design-variation-ms"), s(c.design_variation_ms)]);
         }
     }
     if let Some(m) = mcap {

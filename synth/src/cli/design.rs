@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use serde_json::json;
-use teleop_synth::design::{controller_file, design, DesignOptions};
+use teleop_synth::design::{controller_file, design, Design, DesignOptions};
 use teleop_synth::hinf::BetaOptions;
 use teleop_synth::io::system_file::continuous_to_json;
 use teleop_synth::plant::PlantConfig;
@@ -34,6 +34,17 @@ pub struct Args {
     /// Order of the Padé approximant of the delay.
     #[arg(long = "pade-order", value_name = "N")]
     pade_order: Option<usize>,
+    /// Design for a delay that moves within ±R ms of its nominal value (each direction, any
+    /// rate, jumps included): the variation becomes an uncertainty of the plant with the
+    /// weight of README "A design margin for delay variation", and the delivered controller
+    /// keeps the loop stable for every delay sequence of the range (small-gain test, printed).
+    /// Costs β. Overrides `[delay] variation` of the config.
+    #[arg(
+        long = "delay-variation-ms",
+        value_name = "R",
+        allow_negative_numbers = true
+    )]
+    delay_variation_ms: Option<f64>,
     /// Fraction of β_opt given up for the delivered controller, in [0, 1): the controller is
     /// designed at β = (1 − back-off)·β_opt. The default 0.02 gives a well-conditioned
     /// controller; a delay-aware design for soft devices needs more (see README, "Soft devices").
@@ -89,9 +100,19 @@ pub fn run(args: &Args) -> Result<()> {
         (None, Some(_)) => return Err(bad_input("--pade-order needs --delay-ms")),
         _ => None,
     };
+    let delay_variation = match args.delay_variation_ms {
+        Some(ms) if !(ms.is_finite() && ms > 0.0) => {
+            return Err(bad_input(format!(
+                "--delay-variation-ms must be a finite range > 0 ms, got {ms}"
+            )))
+        }
+        Some(ms) => Some(teleop_synth::plant::DelayVariation::new(ms * 1e-3, args.ts)),
+        None => None,
+    };
     let opts = DesignOptions {
         ts_s: args.ts,
         delay_override,
+        delay_variation,
         reduce_order: args.reduce_order,
         beta: BetaOptions {
             back_off: args.back_off,
@@ -101,9 +122,17 @@ pub fn run(args: &Args) -> Result<()> {
     if !args.json {
         eprintln!("designing {source} …");
     }
-    let d = design(&config, &opts)
-        .map_err(bad_input)
-        .context("design failed")?;
+    let d =
+        design(&config, &opts)
+            .map_err(bad_input)
+            .with_context(|| match &opts.delay_variation {
+                Some(v) => format!(
+                "design failed for a delay variation of ±{} ms (a smaller range may be feasible: \
+                 README, \"A design margin for delay variation\")",
+                v.range_s * 1e3
+            ),
+                None => "design failed".into(),
+            })?;
     let file = controller_file(&d, &source, args.axes).map_err(bad_input)?;
     if let Some(path) = &args.output {
         file.save(path)
@@ -116,6 +145,7 @@ pub fn run(args: &Args) -> Result<()> {
             "beta": d.beta.beta,
             "beta_delivered": d.beta.backed_off_beta,
             "gamma": d.gamma,
+            "variation_gain": d.variation_gain,
             "plant_order": d.plant.plant.nstates(),
             "controller_order": d.controller.nstates(),
             "controller": continuous_to_json(&d.controller),
@@ -125,6 +155,13 @@ pub fn run(args: &Args) -> Result<()> {
             "seconds": {"plant": d.seconds.plant_s, "beta": d.seconds.beta_s, "finish": d.seconds.finish_s, "total": total_s},
         }));
     }
+    print_summary(&d, args, &file.content_hash, &opts);
+    outln!("took {:.1} ms", total_s * 1e3);
+    Ok(())
+}
+
+/// The human-readable account of a design.
+fn print_summary(d: &Design, args: &Args, content_hash: &str, opts: &DesignOptions) {
     outln!(
         "plant {} ({} states; delay {} s each way, Padé order {})",
         d.plant.name,
@@ -139,6 +176,19 @@ pub fn run(args: &Args) -> Result<()> {
         (opts.beta.back_off * 100.0),
         d.gamma
     );
+    if let (Some(g), Some(v)) = (d.variation_gain, d.config.delay.variation) {
+        outln!(
+            "delay variation ±{} ms ({} samples): ‖T_ẑŵ‖∞ = {g:.4} {} 1 — {}",
+            v.range_s * 1e3,
+            v.range_samples(),
+            if g < 1.0 { "<" } else { "≥" },
+            if g < 1.0 {
+                "stable for every delay sequence of the range"
+            } else {
+                "NOT guaranteed (small-gain test fails)"
+            }
+        );
+    }
     outln!(
         "controller order {} → Tustin at Ts = {} s",
         d.controller.nstates(),
@@ -148,9 +198,7 @@ pub fn run(args: &Args) -> Result<()> {
         outln!("reduced by balanced truncation, error bound {b:.3e}");
     }
     match &args.output {
-        Some(p) => outln!("wrote {} (hash {})", p.display(), &file.content_hash[..16]),
+        Some(p) => outln!("wrote {} (hash {})", p.display(), &content_hash[..16]),
         None => outln!("(no -o given: nothing written)"),
     }
-    outln!("took {:.1} ms", total_s * 1e3);
-    Ok(())
 }

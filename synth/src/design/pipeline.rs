@@ -9,7 +9,7 @@ use crate::hinf::{beta_opt, BetaOptions, BetaSolution};
 use crate::lti::lft::lft_lower;
 use crate::lti::structure::poles;
 use crate::norms::hinf::hinf_norm;
-use crate::plant::{build, Delay, PlantConfig, TeleopPlant};
+use crate::plant::{build, Delay, DelayVariation, PlantConfig, TeleopPlant};
 use crate::reduce::balred::balanced_truncation;
 use crate::{DSs, Ss};
 
@@ -20,6 +20,8 @@ pub struct DesignOptions {
     pub ts_s: f64,
     /// Override the plant's one-way delay (both directions), with this Padé order.
     pub delay_override: Option<(f64, usize)>,
+    /// Override the plant's delay variation (`plant.delay.variation`).
+    pub delay_variation: Option<DelayVariation>,
     /// Reduce the controller to this order by balanced truncation.
     pub reduce_order: Option<usize>,
     /// β iteration options (tolerance, back-off).
@@ -31,6 +33,7 @@ impl Default for DesignOptions {
         Self {
             ts_s: 1e-3,
             delay_override: None,
+            delay_variation: None,
             reduce_order: None,
             beta: BetaOptions::default(),
         }
@@ -52,6 +55,10 @@ pub struct Design {
     pub discrete: DSs,
     /// ‖[β_del T_zw(φ); T_zw(φ̄)]‖∞ with the delivered continuous controller.
     pub gamma: f64,
+    /// With a delay variation: ‖T_ẑŵ‖∞ from the variation inputs to the variation outputs
+    /// with the delivered controller; below 1 the loop is stable for every delay sequence of
+    /// the range (the small-gain test of [`crate::plant::delay_variation`]).
+    pub variation_gain: Option<f64>,
     /// Hankel singular values of the full controller's stable part, when reduced.
     pub hankel_singular_values: Option<Vec<f64>>,
     /// Balanced-truncation error bound on the controller, when reduced.
@@ -93,6 +100,27 @@ fn apply_delay_override(config: &mut PlantConfig, delay: Option<(f64, usize)>) -
     Ok(())
 }
 
+/// ‖T_ẑŵ‖∞ of the delay-variation channels closed with `k` (`None` without a variation).
+fn variation_gain(plant: &TeleopPlant, k: &Ss) -> Result<Option<f64>> {
+    let pick = |names: &[String], prefix: &str| -> Vec<usize> {
+        names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| n.starts_with(prefix))
+            .map(|(i, _)| i)
+            .collect()
+    };
+    let (zs, ws) = (
+        pick(&plant.z_names, "delay_variation_"),
+        pick(&plant.w_names, "dv_"),
+    );
+    if zs.is_empty() {
+        return Ok(None);
+    }
+    let cl = lft_lower(&plant.plant, k, plant.nmeas, plant.ncon)?;
+    Ok(Some(hinf_norm(&cl.select(&zs, &ws)?, 1e-8)?.norm))
+}
+
 /// Stability margin and scaled norm of the loop closed with `k`.
 fn verify(plant: &TeleopPlant, beta: f64, k: &Ss) -> Result<f64> {
     let scaled = scale_outputs(&plant.plant, &plant.phi, beta)?;
@@ -115,6 +143,10 @@ fn verify(plant: &TeleopPlant, beta: f64, k: &Ss) -> Result<f64> {
 pub fn design(config: &PlantConfig, opts: &DesignOptions) -> Result<Design> {
     let mut config = config.clone();
     apply_delay_override(&mut config, opts.delay_override)?;
+    if let Some(v) = opts.delay_variation {
+        v.validate("delay variation")?;
+        config.delay.variation = Some(v);
+    }
     let t0 = Instant::now();
     let plant = build(&config)?;
     let t1 = Instant::now();
@@ -138,6 +170,7 @@ pub fn design(config: &PlantConfig, opts: &DesignOptions) -> Result<Design> {
         _ => (beta.controller.clone(), None, None),
     };
     let gamma = verify(&plant, beta.backed_off_beta, &controller)?;
+    let variation_gain = variation_gain(&plant, &controller)?;
     let discrete = tustin(&controller, opts.ts_s, None)?;
     let seconds = DesignTimings {
         plant_s: (t1 - t0).as_secs_f64(),
@@ -151,6 +184,7 @@ pub fn design(config: &PlantConfig, opts: &DesignOptions) -> Result<Design> {
         controller,
         discrete,
         gamma,
+        variation_gain,
         hankel_singular_values: hsv,
         reduction_error_bound: bound,
         seconds,

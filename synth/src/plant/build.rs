@@ -33,6 +33,7 @@
 
 use super::blocks;
 use super::config::{Delay, ErrorKind, PlantConfig};
+use super::delay_variation::DelayVariation;
 use super::weights::Weight;
 use crate::error::{Result, SynthError};
 use crate::lti::connect::Connection;
@@ -179,6 +180,31 @@ impl Net {
         }
     }
 
+    /// `out = W_T input`, and under a delay variation `out = W_T input + scale·ŵ` with the
+    /// output `ẑ = W input / scale` ([`super::delay_variation`]); records `ŵ`, `ẑ`.
+    fn delayed_varied(
+        &mut self,
+        out: &str,
+        d: &Delay,
+        input: &str,
+        label: &str,
+        varied: &Varied,
+        inputs: &mut Inputs,
+    ) -> Result<()> {
+        let Some(v) = &varied.variation else {
+            return self.delayed(out, d, input, label);
+        };
+        let nominal = format!("{out}:nominal");
+        self.delayed(&nominal, d, input, label)?;
+        let field = "plant.delay.variation";
+        let sys = blocks::weight(&v.weight().scaled(1.0 / varied.scale), field)?;
+        self.block(varied.z, &sys, &[input], &[varied.z])?;
+        self.sum(out, &[(&nominal, 1.0), (varied.w, varied.scale)])?;
+        inputs.variation.push(varied.w);
+        inputs.variation_z.push(varied.z.to_string());
+        Ok(())
+    }
+
     /// `out = base + W noise_hat` when the noise is configured, else `out = base`; returns the
     /// name of the noise input if one was added.
     fn with_additive(
@@ -204,12 +230,39 @@ impl Net {
     }
 }
 
-/// Input names in eq. (13) order (present ones only).
+/// One delayed signal's delay-variation channel: its input `ŵ`, output `ẑ` and D-scale.
+struct Varied {
+    variation: Option<DelayVariation>,
+    w: &'static str,
+    z: &'static str,
+    scale: f64,
+}
+
+impl Varied {
+    fn new(cfg: &PlantConfig, w: &'static str, z: &'static str, position: bool) -> Self {
+        let variation = cfg.delay.variation;
+        let scale = match (&variation, position) {
+            (Some(v), true) => v.position_scale_m_per_n,
+            _ => 1.0,
+        };
+        Self {
+            variation,
+            w,
+            z,
+            scale,
+        }
+    }
+}
+
+/// Input names in eq. (13) order (present ones only), then the delay-variation inputs; and
+/// the delay-variation outputs, which follow the configured errors in z.
 #[derive(Default)]
 struct Inputs {
     noise_force: Vec<&'static str>,
     noise_position: Vec<&'static str>,
     disturbance: Vec<&'static str>,
+    variation: Vec<&'static str>,
+    variation_z: Vec<String>,
 }
 
 impl Inputs {
@@ -219,6 +272,7 @@ impl Inputs {
             .chain(self.noise_force.iter().copied())
             .chain(self.noise_position.iter().copied())
             .chain(self.disturbance.iter().copied())
+            .chain(self.variation.iter().copied())
             .map(String::from)
             .collect()
     }
@@ -233,7 +287,8 @@ pub fn build(config: &PlantConfig) -> Result<TeleopPlant> {
     let mut inputs = Inputs::default();
     wire_sites(&mut net, config, &mut inputs)?;
     let y_names = wire_measurements(&mut net, config, &kinds, &mut inputs)?;
-    let z_names = wire_errors(&mut net, config, &kinds)?;
+    let mut z_names = wire_errors(&mut net, config, &kinds)?;
+    z_names.extend(inputs.variation_z.iter().cloned());
 
     let w_names = inputs.w_names();
     let u_names: Vec<String> = vec!["f_ma".into(), "f_sa".into()];
@@ -310,11 +365,13 @@ fn wire_sites(net: &mut Net, cfg: &PlantConfig, inputs: &mut Inputs) -> Result<(
     )? {
         inputs.disturbance.push(ds);
     }
-    net.delayed(
+    net.delayed_varied(
         "f_sa_act",
         &cfg.delay.master_to_slave,
         "f_sa_cmd",
         "delay master_to_slave: command",
+        &Varied::new(cfg, "dv_cmd_hat", "delay_variation_command", false),
+        inputs,
     )?;
     let slave = blocks::device_in_contact(&cfg.slave, &cfg.environment)?;
     net.block(
@@ -347,7 +404,13 @@ fn wire_measurements(
     let sm = &cfg.delay.slave_to_master;
     let n = &cfg.noise;
     let mut y = Vec::new();
-    if needs_force_back(cfg, kinds) {
+    if cfg.sense_force_slave {
+        // The measured force crosses the varying link; the loop sees its variation.
+        let varied = Varied::new(cfg, "dv_f_e_hat", "delay_variation_f_e", false);
+        let label = "delay slave_to_master: f_e";
+        net.delayed_varied("f_e_back", sm, "f_e", label, &varied, inputs)?;
+    } else if needs_force_back(cfg, kinds) {
+        // Only the error outputs use it: a performance signal, not a loop signal.
         net.delayed("f_e_back", sm, "f_e", "delay slave_to_master: f_e")?;
     }
     if cfg.sense_force_master {
@@ -387,7 +450,9 @@ fn wire_measurements(
         inputs.noise_position.push(i);
     }
     y.push("x_m_meas".to_string());
-    net.delayed("x_s_back", sm, "x_s", "delay slave_to_master: x_s")?;
+    let varied = Varied::new(cfg, "dv_x_s_hat", "delay_variation_x_s", true);
+    let label = "delay slave_to_master: x_s";
+    net.delayed_varied("x_s_back", sm, "x_s", label, &varied, inputs)?;
     let field = "plant.noise.position_slave";
     if let Some(i) = net.with_additive(
         "x_s_meas",

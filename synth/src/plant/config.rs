@@ -12,6 +12,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::delay_variation::DelayVariation;
 use super::presets;
 use super::weights::Weight;
 use crate::error::{Result, SynthError};
@@ -81,6 +82,10 @@ pub struct DelayConfig {
     /// Slave → master (measurements; the `W_T` of `n_f W_T f_e`).
     #[serde(default)]
     pub slave_to_master: Delay,
+    /// How far both directions' delays may move around their nominal values, designed for as
+    /// an uncertainty (see [`super::delay_variation`]); absent: a fixed delay.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variation: Option<DelayVariation>,
 }
 
 /// Weights on the measurement noise `n = W n̂` (eq. 13's `W_fm, W_fs, W_pm, W_ps`).
@@ -396,6 +401,9 @@ impl PlantConfig {
         self.delay
             .slave_to_master
             .validate("plant.delay.slave_to_master")?;
+        if let Some(v) = &self.delay.variation {
+            v.validate("plant.delay.variation")?;
+        }
         self.validate_input_weights()?;
         self.validate_errors()
     }

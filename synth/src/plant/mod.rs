@@ -7,6 +7,8 @@
 //!   `H`, `E` (eq. 4), force sensing, delays `W_T` (eq. 12), noise and disturbance weights
 //!   (`W_in`, eq. 13), error outputs with weights (`W_out`, eq. 13).
 //! * [`weights`]: weighting transfer functions.
+//! * [`delay_variation`]: the variation of the delay around its nominal value as an
+//!   uncertainty, with its weight (issue 18).
 //! * [`blocks`]: devices, devices in contact with an impedance, weights, Padé delays.
 //! * [`build`](mod@build): the named-signal interconnection giving the plant of eqs. (13)–(17)
 //!   (and eq. 20 for the design example), made minimal.
@@ -22,6 +24,7 @@
 pub mod blocks;
 pub mod build;
 pub mod config;
+pub mod delay_variation;
 pub mod presets;
 pub mod weights;
 
@@ -30,5 +33,6 @@ pub use config::{
     Delay, DelayConfig, Device, DisturbanceWeights, ErrorKind, ErrorOutput, ExogenousWeights,
     Impedance, NoiseWeights, PlantConfig,
 };
+pub use delay_variation::DelayVariation;
 pub use presets::{preset_names, preset_toml};
 pub use weights::Weight;

@@ -123,6 +123,7 @@ impl Law {
             ts_s: 1e-3,
             delay_s: design_delay_ms * 1e-3,
             pade_order: *pade_order,
+            delay_variation_s: 0.0,
         };
         Some(master_site::design_source::cached_design(&req, Some(&cache_dir())).unwrap())
     }
