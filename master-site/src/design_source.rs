@@ -171,7 +171,10 @@ mod tests {
         let base = cache_key(&req(0.0)).unwrap();
         assert_eq!(base.len(), 16);
         assert_ne!(base, cache_key(&req(0.002)).unwrap());
-        assert_ne!(cache_key(&req(0.002)).unwrap(), cache_key(&req(0.003)).unwrap());
+        assert_ne!(
+            cache_key(&req(0.002)).unwrap(),
+            cache_key(&req(0.003)).unwrap()
+        );
         let mut other = req(0.0);
         other.delay_s = 0.025;
         assert_ne!(base, cache_key(&other).unwrap());
