@@ -9,11 +9,13 @@
 //! - [`keys`]: every key expression, and validated session and site names;
 //! - [`qos`]: the publisher settings of each stream;
 //! - [`controller_file`]: the TOML controller file with its content hash;
+//! - [`device_link`]: the UDP datagrams between a site and its device process (issue 10);
 //! - `recorder` and `reader` (feature `recorder`, on by default): the MCAP recorder for the
 //!   real-time loop and a reader of typed messages.
 
 pub mod cdr;
 pub mod controller_file;
+pub mod device_link;
 pub mod error;
 pub mod keys;
 pub mod messages;
