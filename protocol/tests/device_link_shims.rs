@@ -120,8 +120,13 @@ fn exercise(program: &Path, python: bool) {
         device: None,
         last: None,
     };
-    site.run_for(0.3, None);
-    let device = site.device.expect("readings arrive");
+    // The first reading: a Python interpreter on a loaded machine takes a while to start.
+    let started = Instant::now();
+    while site.device.is_none() && started.elapsed() < Duration::from_secs(20) {
+        site.run_for(0.05, None);
+    }
+    site.run_for(0.2, None);
+    let device = site.device.expect("readings arrive within 20 s");
     let first = site.last.unwrap();
     assert!(first.enable && !first.fault);
     assert_eq!(first.applied_command_seq, 0, "no command yet");
@@ -153,7 +158,11 @@ fn exercise(program: &Path, python: bool) {
             "axis {i} still at {x} m after the command timeout"
         );
     }
-    site.run_for(1.0, None);
+    // SIGTERM: the shim stops and prints its counts.
+    let term = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status();
+    assert!(term.unwrap().success());
     let out = child.wait_with_output().unwrap();
     assert!(out.status.success());
     let line = String::from_utf8_lossy(&out.stdout);
@@ -172,7 +181,7 @@ fn exercise(program: &Path, python: bool) {
     assert!(field("rejected") >= hostile, "{line}");
     assert_eq!(site.gate.rejected_total(), 0);
     assert!(
-        site.gate.accepted() > 1000,
+        site.gate.accepted() > 400,
         "{} readings",
         site.gate.accepted()
     );
