@@ -9,7 +9,8 @@ without a valid command. The layout is docs/device-link.md; `struct` is the whol
     python3 deploy/devices/emulated_device.py --site 127.0.0.1:9100 --axes 1 --rate-hz 1000
 
 As a master with a scripted hand: `--push-n 2 --report hand`; as a slave against a wall:
-`--wall-m 0.005 --wall-stiffness 2000` (the reading then carries the contact force). At exit
+`--wall-m 0.005 --wall-stiffness 2000` (the reading then carries the environment's force on
+the device, negative in the wall, as the sites' f_e is). At exit
 (after --duration-s, or SIGINT/SIGTERM) it prints one line of counts.
 """
 
@@ -75,6 +76,7 @@ def parse():
     p.add_argument("--push-n", type=finite, default=0.0, help="constant external force, N")
     p.add_argument("--wall-m", type=finite, default=math.inf)
     p.add_argument("--wall-stiffness", type=finite, default=0.0, help="N/m")
+    p.add_argument("--wall-damping", type=finite, default=0.0, help="N·s/m")
     p.add_argument("--report", choices=["hand", "wall"], default="wall")
     p.add_argument("--enable-after-ms", type=finite, default=0.0)
     a = p.parse_args()
@@ -118,8 +120,10 @@ def main():
         applied_ticks += apply
         walls = []
         for i in range(n):
-            wall = a.wall_stiffness * (x[i] - a.wall_m) if x[i] > a.wall_m else 0.0
-            acc = (f_cmd[i] + a.push_n - a.damping * v[i] - a.stiffness * x[i] - wall) / a.mass_kg
+            # The environment's force on the device: pushes back in the wall, never pulls.
+            depth = x[i] - a.wall_m
+            wall = min(0.0, -(a.wall_stiffness * depth + a.wall_damping * v[i])) if depth > 0 else 0.0
+            acc = (f_cmd[i] + a.push_n + wall - a.damping * v[i] - a.stiffness * x[i]) / a.mass_kg
             v[i] += acc * dt
             x[i] += v[i] * dt
             max_abs_x = max(max_abs_x, abs(x[i]))

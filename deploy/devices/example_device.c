@@ -13,10 +13,12 @@
  * Options (SI units): --site IP:PORT (required), --axes N (1..6, default 1), --rate-hz R
  * (default 1000), --duration-s S (default: until SIGINT/SIGTERM), --mass-kg M (0.2),
  * --damping B (8.4 N·s/m), --stiffness K (180 N/m), --push-n F (0 N on every axis),
- * --wall-m X and --wall-stiffness KW (a wall at x = X, none by default), --report hand|wall
- * (which force the reading carries: the push, as a master's hand-force sensor would, or the
- * wall's contact force, as a slave's force sensor; default wall), --enable-after-ms T (the
- * enable bit is set T ms after start, default 0). At exit it prints one line of counts.
+ * --wall-m X, --wall-stiffness KW and --wall-damping BW (a wall at x = X, none by default:
+ * beyond it the environment pushes back with -(KW·depth + BW·v), never pulling), --report
+ * hand|wall (which force the reading carries: the push, as a master's hand-force sensor would,
+ * or the environment's force on the device, as a slave's force sensor, negative in the wall;
+ * default wall), --enable-after-ms T (the enable bit is set T ms after start, default 0). At
+ * exit it prints one line of counts.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <signal.h>
@@ -39,14 +41,15 @@ typedef struct {
     char ip[64];
     unsigned port;
     int axes;
-    double rate_hz, duration_s, mass, damping, stiffness, push, wall_m, wall_k, enable_after_ms;
+    double rate_hz, duration_s, mass, damping, stiffness, push, wall_m, wall_k, wall_b, enable_after_ms;
     int report_hand;
 } options;
 
 static int usage(const char *why) {
     fprintf(stderr, "example_device: %s\nusage: example_device --site IP:PORT [--axes N] [--rate-hz R] "
                     "[--duration-s S] [--mass-kg M] [--damping B] [--stiffness K] [--push-n F] "
-                    "[--wall-m X --wall-stiffness KW] [--report hand|wall] [--enable-after-ms T]\n", why);
+                    "[--wall-m X --wall-stiffness KW --wall-damping BW] [--report hand|wall] "
+                    "[--enable-after-ms T]\n", why);
     return 2;
 }
 
@@ -87,6 +90,7 @@ static int parse(int argc, char **argv, options *o) {
         else if (!strcmp(a, "--push-n")) bad = number(a, v, &o->push);
         else if (!strcmp(a, "--wall-m")) bad = number(a, v, &o->wall_m);
         else if (!strcmp(a, "--wall-stiffness")) bad = number(a, v, &o->wall_k) || o->wall_k < 0;
+        else if (!strcmp(a, "--wall-damping")) bad = number(a, v, &o->wall_b) || o->wall_b < 0;
         else if (!strcmp(a, "--enable-after-ms")) bad = number(a, v, &o->enable_after_ms) || o->enable_after_ms < 0;
         else if (!strcmp(a, "--report")) {
             bad = strcmp(v, "hand") && strcmp(v, "wall");
@@ -131,8 +135,9 @@ int main(int argc, char **argv) {
         r.axes = (uint8_t)o.axes;
         r.enable = (double)(t - start) * 1e-6 >= o.enable_after_ms;
         for (int i = 0; i < o.axes; i++) {
-            double wall = x[i] > o.wall_m ? o.wall_k * (x[i] - o.wall_m) : 0.0;
-            double a = (f_cmd[i] + o.push - o.damping * v[i] - o.stiffness * x[i] - wall) / o.mass;
+            /* The environment's force on the device: pushes back in the wall, never pulls. */
+            double env = x[i] > o.wall_m ? fmin(0.0, -(o.wall_k * (x[i] - o.wall_m) + o.wall_b * v[i])) : 0.0;
+            double a = (f_cmd[i] + o.push + env - o.damping * v[i] - o.stiffness * x[i]) / o.mass;
             v[i] += a * dt; /* semi-implicit Euler */
             x[i] += v[i] * dt;
             if (fabs(x[i]) > max_abs_x) max_abs_x = fabs(x[i]);
@@ -140,7 +145,7 @@ int main(int argc, char **argv) {
              * HD_CURRENT_POSITION, p), falcon.getPosition(): positions in m, velocities in m/s. */
             r.position_m[i] = x[i];
             r.velocity_m_per_s[i] = v[i];
-            r.force_n[i] = o.report_hand ? o.push : wall;
+            r.force_n[i] = o.report_hand ? o.push : env;
         }
         if (tdl_send_reading(&link, &r, now_ns()) != 0) {
             perror("example_device: sending a reading");

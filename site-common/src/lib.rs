@@ -4,6 +4,7 @@
 //! - [`session::open`]: the one Zenoh session of a site, from a json5 config (default: the
 //!   embedded `deploy/peer-loopback.json5`: peer mode, multicast scouting off, explicit endpoints);
 //! - [`qos`]: the only place Zenoh's QoS types appear (declares publishers and subscribers);
+//! - [`device_udp::UdpDeviceLink`]: a site's end of the UDP device link (`--device udp:ADDR`);
 //! - [`slot::LatestSlot`]: latest-value slot written by a Zenoh callback, read by the loop;
 //! - [`playout::Playout`]: the playout (de-jitter) buffer of `--playout-ms`;
 //! - [`ticker::Ticker`]: absolute-deadline periodic timer with miss counting and period stats;
@@ -23,6 +24,7 @@
 pub mod args;
 pub mod clock;
 pub mod cpu_latency;
+pub mod device_udp;
 pub mod error;
 pub mod events;
 pub mod exit;

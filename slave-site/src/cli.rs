@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::Parser;
+use teleop_site::device_udp::DeviceChoice;
 use teleop_site::{CommonArgs, SiteError};
 use teleop_synth::sim::Scenario;
 
@@ -25,9 +26,21 @@ pub struct Cli {
     pub common: CommonArgs,
 
     /// Scenario TOML (teleop-synth's format): the environment (free, or a wall) and the slave
-    /// device are taken from it; the operator part is ignored.
+    /// device are taken from it; the operator part is ignored. Needed with `--device sim`.
     #[arg(long, value_name = "FILE")]
-    pub scenario: PathBuf,
+    pub scenario: Option<PathBuf>,
+
+    /// The slave device: `sim` (the scenario's simulated device), or `udp:IP:PORT` — listen
+    /// there for a device process on the teleop device link (docs/device-link.md; e.g.
+    /// deploy/devices/example_device.c) and send the actuator forces to where its readings
+    /// come from.
+    #[arg(long, value_name = "sim|udp:IP:PORT", default_value = "sim")]
+    pub device: DeviceChoice,
+
+    /// With `--device udp`: a reading older than this at a tick is a device fault (safe mode,
+    /// force ramped to zero), ms.
+    #[arg(long, value_name = "MS", default_value_t = 20.0, value_parser = positive_ms)]
+    pub device_timeout_ms: f64,
 
     /// Safe mode after this long without a valid command while engaged, ms.
     #[arg(long, value_name = "MS", default_value_t = 50.0, value_parser = positive_ms)]
@@ -112,8 +125,10 @@ fn ms_to_ns(ms: f64) -> u64 {
 pub struct SlaveConfig {
     /// The command line it came from.
     pub cli: Cli,
-    /// The scenario.
-    pub scenario: Scenario,
+    /// The scenario (absent with a device on the UDP link and no `--scenario`).
+    pub scenario: Option<Scenario>,
+    /// Device timeout, ns.
+    pub device_timeout_ns: u64,
     /// Watchdog time, ns.
     pub watchdog_ns: u64,
     /// Ramp time, ns.
@@ -165,8 +180,29 @@ impl SlaveConfig {
                 ));
             }
         }
-        let scenario = read_scenario(&cli.scenario)?;
+        if cli.device_timeout_ms < 2.0 * ts_ms {
+            return Err(SiteError::config(
+                "--device-timeout-ms",
+                format!(
+                    "{} ms is shorter than two periods ({} ms): a device streaming at the \
+                     site's rate would trip it",
+                    cli.device_timeout_ms,
+                    2.0 * ts_ms
+                ),
+            ));
+        }
+        let scenario = match (&cli.scenario, cli.device) {
+            (Some(path), _) => Some(read_scenario(path)?),
+            (None, DeviceChoice::Udp(_)) => None,
+            (None, DeviceChoice::Sim) => {
+                return Err(SiteError::config(
+                    "--scenario",
+                    "the simulated device (--device sim) needs a scenario file",
+                ))
+            }
+        };
         Ok(Self {
+            device_timeout_ns: ms_to_ns(cli.device_timeout_ms),
             watchdog_ns: ms_to_ns(cli.watchdog_ms),
             ramp_ns: ms_to_ns(cli.ramp_ms),
             max_age_ns: ms_to_ns(cli.max_command_age_ms),

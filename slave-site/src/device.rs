@@ -49,6 +49,10 @@ pub trait SlaveDevice: Send {
     /// Commands the actuator forces (held until the next call); returns what is applied after
     /// the device's own saturation.
     fn actuate(&mut self, f_sa: &Axes) -> Result<Axes, DeviceError>;
+    /// The device link's counts, for a device in another process (`--device udp`).
+    fn link_counts(&self) -> Option<teleop_site::device_udp::DeviceLinkCounts> {
+        None
+    }
 }
 
 /// The simulated slave. See the module documentation.

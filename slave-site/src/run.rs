@@ -25,12 +25,14 @@ use teleop_site::zenoh::{Session, Wait};
 use teleop_site::{clock, session, PeerWatch, RtGuard, Scheduling, Shutdown, Ticker};
 
 use crate::cli::{Cli, SlaveConfig};
-use crate::device::SimSlave;
+use crate::device::{SimSlave, SlaveDevice};
+use crate::device_udp::UdpSlave;
 use crate::inbox::{self, Inbox};
 use crate::safety::{Safety, SafetyConfig};
 use crate::summary::{RecorderSummary, Summary};
 use crate::tick::{mode_name, LoopParams, SlaveLoop};
 use crate::validate::{CommandValidator, Limits, Rejection};
+use teleop_site::device_udp::{DeviceChoice, DeviceLinkCounts};
 
 /// Runs `slave-site` to the end: the whole program behind `main`.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -58,10 +60,10 @@ fn site_name(name: &str) -> anyhow::Result<SiteName> {
 fn metadata(config: &SlaveConfig) -> RecordingMetadata {
     let mut extra = std::collections::BTreeMap::new();
     extra.insert("site".into(), "slave".into());
-    extra.insert(
-        "scenario".into(),
-        toml::to_string(&config.scenario).unwrap_or_default(),
-    );
+    if let Some(s) = &config.scenario {
+        extra.insert("scenario".into(), toml::to_string(s).unwrap_or_default());
+    }
+    extra.insert("device".into(), format!("{:?}", config.cli.device));
     RecordingMetadata {
         controller_hash: String::new(),
         configuration: std::env::args().collect::<Vec<_>>().join(" "),
@@ -137,17 +139,43 @@ impl Site {
         })
     }
 
-    fn run(mut self, config: &SlaveConfig, shutdown: &Shutdown) -> anyhow::Result<Summary> {
+    /// Runs the loop on the configured device.
+    fn run(self, config: &SlaveConfig, shutdown: &Shutdown) -> anyhow::Result<Summary> {
         let common = &config.cli.common;
-        let s = &config.scenario;
-        let device = SimSlave::new(
-            s.slave,
-            s.environment.clone(),
-            s.force_limit_n,
-            common.axes,
-            common.ts_s,
-            config.cli.substeps as usize,
-        );
+        match (config.cli.device, &config.scenario) {
+            (DeviceChoice::Udp(bind), _) => {
+                let device = UdpSlave::start(bind, common.axes, config.device_timeout_ns)?;
+                eprintln!(
+                    "slave-site: waiting for the device's readings on udp:{bind} (docs/device-link.md)"
+                );
+                self.run_with(device, config, shutdown)
+            }
+            (DeviceChoice::Sim, Some(s)) => {
+                let device = SimSlave::new(
+                    s.slave,
+                    s.environment.clone(),
+                    s.force_limit_n,
+                    common.axes,
+                    common.ts_s,
+                    config.cli.substeps as usize,
+                );
+                self.run_with(device, config, shutdown)
+            }
+            (DeviceChoice::Sim, None) => Err(teleop_site::SiteError::config(
+                "--scenario",
+                "the simulated device needs a scenario",
+            )
+            .into()),
+        }
+    }
+
+    fn run_with<D: SlaveDevice>(
+        mut self,
+        device: D,
+        config: &SlaveConfig,
+        shutdown: &Shutdown,
+    ) -> anyhow::Result<Summary> {
+        let common = &config.cli.common;
         let params = LoopParams {
             session: common.session,
             axes: common.axes,
@@ -202,6 +230,7 @@ impl Site {
         lp.stop();
         let safety = lp.safety().clone();
         stats.playout = lp.playout();
+        stats.device_link = lp.device().link_counts();
         drop(lp);
         let name = common.session.to_string();
         self.finish(&name, ended_by, duration_s, &ticker, &safety, stats)
@@ -265,6 +294,7 @@ impl Site {
             scheduling: stats.scheduling,
             cpu_latency: stats.cpu_latency,
             playout: stats.playout,
+            device_link: stats.device_link,
         };
         drop(self.peer);
         drop(self.state_pub);
@@ -289,6 +319,7 @@ struct LoopStats {
     scheduling: Scheduling,
     cpu_latency: CpuLatency,
     playout: Option<PlayoutSummary>,
+    device_link: Option<DeviceLinkCounts>,
 }
 
 impl LoopStats {
@@ -302,6 +333,7 @@ impl LoopStats {
             scheduling: Scheduling::Normal,
             cpu_latency: CpuLatency::NotRequested,
             playout: None,
+            device_link: None,
         }
     }
 }

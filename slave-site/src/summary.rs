@@ -61,6 +61,8 @@ pub struct Summary {
     pub cpu_latency: CpuLatency,
     /// The playout buffer's counts (`--playout-ms`; null when off).
     pub playout: Option<PlayoutSummary>,
+    /// The device link's counts (`--device udp`; null with the simulated device).
+    pub device_link: Option<teleop_site::device_udp::DeviceLinkCounts>,
 }
 
 /// The recorder's counts.

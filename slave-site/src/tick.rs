@@ -102,6 +102,11 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
         self.playout.as_ref().map(Playout::summary)
     }
 
+    /// The device (for the summary).
+    pub fn device(&self) -> &D {
+        &self.device
+    }
+
     /// The mode machine (for the summary).
     pub fn safety(&self) -> &Safety {
         &self.safety

@@ -203,6 +203,7 @@ fn loop_run(
         controller_kind: ControllerKind::Hinf,
         preset: ("kappa1".into(), 0),
         design_variation_ms: 0.0,
+        slave_device: teleop_site::device_udp::DeviceChoice::Sim,
         record,
         quiet: true,
         realtime,

@@ -79,6 +79,13 @@ pub struct DemoArgs {
     #[arg(long, value_name = "R", default_value_t = 0.0)]
     pub design_variation_ms: f64,
 
+    /// The slave's device: `sim` (default), or `udp:IP:PORT` — slave-site listens there for a
+    /// device process on the teleop device link (docs/device-link.md), e.g.
+    /// `deploy/devices/example_device --site 127.0.0.1:9100 --wall-m 0.0002 --wall-stiffness
+    /// 3000 --wall-damping 2`, the demo's wall.
+    #[arg(long, value_name = "sim|udp:IP:PORT", default_value = "sim")]
+    pub slave_device: teleop_site::device_udp::DeviceChoice,
+
     /// Control period, s.
     #[arg(long = "ts", value_name = "SECS", default_value_t = 0.001)]
     pub ts_s: f64,
@@ -193,6 +200,7 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
         controller_kind: args.controller_kind,
         preset: (preset.to_owned(), pade),
         design_variation_ms: args.design_variation_ms,
+        slave_device: args.slave_device,
         record: true,
         quiet: args.quiet,
         realtime: RtConfig {

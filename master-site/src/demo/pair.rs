@@ -42,6 +42,8 @@ pub struct PairConfig {
     pub preset: (String, usize),
     /// ± delay variation the H∞ design accounts for, ms (0: none).
     pub design_variation_ms: f64,
+    /// The slave's device (`--device` of slave-site).
+    pub slave_device: teleop_site::device_udp::DeviceChoice,
     /// Record both sites.
     pub record: bool,
     /// No status lines.
@@ -223,6 +225,9 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
     ];
     if let Some(m) = &slave_mcap {
         slave_args.extend([s("--record"), s(m.display())]);
+    }
+    if let teleop_site::device_udp::DeviceChoice::Udp(addr) = c.slave_device {
+        slave_args.extend([s("--device"), format!("udp:{addr}")]);
     }
     let slave = Running::spawn("slave-site", &slave_bin, &slave_args)?;
     let (link, master_port, link_note) = start_link(c.delay_ms, c.jitter_ms, slave_port)?;

@@ -52,6 +52,9 @@ pub struct SlaveSide {
     pub dwell_us: Spread,
     /// Rejected commands by reason, from the slave's events.
     pub rejected_by_reason: BTreeMap<String, u64>,
+    /// Device faults (`FaultCode::Device`: a device on the UDP link silent, faulted or not
+    /// ready), from the slave's events.
+    pub device_faults: u64,
 }
 
 /// The report of a run.
@@ -265,7 +268,13 @@ fn slave_side(s: &SlaveData) -> SlaveSide {
             *rejected.entry(name.to_owned()).or_insert(0) += 1;
         }
     }
+    let device_faults = s
+        .events
+        .iter()
+        .filter(|e| e.msg.kind == EventKind::Fault && e.msg.fault == FaultCode::Device)
+        .count() as u64;
     SlaveSide {
+        device_faults,
         commands_received: s.commands.len() as u64,
         states_sent: s.states.len() as u64,
         dwell_us: Spread::of(&dwell),

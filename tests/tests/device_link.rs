@@ -1,0 +1,174 @@
+//! The slave site driving a device in another process over the teleop device link (issue 10;
+//! `docs/device-link.md`): `deploy/devices/example_device.c`, compiled here by `cc -Wall
+//! -Wextra -Werror`, simulates the demo's slave device and wall, and `master-site demo
+//! --slave-device udp:…` runs the session through it.
+//!
+//! - The loop closes through the device process as through the simulated device: the demo's
+//!   tracking RMS agrees with the simulated run's within ±25 % (the device process integrates
+//!   with semi-implicit Euler at its own 1 kHz, not RK4 on the site's tick, and the reading a
+//!   tick uses is up to one period older: measured 3.72 against 3.88 mm, 4 %; a broken link —
+//!   forces not applied, or readings ignored — leaves the slave still and the tracking error
+//!   the size of the master's own motion, which reaches 40 mm).
+//! - The device process SIGKILLed while engaged: the slave goes to safe mode with a device
+//!   fault within the device timeout (20 ms) plus two periods of the last reading it used, and
+//!   ramps its force to zero.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::*;
+use teleop_protocol::{FaultCode, SlaveMode};
+
+/// The demo's wall (`Scenario::free_then_wall`), for the device process.
+const WALL: [&str; 6] = [
+    "--wall-m",
+    "0.0002",
+    "--wall-stiffness",
+    "3000",
+    "--wall-damping",
+    "2",
+];
+
+fn c_device() -> PathBuf {
+    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("example_device");
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/devices/example_device.c");
+    let ok = Command::new("cc")
+        .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-o"])
+        .arg(&out)
+        .arg(src)
+        .arg("-lm")
+        .status()
+        .expect("cc runs");
+    assert!(
+        ok.success(),
+        "cc -Wall -Wextra -Werror example_device.c failed"
+    );
+    out
+}
+
+fn spawn_device(port: u16, secs: f64) -> Child {
+    Command::new(c_device())
+        .args(["--site", &format!("127.0.0.1:{port}"), "--rate-hz", "1000"])
+        .args(["--duration-s", &secs.to_string()])
+        .args(WALL)
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("the device process starts")
+}
+
+fn demo(out: &Path, secs: &str, extra: &[&str]) -> std::process::Output {
+    let o = Command::new(master_bin())
+        .args(["demo", "--quiet", "--duration-s", secs, "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success() || !extra.is_empty(),
+        "demo failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+fn tracking_m(out: &Path) -> f64 {
+    let r = json(&out.join("report.json"));
+    r["position_tracking_rms_m"].as_f64().unwrap()
+}
+
+#[test]
+fn a_slave_on_the_udp_link_closes_the_loop_as_the_simulated_one_does() {
+    retry_if_host_stole("a_slave_on_the_udp_link_closes_the_loop", |_| {
+        closes_the_loop_once();
+    });
+}
+
+fn closes_the_loop_once() {
+    let _one = serial();
+    let port = free_udp_port();
+    let mut device = spawn_device(port, 30.0);
+    let udp = test_dir("device-link-udp");
+    let o = demo(
+        &udp,
+        "4",
+        &["--slave-device", &format!("udp:127.0.0.1:{port}")],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = interrupt(&mut device, Duration::from_secs(5), "example_device");
+    let sim = test_dir("device-link-sim");
+    demo(&sim, "4", &[]);
+    let (t_udp, t_sim) = (tracking_m(&udp), tracking_m(&sim));
+    println!("tracking rms: device process {t_udp:.5} m, simulated {t_sim:.5} m");
+    assert!(
+        (0.8..=1.25).contains(&(t_udp / t_sim)),
+        "tracking {t_udp} m through the device process against {t_sim} m simulated"
+    );
+    let summaries = json(&udp.join("run-summaries.json"));
+    let link = &summaries["slave"]["device_link"];
+    assert!(link["readings"].as_u64().unwrap() > 3000, "{link}");
+    assert_eq!(link["rejected"], serde_json::json!({}), "{link}");
+    assert_eq!(link["commands_failed"], 0, "{link}");
+    assert!(link["commands_sent"].as_u64().unwrap() > 3000, "{link}");
+}
+
+#[test]
+fn the_slave_goes_safe_when_its_device_process_dies() {
+    retry_if_host_stole("the_slave_goes_safe_when_its_device_process_dies", |_| {
+        goes_safe_once();
+    });
+}
+
+fn goes_safe_once() {
+    let _one = serial();
+    let port = free_udp_port();
+    let mut device = spawn_device(port, 30.0);
+    let out = test_dir("device-link-kill");
+    let run = std::thread::spawn({
+        let out = out.clone();
+        move || {
+            demo(
+                &out,
+                "5",
+                &["--slave-device", &format!("udp:127.0.0.1:{port}")],
+            )
+        }
+    });
+    // Kill it while engaged: the scenario is moving the master then (2 s into 5).
+    std::thread::sleep(Duration::from_secs(3));
+    sigkill(&mut device);
+    let t_kill = Instant::now();
+    run.join().unwrap();
+    assert!(t_kill.elapsed() < Duration::from_secs(30));
+    let s = slave_data(&out, "slave.mcap").expect("the slave's recording");
+    let states: Vec<_> = s.states.iter().map(|l| l.msg).collect();
+    let safe = states
+        .iter()
+        .position(|st| st.mode == SlaveMode::Safe && st.fault == FaultCode::Device && st.seq > 100)
+        .expect("a device fault after the device died");
+    // The last tick that used a new reading: the position changed from the tick before.
+    let last_new = (1..safe)
+        .rev()
+        .find(|&i| states[i].x_s != states[i - 1].x_s)
+        .expect("the slave moved before");
+    let gap_ms = (states[safe].slave_time_ns - states[last_new].slave_time_ns) as f64 / 1e6;
+    println!("safe {gap_ms:.2} ms after the last fresh reading");
+    assert!(
+        gap_ms <= 20.0 + 2.0 + 1.0,
+        "safe mode {gap_ms} ms after the last reading"
+    );
+    // The ramp: |f_sa| falls to zero within the ramp (20 ms) and a period, never rising.
+    let f = |i: usize| states[i].f_sa_applied.as_slice()[0].abs();
+    let zero_at = (safe..states.len())
+        .find(|&i| f(i) == 0.0)
+        .expect("the force reaches 0");
+    let ramp_ms = (states[zero_at].slave_time_ns - states[safe].slave_time_ns) as f64 / 1e6;
+    assert!(ramp_ms <= 21.0, "ramp took {ramp_ms} ms");
+    assert!(
+        (safe..zero_at).all(|i| f(i + 1) <= f(i) + 1e-12),
+        "the ramp rose"
+    );
+}
