@@ -149,9 +149,7 @@ pub fn run(args: &RouterArgs, shutdown: &Shutdown) -> Result<()> {
     }
     eprintln!("teleop-router: stopping");
     drop(sites);
-    z.close()
-        .wait()
-        .map_err(|e| SiteError::zenoh("closing the router session", e))
+    session::close_bounded(z, "teleop-router")
 }
 
 /// The whole `main` of `teleop-router`.

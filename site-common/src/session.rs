@@ -176,3 +176,35 @@ fn bind_check(endpoint: &str) -> Option<String> {
     };
     result.err().map(|e| e.to_string())
 }
+
+/// Longest wait for Zenoh's `close` at the end of a run. Zenoh bounds its own close at 10 s and
+/// has been seen to use all of it (a `teleop-router` told to stop by SIGINT, under
+/// `tests/scripts/under-steal.sh` 5 %, once in ~20 runs; eclipse-zenoh/zenoh#2675 reports the
+/// same symptom): a process that was asked to stop should not hang that long. Everything the
+/// run owes is done before the close (the recording finished, the summary made, tokens
+/// undeclared), and the sockets close with the process.
+pub const CLOSE_LIMIT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// Closes `session` on a helper thread and waits at most [`CLOSE_LIMIT`]; past it, says so on
+/// stderr and returns (the close goes on until the process exits). `who` names the program.
+pub fn close_bounded(session: Session, who: &str) -> Result<()> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let spawned = std::thread::Builder::new()
+        .name("zenoh-close".into())
+        .spawn(move || {
+            let _ = tx.send(session.close().wait()); // the receiver may have given up
+        });
+    if spawned.is_err() {
+        return Ok(()); // no thread for it: the process's exit closes the sockets
+    }
+    match rx.recv_timeout(CLOSE_LIMIT) {
+        Ok(r) => r.map_err(|e| SiteError::zenoh("closing the Zenoh session", e)),
+        Err(_) => {
+            eprintln!(
+                "{who}: Zenoh's close did not return within {CLOSE_LIMIT:?}; exiting without \
+                 waiting for it (its sockets close with the process)"
+            );
+            Ok(())
+        }
+    }
+}

@@ -21,7 +21,7 @@ use teleop_site::histogram::Histogram;
 use teleop_site::playout::{PlayoutFeed, PlayoutSummary};
 use teleop_site::qos::TopicPublisher;
 use teleop_site::zenoh::pubsub::Subscriber;
-use teleop_site::zenoh::{Session, Wait};
+use teleop_site::zenoh::Session;
 use teleop_site::{clock, session, PeerWatch, RtGuard, Scheduling, Shutdown, Ticker};
 
 use crate::cli::{Cli, SlaveConfig};
@@ -298,10 +298,7 @@ impl Site {
         };
         drop(self.peer);
         drop(self.state_pub);
-        self.session
-            .close()
-            .wait()
-            .map_err(|e| anyhow::anyhow!("closing the Zenoh session: {e}"))?;
+        teleop_site::session::close_bounded(self.session, "slave-site")?;
         Ok(summary)
     }
 }

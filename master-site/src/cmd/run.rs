@@ -20,7 +20,6 @@ use teleop_protocol::{SiteName, Topic};
 use teleop_site::cpu_latency::CpuLatency;
 use teleop_site::events::{EventLogger, EventSink};
 use teleop_site::qos::TopicPublisher;
-use teleop_site::zenoh::Wait;
 use teleop_site::{session, CommonArgs, RtGuard, Scheduling, Shutdown, SiteError};
 use teleop_synth::sim::Scenario;
 
@@ -443,7 +442,10 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
     drop(io);
     logger.finish();
     let rec_stats = recorder.map(Recorder::finish).transpose();
-    let _ = zsession.close().wait();
+    // A failed close changes nothing the run produced: reported on stderr only.
+    if let Err(e) = teleop_site::session::close_bounded(zsession, "master-site") {
+        eprintln!("master-site: {e}");
+    }
     let run = result?;
     let rec_stats = rec_stats.context("finishing the recording")?;
     Ok(RunSummary {

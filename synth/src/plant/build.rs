@@ -24,6 +24,11 @@
 //! present when configured), `u = [f̂_ma, f̂_sa]`, `z` in configuration order,
 //! `y = [f̃_h, f̃_e, x̃_m, x̃_s]` (force entries with force sensing).
 //!
+//! With `[delay] variation` (issue 18) each delayed *loop* signal — the command, `x_s` and, when
+//! measured, `f_e` — is received as `W_T u + s ŵ` and adds the output `ẑ = W u / s`, the
+//! uncertainty channels of [`super::delay_variation`] (inputs after `d̂_cs`, outputs after the
+//! configured errors, both outside φ).
+//!
 //! The interconnection is then made minimal with [`crate::lti::minreal::minreal`] at
 //! [`MINREAL_TOL`]. Resulting orders: the paper's design example (κ₁, κ₂, κ₄, κ₅) has order 12
 //! (two devices, W1 and W2 of order 2, W3, W4, W_cm, W_cs of order 1); κ₃ has order 10 (its
@@ -68,9 +73,11 @@ pub struct TeleopPlant {
     pub nmeas: usize,
     /// Number of controls (the last `ncon` inputs).
     pub ncon: usize,
-    /// Exogenous input names, in order.
+    /// Exogenous input names, in order (the delay variation's `dv_*_hat` last).
     pub w_names: Vec<String>,
-    /// Error output names (the catalogue names of [`ErrorKind::as_str`]), in order.
+    /// Error output names (the catalogue names of [`ErrorKind::as_str`]), in order, then
+    /// under a delay variation its outputs `delay_variation_command`, `delay_variation_f_e`
+    /// (with force sensing) and `delay_variation_x_s` (outside φ).
     pub z_names: Vec<String>,
     /// Control input names.
     pub u_names: Vec<String>,

@@ -176,21 +176,14 @@ mod tests {
         x.iter().map(|v| v * v).sum::<f64>().sqrt()
     }
 
-    /// SplitMix64, for reproducible draws without a dependency.
-    struct Rng(u64);
+    /// The simulator's SplitMix64, with the two draws these tests use.
+    struct Rng(crate::sim::jitter::SplitMix64);
     impl Rng {
-        fn next(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^ (z >> 31)
-        }
         fn unit(&mut self) -> f64 {
-            (self.next() >> 11) as f64 / (1u64 << 53) as f64
+            (self.0.next() >> 11) as f64 / (1u64 << 53) as f64
         }
         fn below(&mut self, n: usize) -> usize {
-            (self.next() % n as u64) as usize
+            self.0.below(n as u64) as usize
         }
     }
 
@@ -229,7 +222,7 @@ mod tests {
 
     #[test]
     fn both_bounds_and_the_weighted_bound_hold_for_every_drawn_delay_sequence() {
-        let mut rng = Rng(18);
+        let mut rng = Rng(crate::sim::jitter::SplitMix64(18));
         let n = 600;
         for j in [1, 2, 5, 13] {
             let d = 3 * j;

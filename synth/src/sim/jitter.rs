@@ -172,10 +172,10 @@ fn healthy(tr: &super::Trace, scenario: &Scenario) -> bool {
 
 /// SplitMix64 (Steele, Lea & Flood, "Fast splittable pseudorandom number generators",
 /// OOPSLA 2014): the sweep's draws are reproducible from the seed alone.
-struct SplitMix64(u64);
+pub(crate) struct SplitMix64(pub(crate) u64);
 
 impl SplitMix64 {
-    fn next(&mut self) -> u64 {
+    pub(crate) fn next(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -184,7 +184,7 @@ impl SplitMix64 {
     }
 
     /// Uniform on `0..n` (`n` ≥ 1; the modulo bias is below 2⁻⁵⁰ for the n used here).
-    fn below(&mut self, n: u64) -> u64 {
+    pub(crate) fn below(&mut self, n: u64) -> u64 {
         self.next() % n.max(1)
     }
 }
