@@ -177,10 +177,11 @@ fn bind_check(endpoint: &str) -> Option<String> {
     result.err().map(|e| e.to_string())
 }
 
-/// Longest wait for Zenoh's `close` at the end of a run. Zenoh bounds its own close at 10 s and
-/// has been seen to use all of it (a `teleop-router` told to stop by SIGINT, under
-/// `tests/scripts/under-steal.sh` 5 %, once in ~20 runs; eclipse-zenoh/zenoh#2675 reports the
-/// same symptom): a process that was asked to stop should not hang that long. Everything the
+/// Longest wait for Zenoh's `close` at the end of a run. Zenoh bounds its own close at 10 s
+/// (`CloseBuilder`'s default), and a `teleop-router` told to stop by SIGINT once took longer than
+/// that to exit (under `tests/scripts/under-steal.sh` 5 %; not reproduced in 50 stops outside the
+/// suite; eclipse-zenoh/zenoh#2675 reports the same symptom): a process that was asked to stop
+/// should not hang that long. Everything the
 /// run owes is done before the close (the recording finished, the summary made, tokens
 /// undeclared), and the sockets close with the process.
 pub const CLOSE_LIMIT: std::time::Duration = std::time::Duration::from_secs(2);

@@ -9,6 +9,9 @@
 //!   tick uses is up to one period older: measured 3.72 against 3.88 mm, 4 %; a broken link —
 //!   forces not applied, or readings ignored — leaves the slave still and the tracking error
 //!   the size of the master's own motion, which reaches 40 mm).
+//! - Hostile datagrams from a second sender during the run (garbage, truncated, NaN, wrong axes,
+//!   replayed and far-ahead sequence numbers) are all rejected and counted, none applied: the
+//!   run tracks as before and the device stays the device.
 //! - The device process SIGKILLed while engaged: the slave goes to safe mode with a device
 //!   fault within the device timeout (20 ms) plus two periods of the last reading it used, and
 //!   ramps its force to zero.
@@ -92,12 +95,14 @@ fn closes_the_loop_once() {
     let port = free_udp_port();
     let mut device = spawn_device(port, 30.0);
     let udp = test_dir("device-link-udp");
+    let hostile = std::thread::spawn(move || send_hostile(port));
     let o = demo(
         &udp,
         "4",
         &["--slave-device", &format!("udp:127.0.0.1:{port}")],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let sent = hostile.join().unwrap();
     let _ = interrupt(&mut device, Duration::from_secs(5), "example_device");
     let sim = test_dir("device-link-sim");
     demo(&sim, "4", &[]);
@@ -110,9 +115,54 @@ fn closes_the_loop_once() {
     let summaries = json(&udp.join("run-summaries.json"));
     let link = &summaries["slave"]["device_link"];
     assert!(link["readings"].as_u64().unwrap() > 3000, "{link}");
-    assert_eq!(link["rejected"], serde_json::json!({}), "{link}");
+    // Every hostile datagram came from another address than the live device's.
+    assert_eq!(
+        link["rejected"],
+        serde_json::json!({ "other_source": sent }),
+        "{link}"
+    );
+    let safe = summaries["slave"]["safe_entries"].as_u64().unwrap();
+    assert!(
+        safe <= 1,
+        "{safe} safe entries (one is the start before the first reading)"
+    );
     assert_eq!(link["commands_failed"], 0, "{link}");
     assert!(link["commands_sent"].as_u64().unwrap() > 3000, "{link}");
+}
+
+/// From a second socket, 2 s into the run: random bytes, a truncated reading, a NaN reading, a
+/// wrong axis count, a replayed and a far-ahead sequence number (a hijack attempt). Returns
+/// how many were sent.
+fn send_hostile(port: u16) -> u64 {
+    use teleop_protocol::device_link::DeviceReading;
+    std::thread::sleep(Duration::from_secs(2));
+    let s = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let good = |seq: u32| {
+        DeviceReading {
+            seq,
+            axes: 1,
+            enable: true,
+            position_m: [0.05, 0.0, 0.0, 0.0, 0.0, 0.0],
+            ..Default::default()
+        }
+        .encode()
+    };
+    let mut nan = good(u32::MAX - 1);
+    nan[24..32].copy_from_slice(&f64::NAN.to_le_bytes());
+    let mut two_axes = good(u32::MAX - 2);
+    two_axes[16] = 2;
+    let junk: Vec<Vec<u8>> = vec![
+        (0..176).map(|i| (i * 37 % 251) as u8).collect(),
+        good(5)[..100].to_vec(),
+        nan.to_vec(),
+        two_axes.to_vec(),
+        good(1).to_vec(),
+        good(u32::MAX).to_vec(),
+    ];
+    for j in &junk {
+        s.send_to(j, ("127.0.0.1", port)).unwrap();
+    }
+    junk.len() as u64
 }
 
 #[test]
