@@ -38,8 +38,11 @@
 //! unused axis, and a sequence number of 0. A later version that needs any of these changes the
 //! magic. Each rejection is a [`Reject`] value (`Copy`, with a static [`Reject::reason`] for
 //! counters): decoding allocates nothing and builds no text, so a flood of garbage costs the
-//! receive thread only the check. The per-stream rules — the axis count the site expects, a
-//! sequence number above the last accepted — are [`ReadingGate`]'s.
+//! receive thread only the check. The per-stream rules — one source address while the device
+//! streams, the axis count the site expects, a sequence number above the last accepted — are
+//! [`ReadingGate`]'s.
+
+use std::net::SocketAddr;
 
 /// Size of a reading datagram, bytes.
 pub const READING_LEN: usize = 176;
@@ -84,11 +87,13 @@ pub enum Reject {
     AxesMismatch,
     /// A sequence number not above the last accepted one (replayed, duplicated, reordered).
     StaleSeq,
+    /// From another address than the device's while it streams (not read further).
+    OtherSource,
 }
 
 impl Reject {
     /// Every reason, in [`Reject::index`] order.
-    pub const ALL: [Reject; 12] = [
+    pub const ALL: [Reject; 13] = [
         Reject::WrongSize,
         Reject::BadMagic,
         Reject::WrongVersion,
@@ -101,6 +106,7 @@ impl Reject {
         Reject::ZeroSeq,
         Reject::AxesMismatch,
         Reject::StaleSeq,
+        Reject::OtherSource,
     ];
 
     /// The reason's name in summaries and logs.
@@ -118,6 +124,7 @@ impl Reject {
             Reject::ZeroSeq => "zero_seq",
             Reject::AxesMismatch => "axes_mismatch",
             Reject::StaleSeq => "stale_seq",
+            Reject::OtherSource => "other_source",
         }
     }
 
@@ -332,15 +339,20 @@ impl DeviceCommand {
 }
 
 /// The site's rules for one device's stream of readings: valid datagrams of the configured
-/// axis count, with sequence numbers rising. A device that restarts (its numbering starts
-/// again at 1) is accepted as a new epoch once its old stream has been silent for the
-/// restart quiet time — no sooner, so a replayed early datagram cannot reset the stream while
-/// the real device is streaming. Rejections are counted per reason.
+/// axis count, with sequence numbers rising, from one source address. While the stream is live
+/// (a reading accepted within the restart quiet time) datagrams from any other address are
+/// rejected unread, so a second sender cannot take the device over with higher sequence
+/// numbers; after that much silence another address may (a device restarted on another
+/// port). A device that restarts (its numbering starts again at 1) is accepted as a new epoch
+/// once its old stream has been silent for the quiet time — no sooner, so a replayed early
+/// datagram cannot reset the stream while the real device is streaming. Rejections are counted
+/// per reason.
 #[derive(Clone, Debug)]
 pub struct ReadingGate {
     axes: u8,
     restart_quiet_ns: u64,
-    last: Option<(u32, u64)>,
+    /// The last accepted reading's seq, receipt time and source.
+    last: Option<(u32, u64, SocketAddr)>,
     rejected: [u64; Reject::ALL.len()],
     accepted: u64,
     epochs: u64,
@@ -360,32 +372,44 @@ impl ReadingGate {
         }
     }
 
-    /// Decodes `datagram`, received at `now_ns`, against the stream's rules.
-    pub fn admit(&mut self, datagram: &[u8], now_ns: u64) -> Result<DeviceReading, Reject> {
-        let r = self.check(datagram, now_ns);
+    /// Decodes `datagram`, received from `from` at `now_ns`, against the stream's rules.
+    pub fn admit(
+        &mut self,
+        datagram: &[u8],
+        from: SocketAddr,
+        now_ns: u64,
+    ) -> Result<DeviceReading, Reject> {
+        let r = self.check(datagram, from, now_ns);
         match &r {
             Ok(reading) => {
                 self.accepted += 1;
-                self.last = Some((reading.seq, now_ns));
+                self.last = Some((reading.seq, now_ns, from));
             }
             Err(why) => self.rejected[why.index()] += 1,
         }
         r
     }
 
-    fn check(&mut self, datagram: &[u8], now_ns: u64) -> Result<DeviceReading, Reject> {
+    fn check(
+        &mut self,
+        datagram: &[u8],
+        from: SocketAddr,
+        now_ns: u64,
+    ) -> Result<DeviceReading, Reject> {
+        let quiet = |at: u64| now_ns >= at.saturating_add(self.restart_quiet_ns);
+        if let Some((_, at, source)) = self.last {
+            if source != from && !quiet(at) {
+                return Err(Reject::OtherSource);
+            }
+        }
         let reading = DeviceReading::decode(datagram)?;
         if reading.axes != self.axes {
             return Err(Reject::AxesMismatch);
         }
         match self.last {
             None => self.epochs = 1,
-            Some((seq, _)) if reading.seq > seq => {}
-            Some((_, at))
-                if reading.seq == 1 && now_ns >= at.saturating_add(self.restart_quiet_ns) =>
-            {
-                self.epochs += 1;
-            }
+            Some((seq, _, _)) if reading.seq > seq => {}
+            Some((_, at, _)) if reading.seq == 1 && quiet(at) => self.epochs += 1,
             Some(_) => return Err(Reject::StaleSeq),
         }
         Ok(reading)
@@ -514,30 +538,60 @@ mod tests {
     #[test]
     fn the_gate_wants_rising_seqs_of_its_axes_and_a_quiet_restart() {
         let mut g = ReadingGate::new(2, 20_000_000);
-        assert!(g.admit(&reading(5).encode(), 0).is_ok());
-        assert_eq!(g.admit(&reading(5).encode(), 1), Err(Reject::StaleSeq));
-        assert_eq!(g.admit(&reading(4).encode(), 2), Err(Reject::StaleSeq));
-        assert!(g.admit(&reading(9).encode(), 3).is_ok());
+        let dev: SocketAddr = "127.0.0.1:9000".parse().unwrap();
+        assert!(g.admit(&reading(5).encode(), dev, 0).is_ok());
+        assert_eq!(g.admit(&reading(5).encode(), dev, 1), Err(Reject::StaleSeq));
+        assert_eq!(g.admit(&reading(4).encode(), dev, 2), Err(Reject::StaleSeq));
+        assert!(g.admit(&reading(9).encode(), dev, 3).is_ok());
         let mut one_axis = reading(10);
         one_axis.axes = 1;
         one_axis.position_m[1] = 0.0;
         one_axis.velocity_m_per_s[1] = 0.0;
         one_axis.force_n[1] = 0.0;
-        assert_eq!(g.admit(&one_axis.encode(), 4), Err(Reject::AxesMismatch));
+        assert_eq!(
+            g.admit(&one_axis.encode(), dev, 4),
+            Err(Reject::AxesMismatch)
+        );
         // seq 1 while the stream is live: a replay, not a restart.
         assert_eq!(
-            g.admit(&reading(1).encode(), 5_000_000),
+            g.admit(&reading(1).encode(), dev, 5_000_000),
             Err(Reject::StaleSeq)
         );
         // After the quiet time: a new epoch.
-        assert!(g.admit(&reading(1).encode(), 3 + 20_000_000).is_ok());
-        assert!(g.admit(&reading(2).encode(), 3 + 20_000_001).is_ok());
+        assert!(g.admit(&reading(1).encode(), dev, 3 + 20_000_000).is_ok());
+        assert!(g.admit(&reading(2).encode(), dev, 3 + 20_000_001).is_ok());
         assert_eq!((g.accepted(), g.epochs()), (4, 2));
         assert_eq!(g.rejected(Reject::StaleSeq), 3);
         assert_eq!(g.rejected(Reject::AxesMismatch), 1);
         assert_eq!(g.rejected_total(), 4);
-        assert_eq!(g.admit(&[1, 2, 3], 0), Err(Reject::WrongSize));
+        assert_eq!(g.admit(&[1, 2, 3], dev, 0), Err(Reject::WrongSize));
         assert_eq!(g.rejected(Reject::WrongSize), 1);
+    }
+
+    #[test]
+    fn a_second_source_is_refused_while_the_device_streams_and_may_take_over_after() {
+        let mut g = ReadingGate::new(2, 20_000_000);
+        let (dev, other): (SocketAddr, SocketAddr) = (
+            "127.0.0.1:9000".parse().unwrap(),
+            "127.0.0.1:9001".parse().unwrap(),
+        );
+        assert!(g.admit(&reading(1).encode(), dev, 0).is_ok());
+        // Refused unread, whatever it holds: a higher seq, or garbage.
+        assert_eq!(
+            g.admit(&reading(99).encode(), other, 1),
+            Err(Reject::OtherSource)
+        );
+        assert_eq!(g.admit(&[0; 3], other, 2), Err(Reject::OtherSource));
+        assert!(g.admit(&reading(2).encode(), dev, 3).is_ok());
+        // After the device's silence, another address may take over.
+        assert!(g
+            .admit(&reading(99).encode(), other, 3 + 20_000_000)
+            .is_ok());
+        assert_eq!(
+            g.admit(&reading(100).encode(), dev, 3 + 20_000_001),
+            Err(Reject::OtherSource)
+        );
+        assert_eq!(g.rejected(Reject::OtherSource), 3);
     }
 
     #[test]

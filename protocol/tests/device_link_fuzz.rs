@@ -116,7 +116,10 @@ fn random_and_mutated_datagrams_never_panic_and_accepted_ones_are_exact() {
     }
     println!("outcomes over {INPUTS} datagrams: {outcomes:#?}");
     for why in Reject::ALL {
-        if matches!(why, Reject::AxesMismatch | Reject::StaleSeq) {
+        if matches!(
+            why,
+            Reject::AxesMismatch | Reject::StaleSeq | Reject::OtherSource
+        ) {
             continue; // stream rules: ReadingGate's unit tests
         }
         assert!(

@@ -87,7 +87,7 @@ impl Site {
             };
             let r = self
                 .gate
-                .admit(&buf[..n], now_ns(self.t0))
+                .admit(&buf[..n], from, now_ns(self.t0))
                 .unwrap_or_else(|why| panic!("the shim sent a reading we reject: {why}"));
             self.device = Some(from);
             self.last = Some(r);

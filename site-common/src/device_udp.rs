@@ -5,13 +5,10 @@
 //! to notice a stop), passes each datagram through a [`ReadingGate`] (size, magic, version,
 //! axes, finiteness, rising sequence numbers, a quiet restart), stamps the valid ones with the
 //! site clock and stores the newest in a [`LatestSlot`]; rejections are counted per reason and
-//! logged at most once a second per reason. While the device's stream is live (a valid reading
-//! within the restart quiet time, the device timeout), datagrams from any other address are
-//! rejected unread (`other_source`): a second sender on the LAN cannot take the device over with
-//! higher sequence numbers. After that much silence a new address may take over (a device
-//! restarted on another port). The loop never waits on any of this: each tick it
+//! logged at most once a second per reason. (The gate also keeps to one source address while
+//! the device streams: `other_source` counts a second sender's datagrams.) The loop never waits on any of this: each tick it
 //! loads the slot ([`UdpDeviceLink::newest`]) and sends one command ([`UdpDeviceLink::send`])
-//! to the source address of the newest valid reading — a `send_to` of 80 bytes on a UDP
+//! to the source address of the reading it used — a `send_to` of 80 bytes on a UDP
 //! socket, which returns at once unless the kernel's send buffer is full (it drains at the
 //! link's rate, 80 kB/s at 1 kHz, against a buffer of ~200 kB), and a full buffer drops the
 //! command rather than waiting: the next tick's supersedes it.
@@ -90,7 +87,6 @@ struct Shared {
     readings: AtomicU64,
     epochs: AtomicU64,
     rejected: [AtomicU64; Reject::ALL.len()],
-    other_source: AtomicU64,
     stop: AtomicBool,
 }
 
@@ -133,14 +129,13 @@ impl UdpDeviceLink {
             readings: AtomicU64::new(0),
             epochs: AtomicU64::new(0),
             rejected: std::array::from_fn(|_| AtomicU64::new(0)),
-            other_source: AtomicU64::new(0),
             stop: AtomicBool::new(false),
         });
         let gate = ReadingGate::new(axes, restart_quiet_ns);
         let for_thread = Arc::clone(&shared);
         let thread = std::thread::Builder::new()
             .name("device-rx".into())
-            .spawn(move || receive(&rx, gate, restart_quiet_ns, &for_thread))
+            .spawn(move || receive(&rx, gate, &for_thread))
             .map_err(|e| SiteError::config("--device", format!("starting its thread: {e}")))?;
         Ok(Self {
             socket,
@@ -163,12 +158,9 @@ impl UdpDeviceLink {
         self.shared.newest.load().map(|(n, _)| n)
     }
 
-    /// Sends one command to the source of the newest valid reading; `false` when there is no
-    /// device yet or the socket did not take it (counted).
-    pub fn send(&mut self, mode: DeviceMode, force_n: &[f64], now_ns: u64) -> bool {
-        let Some(newest) = self.newest() else {
-            return false;
-        };
+    /// Sends one command computed from `used` (a reading [`UdpDeviceLink::newest`] gave) to
+    /// its source; `false` when the socket did not take it (counted).
+    pub fn send(&mut self, used: &Newest, mode: DeviceMode, force_n: &[f64], now_ns: u64) -> bool {
         self.seq = self.seq.wrapping_add(1).max(1);
         let mut f = [0.0; LINK_AXES];
         for (dst, src) in f
@@ -183,9 +175,9 @@ impl UdpDeviceLink {
             axes: self.axes,
             mode,
             force_n: f,
-            reading_seq: u64::from(newest.reading.seq),
+            reading_seq: u64::from(used.reading.seq),
         };
-        let ok = matches!(self.socket.send_to(&c.encode(), newest.from), Ok(80));
+        let ok = matches!(self.socket.send_to(&c.encode(), used.from), Ok(80));
         if ok {
             self.sent += 1;
         } else {
@@ -197,19 +189,14 @@ impl UdpDeviceLink {
     /// The counts so far.
     pub fn counts(&self) -> DeviceLinkCounts {
         let s = &self.shared;
-        let mut rejected: std::collections::BTreeMap<_, _> = Reject::ALL
-            .iter()
-            .map(|r| (r.reason(), s.rejected[r.index()].load(Ordering::Relaxed)))
-            .filter(|(_, n)| *n > 0)
-            .collect();
-        let other = s.other_source.load(Ordering::Relaxed);
-        if other > 0 {
-            rejected.insert(OTHER_SOURCE, other);
-        }
         DeviceLinkCounts {
             readings: s.readings.load(Ordering::Relaxed),
             device_epochs: s.epochs.load(Ordering::Relaxed),
-            rejected,
+            rejected: Reject::ALL
+                .iter()
+                .map(|r| (r.reason(), s.rejected[r.index()].load(Ordering::Relaxed)))
+                .filter(|(_, n)| *n > 0)
+                .collect(),
             commands_sent: self.sent,
             commands_failed: self.failed,
         }
@@ -225,14 +212,9 @@ impl Drop for UdpDeviceLink {
     }
 }
 
-/// The reason counted for a datagram from another address than the live device's.
-pub const OTHER_SOURCE: &str = "other_source";
-
 /// The receive thread: validate, stamp, store the newest; count and log the rest.
-fn receive(socket: &UdpSocket, mut gate: ReadingGate, quiet_ns: u64, shared: &Shared) {
-    // One log slot per codec reason, and one for other sources.
-    let log = RateLimitedLog::<{ Reject::ALL.len() + 1 }>::new(1_000_000_000);
-    let mut device: Option<(SocketAddr, u64)> = None;
+fn receive(socket: &UdpSocket, mut gate: ReadingGate, shared: &Shared) {
+    let log = RateLimitedLog::<{ Reject::ALL.len() }>::new(1_000_000_000);
     // One byte more than a reading, so a longer datagram shows as the wrong size.
     let mut buf = [0u8; teleop_protocol::device_link::READING_LEN + 1];
     while !shared.stop.load(Ordering::Relaxed) {
@@ -240,18 +222,8 @@ fn receive(socket: &UdpSocket, mut gate: ReadingGate, quiet_ns: u64, shared: &Sh
             continue; // the read timeout: look at the stop flag
         };
         let now = clock::now_ns();
-        let live = device.filter(|(_, at)| now.saturating_sub(*at) < quiet_ns);
-        if live.is_some_and(|(addr, _)| addr != from) {
-            shared.other_source.fetch_add(1, Ordering::Relaxed);
-            log.warn(
-                Reject::ALL.len(),
-                format_args!("device link: ignored a datagram from {from}, not the live device"),
-            );
-            continue;
-        }
-        match gate.admit(&buf[..n], now) {
+        match gate.admit(&buf[..n], from, now) {
             Ok(reading) => {
-                device = Some((from, now));
                 shared.newest.store(Newest {
                     reading,
                     from,
@@ -302,7 +274,7 @@ mod tests {
         clock::init();
         let mut link = UdpDeviceLink::start("127.0.0.1:0".parse().unwrap(), 1, 20_000_000).unwrap();
         let site = link.local_addr().unwrap();
-        assert!(!link.send(DeviceMode::Apply, &[1.0], 0), "no device yet");
+        assert!(link.newest().is_none(), "no device yet");
         let device = UdpSocket::bind("127.0.0.1:0").unwrap();
         device
             .set_read_timeout(Some(Duration::from_secs(2)))
@@ -311,7 +283,7 @@ mod tests {
         wait_for(&link, 1);
         let n = link.newest().unwrap();
         assert_eq!((n.reading.seq, n.from), (1, device.local_addr().unwrap()));
-        assert!(link.send(DeviceMode::Apply, &[1.5], 7));
+        assert!(link.send(&n, DeviceMode::Apply, &[1.5], 7));
         let mut buf = [0u8; 128];
         let (len, from) = device.recv_from(&mut buf).unwrap();
         assert_eq!(from, site);
@@ -348,7 +320,7 @@ mod tests {
         wait_for(&link, 2);
         let n = link.newest().unwrap();
         assert_eq!((n.reading.seq, n.from), (2, device.local_addr().unwrap()));
-        assert_eq!(link.counts().rejected.get(OTHER_SOURCE), Some(&1));
+        assert_eq!(link.counts().rejected.get("other_source"), Some(&1));
         // After the device's silence (20 ms), another address may take over.
         std::thread::sleep(Duration::from_millis(40));
         stranger.send_to(&reading(1000), site).unwrap();

@@ -6,7 +6,8 @@
 //! loop goes to safe mode, `FaultCode::Device`, and ramps the force to zero) when there is none
 //! yet, when it is older than `--device-timeout-ms`, when the device reports a fault, or when
 //! its `enable` bit is clear (the robot is not ready: not engageable). [`UdpSlave::actuate`]
-//! sends the force as an `apply` command to the source of the newest reading; the device's own
+//! sends the force as an `apply` command to the source of the reading that tick sampled (and
+//! names its seq); the device's own
 //! watchdog holds zero force 20 ms after the last command, so a site that dies leaves it safe.
 //! The device's saturation is its own business: the site reports the force it commanded.
 
@@ -15,7 +16,7 @@ use std::net::SocketAddr;
 use teleop_protocol::device_link::DeviceMode;
 use teleop_protocol::Axes;
 use teleop_site::clock;
-use teleop_site::device_udp::{DeviceLinkCounts, UdpDeviceLink};
+use teleop_site::device_udp::{DeviceLinkCounts, Newest, UdpDeviceLink};
 
 use crate::device::{DeviceError, SlaveDevice, SlaveReading};
 
@@ -27,6 +28,9 @@ pub struct UdpSlave {
     /// `axes` zeros, made at start so that a tick builds its readings without a fallible call.
     zeros: Axes,
     timeout_ns: u64,
+    /// The reading the last `sample` took (fresh or not): the command goes back to its source
+    /// and names its seq.
+    used: Option<Newest>,
 }
 
 const NO_READING: DeviceError = DeviceError {
@@ -54,6 +58,7 @@ impl UdpSlave {
             axes,
             zeros,
             timeout_ns,
+            used: None,
         })
     }
 }
@@ -73,6 +78,7 @@ impl SlaveDevice for UdpSlave {
 
     fn sample(&mut self, _t_s: f64) -> Result<SlaveReading, DeviceError> {
         let n = self.link.newest().ok_or(NO_READING)?;
+        self.used = Some(n);
         if clock::now_ns().saturating_sub(n.received_ns) > self.timeout_ns {
             return Err(TOO_OLD);
         }
@@ -93,8 +99,10 @@ impl SlaveDevice for UdpSlave {
     fn actuate(&mut self, f_sa: &Axes) -> Result<Axes, DeviceError> {
         // Not sent (no device yet, or a full socket buffer): the device's own watchdog holds
         // zero force, and the next tick sends again; a lasting silence shows in `sample`.
-        self.link
-            .send(DeviceMode::Apply, f_sa.as_slice(), clock::now_ns());
+        if let Some(used) = &self.used {
+            self.link
+                .send(used, DeviceMode::Apply, f_sa.as_slice(), clock::now_ns());
+        }
         Ok(*f_sa)
     }
 

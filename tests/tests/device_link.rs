@@ -63,19 +63,22 @@ fn spawn_device(port: u16, secs: f64) -> Child {
         .expect("the device process starts")
 }
 
+/// `master-site demo` into `out`; its exit status is the caller's to judge.
 fn demo(out: &Path, secs: &str, extra: &[&str]) -> std::process::Output {
-    let o = Command::new(master_bin())
+    Command::new(master_bin())
         .args(["demo", "--quiet", "--duration-s", secs, "--out"])
         .arg(out)
         .args(extra)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+fn assert_succeeded(o: &std::process::Output) {
     assert!(
-        o.status.success() || !extra.is_empty(),
+        o.status.success(),
         "demo failed: {}",
         String::from_utf8_lossy(&o.stderr)
     );
-    o
 }
 
 fn tracking_m(out: &Path) -> f64 {
@@ -101,11 +104,11 @@ fn closes_the_loop_once() {
         "4",
         &["--slave-device", &format!("udp:127.0.0.1:{port}")],
     );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_succeeded(&o);
     let sent = hostile.join().unwrap();
     let _ = interrupt(&mut device, Duration::from_secs(5), "example_device");
     let sim = test_dir("device-link-sim");
-    demo(&sim, "4", &[]);
+    assert_succeeded(&demo(&sim, "4", &[]));
     let (t_udp, t_sim) = (tracking_m(&udp), tracking_m(&sim));
     println!("tracking rms: device process {t_udp:.5} m, simulated {t_sim:.5} m");
     assert!(

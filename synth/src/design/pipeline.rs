@@ -100,8 +100,9 @@ fn apply_delay_override(config: &mut PlantConfig, delay: Option<(f64, usize)>) -
     Ok(())
 }
 
-/// ‖T_ẑŵ‖∞ of the delay-variation channels closed with `k` (`None` without a variation).
-fn variation_gain(plant: &TeleopPlant, k: &Ss) -> Result<Option<f64>> {
+/// ‖T_ẑŵ‖∞ of the delay-variation channels in `cl`, the loop [`verify`] closed (`None`
+/// without a variation). Those channels are outside φ, so β's scaling left them as they are.
+fn variation_gain(plant: &TeleopPlant, cl: &Ss) -> Result<Option<f64>> {
     let pick = |names: &[String], prefix: &str| -> Vec<usize> {
         names
             .iter()
@@ -117,12 +118,12 @@ fn variation_gain(plant: &TeleopPlant, k: &Ss) -> Result<Option<f64>> {
     if zs.is_empty() {
         return Ok(None);
     }
-    let cl = lft_lower(&plant.plant, k, plant.nmeas, plant.ncon)?;
     Ok(Some(hinf_norm(&cl.select(&zs, &ws)?, 1e-8)?.norm))
 }
 
-/// Stability margin and scaled norm of the loop closed with `k`.
-fn verify(plant: &TeleopPlant, beta: f64, k: &Ss) -> Result<f64> {
+/// Stability margin and scaled norm of the loop closed with `k`; returns the norm and the
+/// scaled closed loop.
+fn verify(plant: &TeleopPlant, beta: f64, k: &Ss) -> Result<(f64, Ss)> {
     let scaled = scale_outputs(&plant.plant, &plant.phi, beta)?;
     let cl = lft_lower(&scaled, k, plant.nmeas, plant.ncon)?;
     let abscissa = poles(&cl)?
@@ -136,7 +137,7 @@ fn verify(plant: &TeleopPlant, beta: f64, k: &Ss) -> Result<f64> {
             k.nstates()
         )));
     }
-    Ok(hinf_norm(&cl, 1e-8)?.norm)
+    Ok((hinf_norm(&cl, 1e-8)?.norm, cl))
 }
 
 /// Run the pipeline.
@@ -169,8 +170,8 @@ pub fn design(config: &PlantConfig, opts: &DesignOptions) -> Result<Design> {
         }
         _ => (beta.controller.clone(), None, None),
     };
-    let gamma = verify(&plant, beta.backed_off_beta, &controller)?;
-    let variation_gain = variation_gain(&plant, &controller)?;
+    let (gamma, closed_loop) = verify(&plant, beta.backed_off_beta, &controller)?;
+    let variation_gain = variation_gain(&plant, &closed_loop)?;
     let discrete = tustin(&controller, opts.ts_s, None)?;
     let seconds = DesignTimings {
         plant_s: (t1 - t0).as_secs_f64(),
