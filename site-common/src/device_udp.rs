@@ -56,6 +56,15 @@ impl std::str::FromStr for DeviceChoice {
     }
 }
 
+impl std::fmt::Display for DeviceChoice {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Sim => f.write_str("sim"),
+            Self::Udp(addr) => write!(f, "udp:{addr}"),
+        }
+    }
+}
+
 /// The newest valid reading, where it came from and when (site clock).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Newest {
@@ -80,6 +89,11 @@ pub struct DeviceLinkCounts {
     pub commands_sent: u64,
     /// Commands the socket did not take (send buffer full, or an error).
     pub commands_failed: u64,
+    /// Commands in which the device TOML's `force_limit_n` cut a force (the site's adapter
+    /// counts them).
+    pub commands_force_limited: u64,
+    /// Ticks whose reading was outside the device TOML's `workspace_m` (a device fault).
+    pub outside_workspace: u64,
 }
 
 struct Shared {
@@ -199,6 +213,8 @@ impl UdpDeviceLink {
                 .collect(),
             commands_sent: self.sent,
             commands_failed: self.failed,
+            commands_force_limited: 0,
+            outside_workspace: 0,
         }
     }
 }

@@ -24,6 +24,9 @@
 pub mod args;
 pub mod clock;
 pub mod cpu_latency;
+pub mod device_args;
+pub mod device_map;
+pub mod device_port;
 pub mod device_udp;
 pub mod error;
 pub mod events;

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use clap::Parser;
+use teleop_site::device_args::{DeviceArgs, DeviceSetup};
 use teleop_site::device_udp::DeviceChoice;
 use teleop_site::{CommonArgs, SiteError};
 use teleop_synth::sim::Scenario;
@@ -30,17 +31,9 @@ pub struct Cli {
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
 
-    /// The slave device: `sim` (the scenario's simulated device), or `udp:IP:PORT` — listen
-    /// there for a device process on the teleop device link (docs/device-link.md; e.g.
-    /// deploy/devices/example_device.c) and send the actuator forces to where its readings
-    /// come from.
-    #[arg(long, value_name = "sim|udp:IP:PORT", default_value = "sim")]
-    pub device: DeviceChoice,
-
-    /// With `--device udp`: a reading older than this at a tick is a device fault (safe mode,
-    /// force ramped to zero), ms.
-    #[arg(long, value_name = "MS", default_value_t = 20.0, value_parser = positive_ms)]
-    pub device_timeout_ms: f64,
+    /// The slave device and its link (a robot's driver as a separate process).
+    #[command(flatten)]
+    pub device: DeviceArgs,
 
     /// Safe mode after this long without a valid command while engaged, ms.
     #[arg(long, value_name = "MS", default_value_t = 50.0, value_parser = positive_ms)]
@@ -127,8 +120,8 @@ pub struct SlaveConfig {
     pub cli: Cli,
     /// The scenario (absent with a device on the UDP link and no `--scenario`).
     pub scenario: Option<Scenario>,
-    /// Device timeout, ns.
-    pub device_timeout_ns: u64,
+    /// The device, its map and timeout.
+    pub device: DeviceSetup,
     /// Watchdog time, ns.
     pub watchdog_ns: u64,
     /// Ramp time, ns.
@@ -180,18 +173,8 @@ impl SlaveConfig {
                 ));
             }
         }
-        if cli.device_timeout_ms < 2.0 * ts_ms {
-            return Err(SiteError::config(
-                "--device-timeout-ms",
-                format!(
-                    "{} ms is shorter than two periods ({} ms): a device streaming at the \
-                     site's rate would trip it",
-                    cli.device_timeout_ms,
-                    2.0 * ts_ms
-                ),
-            ));
-        }
-        let scenario = match (&cli.scenario, cli.device) {
+        let device = cli.device.checked(cli.common.axes, cli.common.ts_s)?;
+        let scenario = match (&cli.scenario, device.choice) {
             (Some(path), _) => Some(read_scenario(path)?),
             (None, DeviceChoice::Udp(_)) => None,
             (None, DeviceChoice::Sim) => {
@@ -202,7 +185,7 @@ impl SlaveConfig {
             }
         };
         Ok(Self {
-            device_timeout_ns: ms_to_ns(cli.device_timeout_ms),
+            device,
             watchdog_ns: ms_to_ns(cli.watchdog_ms),
             ramp_ns: ms_to_ns(cli.ramp_ms),
             max_age_ns: ms_to_ns(cli.max_command_age_ms),

@@ -63,7 +63,7 @@ fn metadata(config: &SlaveConfig) -> RecordingMetadata {
     if let Some(s) = &config.scenario {
         extra.insert("scenario".into(), toml::to_string(s).unwrap_or_default());
     }
-    extra.insert("device".into(), format!("{:?}", config.cli.device));
+    extra.insert("device".into(), config.device.choice.to_string());
     RecordingMetadata {
         controller_hash: String::new(),
         configuration: std::env::args().collect::<Vec<_>>().join(" "),
@@ -142,9 +142,10 @@ impl Site {
     /// Runs the loop on the configured device.
     fn run(self, config: &SlaveConfig, shutdown: &Shutdown) -> anyhow::Result<Summary> {
         let common = &config.cli.common;
-        match (config.cli.device, &config.scenario) {
+        match (config.device.choice, &config.scenario) {
             (DeviceChoice::Udp(bind), _) => {
-                let device = UdpSlave::start(bind, common.axes, config.device_timeout_ns)?;
+                let device =
+                    UdpSlave::start(bind, config.device.map.clone(), config.device.timeout_ns)?;
                 eprintln!(
                     "slave-site: waiting for the device's readings on udp:{bind} (docs/device-link.md)"
                 );
