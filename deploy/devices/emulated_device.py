@@ -8,10 +8,17 @@ without a valid command. The layout is docs/device-link.md; `struct` is the whol
 
     python3 deploy/devices/emulated_device.py --site 127.0.0.1:9100 --axes 1 --rate-hz 1000
 
-As a master with a scripted hand: `--push-n 2 --report hand`; as a slave against a wall:
-`--wall-m 0.005 --wall-stiffness 2000` (the reading then carries the environment's force on
-the device, negative in the wall, as the sites' f_e is). At exit
-(after --duration-s, or SIGINT/SIGTERM) it prints one line of counts.
+As a master with a scripted hand: `--report hand --hand-force 0:0,0.5:2,1.5:-2,2:0` (the hand's
+force, piecewise linear in seconds, held after the last point; `--push-n F` adds a constant
+push). The script starts when the site starts applying force with the enable pressed — the
+operator begins once the site engages, as teleop's simulated operator starts at the first
+engage. `--enable-after-ms T --release-at-ms A --release-for-ms R` script the operator's
+deadman: pressed T ms after start, released for R ms from A ms after the site first applied
+force (the hand lets go while released; pressed again, its script restarts at the next
+engage). As a slave against a wall: `--wall-m 0.005
+--wall-stiffness 2000` (the reading then carries the environment's force on the device,
+negative in the wall, as the sites' f_e is). At exit (after --duration-s, or SIGINT/SIGTERM)
+it prints one line of counts.
 """
 
 import argparse
@@ -50,6 +57,29 @@ def pack_reading(seq, t_ns, axes, enable, x, v, f, applied):
                         *(x[:axes] + pad), *(v[:axes] + pad), *(f[:axes] + pad), applied)
 
 
+def waypoints(text):
+    """`T:F,T:F,...` (s, N), times increasing, as [(t, f)]."""
+    try:
+        pts = [tuple(float(v) for v in p.split(":")) for p in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--hand-force is T:F,T:F,... in s and N, got {text!r}")
+    if any(len(p) != 2 or not all(map(math.isfinite, p)) for p in pts):
+        raise argparse.ArgumentTypeError(f"--hand-force is T:F,T:F,... (finite), got {text!r}")
+    if any(b[0] <= a[0] for a, b in zip(pts, pts[1:])):
+        raise argparse.ArgumentTypeError(f"--hand-force times must increase, got {text!r}")
+    return pts
+
+
+def interpolate(pts, t):
+    """Piecewise-linear through `pts`, held beyond the ends (as teleop's scenarios are)."""
+    if t <= pts[0][0]:
+        return pts[0][1]
+    for (t0, f0), (t1, f1) in zip(pts, pts[1:]):
+        if t < t1:
+            return f0 + (f1 - f0) * (t - t0) / (t1 - t0)
+    return pts[-1][1]
+
+
 def site_address(text):
     host, sep, port = text.rpartition(":")
     if not sep or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
@@ -78,7 +108,12 @@ def parse():
     p.add_argument("--wall-stiffness", type=finite, default=0.0, help="N/m")
     p.add_argument("--wall-damping", type=finite, default=0.0, help="N·s/m")
     p.add_argument("--report", choices=["hand", "wall"], default="wall")
+    p.add_argument("--hand-force", type=waypoints, default=[(0.0, 0.0)],
+                   help="T:F,... the hand's force, s since the site engaged, N")
     p.add_argument("--enable-after-ms", type=finite, default=0.0)
+    p.add_argument("--release-at-ms", type=finite, default=math.inf,
+                   help="release the enable this long after the site first applied force, ms")
+    p.add_argument("--release-for-ms", type=finite, default=0.0)
     a = p.parse_args()
     if a.mass_kg <= 0 or not 1 <= a.rate_hz <= 20000:
         p.error("--mass-kg must be > 0 and --rate-hz in 1..20000")
@@ -97,6 +132,8 @@ def main():
     x, v, f_cmd = [0.0] * n, [0.0] * n, [0.0] * n
     dt, start = 1.0 / a.rate_hz, time.monotonic()
     seq, last_cmd, last_cmd_t, command = 1, 0, None, None
+    first_apply = None  # when the site first applied force
+    hand_t0 = None  # when the hand's script started (the site applying, the enable pressed)
     readings = rejected = applied_ticks = 0
     max_abs_x = 0.0
     next_t = start
@@ -118,18 +155,28 @@ def main():
         apply = fresh and command["mode"] == 1
         f_cmd = [command["force_n"][i] if apply else 0.0 for i in range(n)]
         applied_ticks += apply
+        if apply and first_apply is None:
+            first_apply = now
+        since_ms = (now - first_apply) * 1e3 if first_apply is not None else -math.inf
+        enable = (now - start) * 1e3 >= a.enable_after_ms and not (
+            a.release_at_ms <= since_ms < a.release_at_ms + a.release_for_ms)
+        if not enable:
+            hand_t0 = None
+        elif apply and hand_t0 is None:
+            hand_t0 = now
+        # The operator's hand pushes while the enable is pressed, and lets go when it is not.
+        hand = a.push_n + interpolate(a.hand_force, now - hand_t0) if hand_t0 is not None else 0.0
         walls = []
         for i in range(n):
             # The environment's force on the device: pushes back in the wall, never pulls.
             depth = x[i] - a.wall_m
             wall = min(0.0, -(a.wall_stiffness * depth + a.wall_damping * v[i])) if depth > 0 else 0.0
-            acc = (f_cmd[i] + a.push_n + wall - a.damping * v[i] - a.stiffness * x[i]) / a.mass_kg
+            acc = (f_cmd[i] + hand + wall - a.damping * v[i] - a.stiffness * x[i]) / a.mass_kg
             v[i] += acc * dt
             x[i] += v[i] * dt
             max_abs_x = max(max_abs_x, abs(x[i]))
             walls.append(wall)
-        forces = [a.push_n] * n if a.report == "hand" else walls
-        enable = (now - start) * 1e3 >= a.enable_after_ms
+        forces = [hand] * n if a.report == "hand" else walls
         t_ns = time.monotonic_ns()
         try:
             sock.sendto(pack_reading(seq, t_ns, n, enable, x, v, forces, last_cmd), site)

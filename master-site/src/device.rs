@@ -5,6 +5,8 @@
 //! `teleop_synth::sim::simulate` integrate the master identically.
 
 use anyhow::{bail, Result};
+use teleop_site::device_port::DeviceCondition;
+use teleop_site::device_udp::DeviceLinkCounts;
 use teleop_synth::sim::dynamics::{hand_force, Twin, TwinState};
 use teleop_synth::sim::{Environment, Scenario};
 
@@ -27,7 +29,9 @@ pub trait MasterDevice: Send {
     /// Sample every axis into `out` (one entry per axis).
     fn read(&mut self, out: &mut [MasterSample]) -> Result<()>;
     /// Apply `f_ma` (one per axis), held until the next call, for the coming period.
-    fn apply(&mut self, f_ma: &[f64]) -> Result<()>;
+    /// `active`: the loop is engaged or fading its feedback out; otherwise `f_ma` is zero and
+    /// a device on the link is told to hold zero force (`hold` mode).
+    fn apply(&mut self, f_ma: &[f64], active: bool) -> Result<()>;
     /// `periods` control periods passed with no tick (the host held the loop): the actuator
     /// held its last force through them, as a zero-order hold does. A hardware device has
     /// nothing to do (its physics ran on); the simulated one integrates them, so that the
@@ -43,6 +47,16 @@ pub trait MasterDevice: Send {
     /// Scenario time in s (0 before [`MasterDevice::start`]).
     fn scenario_time_s(&self) -> f64 {
         0.0
+    }
+    /// What the last [`MasterDevice::read`] says about the device: anything but ready keeps
+    /// the loop from engaging and fades an engaged one (`crate::safety`). The simulated
+    /// device is always ready (its operator's enable always pressed).
+    fn condition(&self) -> DeviceCondition {
+        DeviceCondition::Ready
+    }
+    /// The device link's counts, for a device on it.
+    fn link_counts(&self) -> Option<DeviceLinkCounts> {
+        None
     }
 }
 
@@ -110,7 +124,7 @@ impl MasterDevice for SimMaster {
         Ok(())
     }
 
-    fn apply(&mut self, f_ma: &[f64]) -> Result<()> {
+    fn apply(&mut self, f_ma: &[f64], _active: bool) -> Result<()> {
         for (held, f) in self.held.iter_mut().zip(f_ma) {
             *held = *f;
         }
@@ -165,13 +179,13 @@ mod tests {
         let mut m = SimMaster::new(&scenario, 2, 1e-3).unwrap();
         let mut out = [MasterSample::default(); 2];
         for _ in 0..100 {
-            m.apply(&[0.0, 0.0]).unwrap();
+            m.apply(&[0.0, 0.0], true).unwrap();
         }
         m.read(&mut out).unwrap();
         assert_eq!(out[0], MasterSample::default());
         m.start();
         for _ in 0..400 {
-            m.apply(&[0.0, 0.0]).unwrap();
+            m.apply(&[0.0, 0.0], true).unwrap();
         }
         m.read(&mut out).unwrap();
         // The reference reaches 8 mm at 0.4 s; the hand pulls the master towards it.
@@ -194,9 +208,9 @@ mod tests {
         a.start();
         b.start();
         for _ in 0..5 {
-            a.apply(&[0.3]).unwrap();
+            a.apply(&[0.3], true).unwrap();
         }
-        b.apply(&[0.3]).unwrap();
+        b.apply(&[0.3], true).unwrap();
         b.elapse(4).unwrap();
         let (mut ra, mut rb) = ([MasterSample::default()], [MasterSample::default()]);
         a.read(&mut ra).unwrap();

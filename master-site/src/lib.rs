@@ -8,6 +8,7 @@
 //! |---|---|
 //! | [`master_loop`] | the real-time loop |
 //! | [`device`] | the master device trait and the simulated master with its operator |
+//! | [`device_udp`] | a master device process on the teleop device link (`--device udp`) |
 //! | [`controller`] | the controllers per axis (H∞, ideal law, position–position PD) |
 //! | [`safety`] | force and rate limits, the fade, the engage logic |
 //! | [`divergence`] | the detector of a closed loop gone unstable (workspace, saturation) |
@@ -22,6 +23,7 @@ pub mod controller;
 pub mod demo;
 pub mod design_source;
 pub mod device;
+pub mod device_udp;
 pub mod divergence;
 pub mod io;
 pub mod master_loop;

@@ -40,6 +40,8 @@ use crate::device::{MasterDevice, MasterSample};
 use crate::divergence::{Divergence, DivergenceConfig, DivergenceDetector};
 use crate::io::MasterIo;
 use crate::rtt::RttRing;
+use teleop_site::device_port::DeviceCondition;
+
 use crate::safety::{ForceLimiter, Health, LimitHits, SafetyConfig, Supervisor, Transition};
 use crate::stats::{Histogram, Quantiles};
 use crate::status::Status;
@@ -122,6 +124,12 @@ pub struct LoopSummary {
     pub engagements: u64,
     /// Times it left Engaged for a fault.
     pub faults: u64,
+    /// Of those, the master device's (silent, faulted, outside its workspace).
+    pub device_faults: u64,
+    /// Times the operator released the master device's enable while engaged (not faults).
+    pub enable_releases: u64,
+    /// The device link's counts (`--device udp`; null for the simulated device).
+    pub device_link: Option<teleop_site::device_udp::DeviceLinkCounts>,
     /// Times the slave's liveliness token disappeared.
     pub peer_disappearances: u64,
     /// Times the divergence detector tripped (0 or 1: a trip stops the run).
@@ -143,6 +151,9 @@ pub struct LoopSummary {
 /// inputs approximates — the slave's state is then near the master's 50 ms stale limit — so
 /// it is caught up only this far, counted (`catch_up_gaps`) and logged.
 pub const MAX_CATCH_UP_STEPS: u64 = 20;
+
+/// Shortest time between two events about the master device's condition, ns (100 ms).
+pub const DEVICE_EVENT_INTERVAL_NS: u64 = 100_000_000;
 
 /// Per-axis working values, allocated once.
 struct AxisState {
@@ -181,6 +192,9 @@ pub struct MasterLoop<'a> {
     last_wake_ns: u64,
     summary: LoopSummary,
     started: bool,
+    /// The master device's condition last logged, and when (see `watch_device`).
+    device_condition: DeviceCondition,
+    device_event_ns: u64,
 }
 
 impl std::fmt::Debug for MasterLoop<'_> {
@@ -256,6 +270,8 @@ impl<'a> MasterLoop<'a> {
             last_wake_ns: 0,
             summary: LoopSummary::default(),
             started: false,
+            device_condition: DeviceCondition::Ready,
+            device_event_ns: 0,
         })
     }
 
@@ -272,6 +288,34 @@ impl<'a> MasterLoop<'a> {
             self.started = true;
             self.device.start();
         }
+    }
+
+    /// Logs the master device's condition when it changes (the enable pressed or released,
+    /// the device gone silent or back): what an operator needs to see when the loop does not
+    /// engage. At most one event per [`DEVICE_EVENT_INTERVAL_NS`], so a device flickering at
+    /// the timeout cannot flood the log; a change inside that interval is logged at its end if
+    /// it still holds.
+    fn watch_device(&mut self, now_ns: u64) {
+        let c = self.device.condition();
+        if c == self.device_condition
+            || now_ns.saturating_sub(self.device_event_ns) < DEVICE_EVENT_INTERVAL_NS
+        {
+            return;
+        }
+        self.device_condition = c;
+        self.device_event_ns = now_ns;
+        let why = c.why().unwrap_or("");
+        let (state, sep) = if c.why().is_some() {
+            ("not ready", ": ")
+        } else {
+            ("ready", "")
+        };
+        self.events.emit(
+            now_ns,
+            EventKind::Warning,
+            FaultCode::None,
+            format_args!("master device {state}{sep}{why}"),
+        );
     }
 
     /// The newest slave state and the health the supervisor needs.
@@ -307,6 +351,7 @@ impl<'a> MasterLoop<'a> {
             state_age_ns: received.map(|r| now_ns.saturating_sub(r.recv_ns)),
             slave_mode: received.map(|r| r.state.mode),
             slave_fault: received.map_or(FaultCode::None, |r| r.state.fault),
+            device: self.device.condition(),
         };
         (received, health, rtt_ms)
     }
@@ -516,6 +561,7 @@ impl<'a> MasterLoop<'a> {
             }
 
             self.device.read_into(&mut self.axes)?;
+            self.watch_device(wake_ns);
             let (received, health, rtt_ms) = self.take_state(wake_ns);
             let decision = self.supervisor.tick(&health, wake_ns);
             if let Some(t) = decision.transition {
@@ -535,7 +581,9 @@ impl<'a> MasterLoop<'a> {
             for (dst, a) in self.f_ma_buf.iter_mut().zip(&self.axes) {
                 *dst = a.f_ma;
             }
-            self.device.apply(&self.f_ma_buf[..self.axes.len()])?;
+            let active = matches!(decision.mode, MasterMode::Engaged | MasterMode::Fading);
+            self.device
+                .apply(&self.f_ma_buf[..self.axes.len()], active)?;
 
             self.share_status(rtt_ms);
             // Stopping: fade out, then a few Disengage ticks, then leave.
@@ -551,19 +599,7 @@ impl<'a> MasterLoop<'a> {
                 }
                 let waited = Duration::from_nanos(wake_ns.saturating_sub(started_at));
                 if !self.started && !requested && waited > self.cfg.engage_wait {
-                    bail!(
-                        "no usable state from the slave on teleop/{}/state within {:.1} s \
-                         (slave liveliness token {}): is slave-site running with --session {} \
-                         and are the endpoints right?",
-                        self.cfg.session,
-                        self.cfg.engage_wait.as_secs_f64(),
-                        if health.peer_alive {
-                            "present"
-                        } else {
-                            "absent"
-                        },
-                        self.cfg.session
-                    );
+                    self.check_engage_wait(&health)?;
                 }
             } else if matches!(self.supervisor.mode(), MasterMode::Safe | MasterMode::Idle)
                 && stop_tick.is_some_and(|s| tick.index >= s + u64::from(self.cfg.stop_ticks))
@@ -572,6 +608,40 @@ impl<'a> MasterLoop<'a> {
             }
         }
         Ok(self.finish(&ticker))
+    }
+
+    /// The first engage is overdue: an error saying why — unless the slave is usable and the
+    /// loop only waits for the operator to press the master device's enable (waiting for a
+    /// person is not a failure).
+    fn check_engage_wait(&self, health: &Health) -> Result<()> {
+        let slave_usable = self.supervisor.slave_healthy(health);
+        let device = self.device.condition();
+        if slave_usable && device == DeviceCondition::NotEnabled {
+            return Ok(());
+        }
+        let session = self.cfg.session;
+        let wait_s = self.cfg.engage_wait.as_secs_f64();
+        if let Some(why) = device.why() {
+            bail!("the master device is not ready after {wait_s:.1} s: {why}");
+        }
+        if slave_usable {
+            bail!(
+                "the slave's states arrive but it did not become engageable within {wait_s:.1} s \
+                 (mode {:?}, fault {:?}; see its events on teleop/{session}/events)",
+                health.slave_mode,
+                health.slave_fault
+            );
+        }
+        bail!(
+            "no usable state from the slave on teleop/{session}/state within {wait_s:.1} s \
+             (slave liveliness token {}): is slave-site running with --session {session} and \
+             are the endpoints right?",
+            if health.peer_alive {
+                "present"
+            } else {
+                "absent"
+            }
+        );
     }
 
     /// Starts stopping when the scenario is `done`, a stop was `requested` or the loop
@@ -614,6 +684,9 @@ impl<'a> MasterLoop<'a> {
         self.summary.deadlines_skipped_not_running = stats.skipped_not_running;
         self.summary.engagements = self.supervisor.engagements();
         self.summary.faults = self.supervisor.faults();
+        self.summary.device_faults = self.supervisor.device_faults();
+        self.summary.enable_releases = self.supervisor.releases();
+        self.summary.device_link = self.device.link_counts();
         self.summary.peer_disappearances = self.io.peer.disappearances();
         self.summary.scenario_time_s = self.device.scenario_time_s();
         self.summary.playout = self.playout.as_ref().map(Playout::summary);
@@ -662,8 +735,12 @@ trait ReadInto {
 
 impl ReadInto for &mut dyn MasterDevice {
     fn read_into(&mut self, axes: &mut [AxisState]) -> Result<()> {
+        // Seeded with the last samples: a device with nothing new keeps them.
         let mut buf = [MasterSample::default(); MAX_AXES];
         let n = axes.len().min(MAX_AXES);
+        for (b, a) in buf.iter_mut().zip(axes.iter()) {
+            *b = a.sample;
+        }
         self.read(&mut buf[..n])?;
         for (a, s) in axes.iter_mut().zip(&buf[..n]) {
             a.sample = *s;

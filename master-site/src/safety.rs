@@ -9,6 +9,7 @@
 //!   Idle ───────────────────────────────────────────────▶ Engaged   (controller reset, cmd Engage)
 //!   Safe ───────────────────────────────────────────────▶ Engaged
 //!   Engaged ── stale state │ peer gone │ slave fell to safe ──▶ Fading (cmd Disengage, f_ma fades)
+//!   Engaged ── master device not ready (enable released, stale, fault, workspace) ──▶ Fading
 //!   Engaged ── divergence (crate::divergence) ──▶ Fading, and never re-engages
 //!   Fading ── fade over ──▶ Safe                                (f_ma = 0, cmd Disengage)
 //! ```
@@ -20,8 +21,16 @@
 //! Engage while Safe, so an Idle state is the proof that our Disengage got through. A fade
 //! always runs to its end before re-arming: a link that flickers does not make the hand feel
 //! the controller switching on and off.
+//!
+//! The master device is part of "healthy" too ([`DeviceCondition`]; the simulated one is
+//! always ready). Its `enable` bit is the operator's deadman or clutch, as on a dVRK-style
+//! console: released, an engaged loop fades and disengages the slave — a normal operation,
+//! counted as a release, not a fault — and pressed again (and held for `rearm_ticks`) it
+//! re-engages. A device that goes silent, reports a fault or leaves its workspace is a
+//! `FaultCode::Device` fault on the same path.
 
 use teleop_protocol::{CommandMode, FaultCode, MasterMode, SlaveMode};
+use teleop_site::device_port::DeviceCondition;
 
 /// Clamp to ±`limit_n` and to a slew of `rate_n_per_s` per second; remembers its last output.
 #[derive(Clone, Copy, Debug)]
@@ -107,6 +116,8 @@ pub struct Health {
     pub slave_mode: Option<SlaveMode>,
     /// The slave's fault in that state.
     pub slave_fault: FaultCode,
+    /// What the master device's reading this tick says.
+    pub device: DeviceCondition,
 }
 
 /// A mode change, for the log and the recording.
@@ -150,6 +161,8 @@ pub struct Supervisor {
     slave_confirmed: bool,
     engagements: u64,
     faults: u64,
+    device_faults: u64,
+    releases: u64,
     stopping: bool,
 }
 
@@ -165,6 +178,8 @@ impl Supervisor {
             slave_confirmed: false,
             engagements: 0,
             faults: 0,
+            device_faults: 0,
+            releases: 0,
             stopping: false,
         }
     }
@@ -184,12 +199,37 @@ impl Supervisor {
         self.faults
     }
 
+    /// Of those faults, the master device's (silent, faulted, outside its workspace).
+    pub fn device_faults(&self) -> u64 {
+        self.device_faults
+    }
+
+    /// How many times the operator's enable was released while engaged (not faults).
+    pub fn releases(&self) -> u64 {
+        self.releases
+    }
+
     fn healthy(&self, h: &Health) -> bool {
+        self.slave_healthy(h) && h.device == DeviceCondition::Ready
+    }
+
+    /// The slave's part of healthy: its token present, its newest state fresh.
+    pub fn slave_healthy(&self, h: &Health) -> bool {
         h.peer_alive && h.state_age_ns.is_some_and(|a| a < self.config.stale_ns)
     }
 
     /// Why an engaged loop must stop, if it must.
     fn engaged_fault(&mut self, h: &Health, now_ns: u64) -> Option<(FaultCode, &'static str)> {
+        match h.device {
+            DeviceCondition::Ready => {}
+            DeviceCondition::NotEnabled => {
+                return Some((FaultCode::None, "the operator released the enable"))
+            }
+            other => {
+                let why = other.why().unwrap_or("the master device is not ready");
+                return Some((FaultCode::Device, why));
+            }
+        }
         if !h.peer_alive {
             return Some((FaultCode::PeerLost, "slave liveliness token gone"));
         }
@@ -281,7 +321,12 @@ impl Supervisor {
             MasterMode::Engaged => match self.engaged_fault(h, now_ns) {
                 None => self.decide(None, false, 1.0),
                 Some((fault, reason)) => {
-                    self.faults += 1;
+                    if h.device == DeviceCondition::NotEnabled {
+                        self.releases += 1;
+                    } else {
+                        self.faults += 1;
+                        self.device_faults += u64::from(h.device != DeviceCondition::Ready);
+                    }
                     self.fade_start_ns = now_ns;
                     self.healthy_ticks = 0;
                     let t = self.go(MasterMode::Fading, fault, reason);
@@ -342,6 +387,7 @@ mod tests {
             state_age_ns: Some(MS),
             slave_mode: Some(mode),
             slave_fault: FaultCode::None,
+            device: DeviceCondition::Ready,
         }
     }
 
@@ -518,6 +564,62 @@ mod tests {
         }
         assert_eq!(s.mode(), MasterMode::Safe);
         assert_eq!((s.engagements(), s.faults()), (1, 1));
+    }
+
+    /// The deadman: released while engaged → fade (a release, not a fault) and Disengage;
+    /// pressed again → re-engage after re-arming. A silent device is a Device fault.
+    #[test]
+    fn the_master_device_enable_and_faults_drive_engagement() {
+        let mut s = Supervisor::new(SafetyConfig {
+            rearm_ticks: 2,
+            ..config()
+        });
+        let released = Health {
+            device: DeviceCondition::NotEnabled,
+            ..fresh(SlaveMode::Idle)
+        };
+        let mut t = 0;
+        for _ in 0..10 {
+            t += MS;
+            assert_eq!(s.tick(&released, t).mode, MasterMode::Idle, "no engage");
+        }
+        for _ in 0..3 {
+            t += MS;
+            s.tick(&fresh(SlaveMode::Idle), t);
+        }
+        assert_eq!(s.mode(), MasterMode::Engaged);
+        t += MS;
+        s.tick(&fresh(SlaveMode::Engaged), t);
+        t += MS;
+        let d = s.tick(
+            &Health {
+                device: DeviceCondition::NotEnabled,
+                ..fresh(SlaveMode::Engaged)
+            },
+            t,
+        );
+        let tr = d.transition.unwrap();
+        assert_eq!((tr.to, tr.fault), (MasterMode::Fading, FaultCode::None));
+        assert_eq!(d.command, CommandMode::Disengage);
+        assert_eq!((s.releases(), s.faults()), (1, 0));
+        // Through the fade and Safe; pressed again, the slave idle: engaged again.
+        for _ in 0..120 {
+            t += MS;
+            s.tick(&fresh(SlaveMode::Idle), t);
+        }
+        assert_eq!((s.mode(), s.engagements()), (MasterMode::Engaged, 2));
+        t += MS;
+        s.tick(&fresh(SlaveMode::Engaged), t);
+        t += MS;
+        let d = s.tick(
+            &Health {
+                device: DeviceCondition::Stale,
+                ..fresh(SlaveMode::Engaged)
+            },
+            t,
+        );
+        assert_eq!(d.transition.map(|t| t.fault), Some(FaultCode::Device));
+        assert_eq!((s.faults(), s.device_faults(), s.releases()), (1, 1, 1));
     }
 
     #[test]

@@ -225,3 +225,60 @@ fn goes_safe_once() {
         "the ramp rose"
     );
 }
+
+/// The device TOML at the slave: teleop's axis is the device's second of two, reversed. The
+/// loop closes only if the map is applied the same way to readings and to commands (a sign
+/// applied one way only is positive feedback; a wrong index reads an axis nobody drives).
+#[test]
+fn a_device_toml_maps_the_axis_and_its_sign_both_ways() {
+    retry_if_host_stole("a_device_toml_maps_the_axis_and_its_sign", |_| {
+        maps_both_ways_once();
+    });
+}
+
+fn maps_both_ways_once() {
+    let _one = serial();
+    let port = free_udp_port();
+    let mut device = Command::new(c_device())
+        .args(["--site", &format!("127.0.0.1:{port}"), "--rate-hz", "1000"])
+        .args(["--axes", "2", "--duration-s", "30"])
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("the device process starts");
+    let udp = test_dir("device-link-toml");
+    let toml = udp.join("device.toml");
+    std::fs::write(&toml, "device_axes = 2\n[[axis]]\nindex = 1\nsign = -1\n").unwrap();
+    let o = demo(
+        &udp,
+        "4",
+        &[
+            "--scenario",
+            "free",
+            "--slave-device",
+            &format!("udp:127.0.0.1:{port}"),
+            "--slave-device-config",
+            toml.to_str().unwrap(),
+        ],
+    );
+    let _ = interrupt(&mut device, Duration::from_secs(5), "example_device");
+    assert_succeeded(&o);
+    let sim = test_dir("device-link-toml-sim");
+    assert_succeeded(&demo(&sim, "4", &["--scenario", "free"]));
+    let (t_udp, t_sim) = (tracking_m(&udp), tracking_m(&sim));
+    println!("free motion tracking rms: mapped device {t_udp:.5} m, simulated {t_sim:.5} m");
+    assert!(
+        (0.8..=1.25).contains(&(t_udp / t_sim)),
+        "tracking {t_udp} m through the mapped device against {t_sim} m simulated"
+    );
+    // The slave moved as far as the simulated one (n_p scales the master's 40 mm to ~4 mm): the
+    // mapped axis is the one driven and read, not an idle one.
+    let travel = |out: &Path| {
+        let s = slave_data(out, "slave.mcap").unwrap();
+        max_abs(s.states.iter().map(|l| l.msg.x_s.as_slice()[0]))
+    };
+    let (m_udp, m_sim) = (travel(&udp), travel(&sim));
+    assert!(
+        (0.8..=1.25).contains(&(m_udp / m_sim)),
+        "the mapped slave travelled {m_udp} m, the simulated one {m_sim} m"
+    );
+}

@@ -86,6 +86,21 @@ pub struct DemoArgs {
     #[arg(long, value_name = "sim|udp:IP:PORT", default_value = "sim")]
     pub slave_device: teleop_site::device_udp::DeviceChoice,
 
+    /// The slave device's TOML (axis map, units, limits; as slave-site `--device-config`).
+    #[arg(long, value_name = "FILE")]
+    pub slave_device_config: Option<PathBuf>,
+
+    /// The master's device: `sim` (default: the scenario's device and operator), or
+    /// `udp:IP:PORT` — the master listens there for a device process, e.g.
+    /// `python3 deploy/devices/emulated_device.py --site 127.0.0.1:9200 --report hand
+    /// --hand-force 0:0,1:2,2:-2,3:0`; the loop engages while its enable is pressed.
+    #[arg(long, value_name = "sim|udp:IP:PORT", default_value = "sim")]
+    pub master_device: teleop_site::device_udp::DeviceChoice,
+
+    /// The master device's TOML (as `run --device-config`).
+    #[arg(long, value_name = "FILE")]
+    pub master_device_config: Option<PathBuf>,
+
     /// Control period, s.
     #[arg(long = "ts", value_name = "SECS", default_value_t = 0.001)]
     pub ts_s: f64,
@@ -200,7 +215,16 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
         controller_kind: args.controller_kind,
         preset: (preset.to_owned(), pade),
         design_variation_ms: args.design_variation_ms,
-        slave_device: args.slave_device,
+        slave_device: teleop_site::device_args::DeviceArgs {
+            device: args.slave_device,
+            device_config: args.slave_device_config.clone(),
+            ..teleop_site::device_args::DeviceArgs::default()
+        },
+        master_device: teleop_site::device_args::DeviceArgs {
+            device: args.master_device,
+            device_config: args.master_device_config.clone(),
+            ..teleop_site::device_args::DeviceArgs::default()
+        },
         record: true,
         quiet: args.quiet,
         realtime: RtConfig {

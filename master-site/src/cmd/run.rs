@@ -18,6 +18,8 @@ use teleop_protocol::recorder::{Recorder, RecorderConfig, RecorderStats, Recordi
 
 use teleop_protocol::{SiteName, Topic};
 use teleop_site::cpu_latency::CpuLatency;
+use teleop_site::device_args::{DeviceArgs, DeviceSetup};
+use teleop_site::device_udp::DeviceChoice;
 use teleop_site::events::{EventLogger, EventSink};
 use teleop_site::qos::TopicPublisher;
 use teleop_site::{session, CommonArgs, RtGuard, Scheduling, Shutdown, SiteError};
@@ -25,7 +27,8 @@ use teleop_synth::sim::Scenario;
 
 use crate::controller::{self, ControllerBank, ControllerInfo, ControllerKind, PdGains};
 use crate::design_source::{self, DesignRequest};
-use crate::device::SimMaster;
+use crate::device::{MasterDevice, SimMaster};
+use crate::device_udp::UdpMaster;
 use crate::divergence::{Diverged, DivergenceConfig};
 use crate::io::MasterIo;
 use crate::master_loop::{LoopConfig, LoopSummary, MasterLoop};
@@ -73,8 +76,15 @@ pub struct RunArgs {
 
     /// Scenario TOML (operator and master device; see teleop_synth::sim::scenario). Default:
     /// the demo's free motion then stiff wall (the master uses only the operator and device).
+    /// With `--device udp` the operator is the real hand: the scenario then only feeds the
+    /// baselines' device model and its force_limit_n.
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+
+    /// The master device and its link (a haptic device's driver as a separate process; its
+    /// `enable` bit is the operator's deadman: the loop engages only while it is pressed).
+    #[command(flatten)]
+    pub device: DeviceArgs,
 
     /// A slave state older than this is stale: force feedback fades out, ms.
     #[arg(long, value_name = "MS", default_value_t = 50.0)]
@@ -114,7 +124,7 @@ pub struct RunArgs {
     pub rate_limit_n_per_s: f64,
 
     /// Scenario time to run after the first engage, s ("inf": until Ctrl-C). Default: the
-    /// scenario's duration_s.
+    /// scenario's duration_s; with `--device udp`, until Ctrl-C (wall time counts then).
     #[arg(long, value_name = "S")]
     pub duration_s: Option<f64>,
 
@@ -274,6 +284,7 @@ fn metadata(args: &RunArgs, info: &ControllerInfo, scenario: &Scenario) -> Recor
     );
     extra.insert("ts_s".into(), args.common.ts_s.to_string());
     extra.insert("axes".into(), args.common.axes.to_string());
+    extra.insert("device".into(), args.device.device.to_string());
     extra.insert(
         "scenario".into(),
         toml::to_string(scenario).unwrap_or_default(),
@@ -292,7 +303,7 @@ fn metadata(args: &RunArgs, info: &ControllerInfo, scenario: &Scenario) -> Recor
 }
 
 /// A validated loop configuration from the flags.
-fn loop_config(args: &RunArgs, scenario: &Scenario) -> Result<LoopConfig> {
+fn loop_config(args: &RunArgs, scenario: &Scenario, device: DeviceChoice) -> Result<LoopConfig> {
     let ms = |field: &str, v: f64| positive(field, v).map(|v| (v * 1e6) as u64);
     let ts_s = args.common.ts_s;
     let stale_ns = ms("--stale-ms", args.stale_ms)?;
@@ -322,6 +333,7 @@ fn loop_config(args: &RunArgs, scenario: &Scenario) -> Result<LoopConfig> {
         ));
     }
     let duration_s = match args.duration_s {
+        None if device != DeviceChoice::Sim => None,
         None => Some(scenario.duration_s),
         Some(d) if d == f64::INFINITY => None,
         Some(d) => Some(positive("--duration-s", d)?),
@@ -385,11 +397,32 @@ fn open_recorder(
         .with_context(|| format!("--record {}", path.display()))
 }
 
+/// The master device `setup` names: the scenario's simulated device and operator, or a device
+/// process on the UDP link.
+fn master_device(
+    setup: &DeviceSetup,
+    scenario: &Scenario,
+    ts_s: f64,
+) -> Result<Box<dyn MasterDevice>> {
+    Ok(match setup.choice {
+        DeviceChoice::Sim => Box::new(SimMaster::new(scenario, setup.map.axes(), ts_s)?),
+        DeviceChoice::Udp(bind) => {
+            let device = UdpMaster::start(bind, setup.map.clone(), setup.timeout_ns)?;
+            eprintln!(
+                "master: waiting for the device's readings on udp:{bind} (docs/device-link.md); \
+                 the loop engages while its enable is pressed"
+            );
+            Box::new(device)
+        }
+    })
+}
+
 /// Runs the master site until the scenario ends or `shutdown` is requested.
 pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
     args.common.validate()?;
     let scenario = load_scenario(args.scenario.as_ref())?;
-    let cfg = loop_config(args, &scenario)?;
+    let device_setup = args.device.checked(args.common.axes, args.common.ts_s)?;
+    let cfg = loop_config(args, &scenario, device_setup.choice)?;
     let file = controller_file(args)?;
     let axes = args.common.axes;
     let mut bank = controller_bank(args, file.as_ref(), &scenario)?;
@@ -426,14 +459,22 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
         events.clone(),
         args.common.playout_ms.0.is_some(),
     )?;
-    let mut device = SimMaster::new(&scenario, axes, args.common.ts_s)?;
+    let mut device = master_device(&device_setup, &scenario, args.common.ts_s)?;
     let status = Arc::new(Status::default());
     let printer =
         (!args.quiet).then(|| StatusPrinter::start(Arc::clone(&status), Duration::from_secs(1)));
     // Every helper thread exists by now (they must not inherit the real-time policy).
     let rt = RtGuard::enter("master-site", args.common.realtime());
-    let result = MasterLoop::new(cfg, &mut io, &mut device, &mut bank, handle, events, status)
-        .and_then(|l| l.run(shutdown));
+    let result = MasterLoop::new(
+        cfg,
+        &mut io,
+        device.as_mut(),
+        &mut bank,
+        handle,
+        events,
+        status,
+    )
+    .and_then(|l| l.run(shutdown));
     let scheduling = rt.scheduling().clone();
     let cpu_latency = rt.cpu_latency().clone();
     drop(rt);

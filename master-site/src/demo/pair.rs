@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use teleop_site::args::{CpuLatencyBound, PlayoutMargin};
+use teleop_site::device_args::DeviceArgs;
 use teleop_site::{RtConfig, Shutdown};
 
 use super::children::{free_port, sibling_binary, Running};
@@ -42,8 +43,10 @@ pub struct PairConfig {
     pub preset: (String, usize),
     /// ± delay variation the H∞ design accounts for, ms (0: none).
     pub design_variation_ms: f64,
-    /// The slave's device (`--device` of slave-site).
-    pub slave_device: teleop_site::device_udp::DeviceChoice,
+    /// The slave's device flags (`--device …` of slave-site).
+    pub slave_device: DeviceArgs,
+    /// The master's device flags (`--device …` of `run`).
+    pub master_device: DeviceArgs,
     /// Record both sites.
     pub record: bool,
     /// No status lines.
@@ -162,6 +165,7 @@ fn master_argv(
     if !c.catch_up {
         v.push(s("--no-catch-up"));
     }
+    v.extend(c.master_device.to_argv());
     if c.controller_kind == ControllerKind::Hinf {
         v.extend([
             s("--preset"),
@@ -226,9 +230,7 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
     if let Some(m) = &slave_mcap {
         slave_args.extend([s("--record"), s(m.display())]);
     }
-    if let teleop_site::device_udp::DeviceChoice::Udp(addr) = c.slave_device {
-        slave_args.extend([s("--device"), format!("udp:{addr}")]);
-    }
+    slave_args.extend(c.slave_device.to_argv());
     let slave = Running::spawn("slave-site", &slave_bin, &slave_args)?;
     let (link, master_port, link_note) = start_link(c.delay_ms, c.jitter_ms, slave_port)?;
     let argv = master_argv(
