@@ -76,9 +76,33 @@ pub fn repeat_pause(n: usize) -> Duration {
     Duration::from_secs(PAUSES_S[(n.max(1) - 1).min(PAUSES_S.len() - 1)])
 }
 
+/// Longest wait, after a repeat's pause, for the host to stop stealing: the spells measured here
+/// under our own load were minutes long (25–54 % stolen, 2026-12-21 02:15 UTC) and ended within
+/// a minute of the load stopping (0.7 %), so a repeat that waits for a quiet window gets a fair
+/// machine where one on a fixed pause met the same spell five times.
+pub const CALM_WAIT_MAX: Duration = Duration::from_secs(30);
+
+/// The window over which a calm host is measured.
+const CALM_WINDOW: Duration = Duration::from_secs(2);
+
+/// Waits, up to `max`, until a [`CALM_WINDOW`] in which the host stole at most
+/// [`HOST_STEAL_LIMIT`]; returns how long it waited and the last window's share.
+pub fn wait_for_a_calm_host(max: Duration) -> (Duration, f64) {
+    let start = Instant::now();
+    loop {
+        let meter = StealMeter::start();
+        std::thread::sleep(CALM_WINDOW);
+        let share = meter.share();
+        if share <= HOST_STEAL_LIMIT || start.elapsed() >= max {
+            return (start.elapsed(), share);
+        }
+    }
+}
+
 /// Runs `body(attempt)` — a test's whole timing-dependent part, asserting as it goes — and
 /// when it fails while the host stole more than [`HOST_STEAL_LIMIT`] of the CPU, runs it again
-/// after [`repeat_pause`], up to [`STALL_ATTEMPTS`] times; a failure on a host that did not
+/// after [`repeat_pause`] and a wait for a calm host ([`wait_for_a_calm_host`], at most
+/// [`CALM_WAIT_MAX`]), up to [`STALL_ATTEMPTS`] times; a failure on a host that did not
 /// steal, or on the last attempt, fails the test with its own message. For bounds that cannot
 /// be stated relative to what the machine delivered (a round trip through the test's own
 /// threads, a watchdog's reaction on the wall clock): the bound stays exactly as strict, and a
@@ -92,17 +116,20 @@ pub fn retry_if_host_stole<T>(what: &str, body: impl FnMut(usize) -> T) -> T {
             Box::new(move || meter.share())
         },
         pause: &repeat_pause,
+        calm: &|| wait_for_a_calm_host(CALM_WAIT_MAX),
         budget: RetryBudget::from_env(),
     };
     retry_on(what, &host, body)
 }
 
 /// What [`retry_on`] asks of the machine: a steal meter (started by `steal()`, read by calling
-/// what it returns), the pause before the n-th repeat, the shared budget. The tests of this
-/// file give it a host of their own.
+/// what it returns), the pause before the n-th repeat, the wait for a calm host after it (how
+/// long it took, the last share), the shared budget. The tests of this file give it a host of
+/// their own.
 struct Host<'a> {
     steal: &'a dyn Fn() -> Box<dyn Fn() -> f64>,
     pause: &'a dyn Fn(usize) -> Duration,
+    calm: &'a dyn Fn() -> (Duration, f64),
     budget: RetryBudget,
 }
 
@@ -132,6 +159,16 @@ fn retry_on<T>(what: &str, host: &Host<'_>, mut body: impl FnMut(usize) -> T) ->
                 );
                 drop(panic);
                 std::thread::sleep(pause);
+                let (waited, share) = (host.calm)();
+                if !waited.is_zero() {
+                    eprintln!(
+                        "{what}: waited {waited:.1?} more for the host to calm down (last {:.1} s: \
+                         {:.1} % stolen)",
+                        CALM_WINDOW.as_secs_f64(),
+                        100.0 * share
+                    );
+                    host.budget.spend(waited);
+                }
             }
             Err(panic) => {
                 eprintln!(
@@ -226,6 +263,7 @@ mod steal_tests {
         Host {
             steal: Box::leak(steal),
             pause: &|_| Duration::ZERO,
+            calm: &|| (Duration::ZERO, 0.0),
             budget,
         }
     }

@@ -32,6 +32,10 @@
 use teleop_protocol::{CommandMode, FaultCode, MasterMode, SlaveMode};
 use teleop_site::device_port::DeviceCondition;
 
+/// The reason of the transition when the operator releases the master device's enable (the
+/// report tells releases from faults by it).
+pub const RELEASED: &str = "the operator released the enable";
+
 /// Clamp to ±`limit_n` and to a slew of `rate_n_per_s` per second; remembers its last output.
 #[derive(Clone, Copy, Debug)]
 pub struct ForceLimiter {
@@ -222,9 +226,7 @@ impl Supervisor {
     fn engaged_fault(&mut self, h: &Health, now_ns: u64) -> Option<(FaultCode, &'static str)> {
         match h.device {
             DeviceCondition::Ready => {}
-            DeviceCondition::NotEnabled => {
-                return Some((FaultCode::None, "the operator released the enable"))
-            }
+            DeviceCondition::NotEnabled => return Some((FaultCode::None, RELEASED)),
             other => {
                 let why = other.why().unwrap_or("the master device is not ready");
                 return Some((FaultCode::Device, why));

@@ -25,6 +25,7 @@ done
 [ ${#percents[@]} -gt 0 ] || { echo "give at least one PERCENT (e.g. 5 10)" >&2; exit 2; }
 
 cargo build --release --workspace --all-targets --quiet
+steal_ticks() { awk '/^cpu /{print $9, $2+$3+$4+$5+$6+$7+$8+$9}' /proc/stat; }
 steal=target/release/teleop-steal
 
 timing_tests() {
@@ -50,7 +51,14 @@ for p in "${percents[@]}"; do
     else
         for i in $(seq 1 "$runs"); do
             echo "=== timing-dependent tests, run $i of $runs, under $p % stolen ($pattern)"
-            timing_tests || { status=$?; break; }
+            read -r s0 t0 < <(steal_ticks)
+            timing_tests || status=$?
+            read -r s1 t1 < <(steal_ticks)
+            # The hypervisor's own steal over the run, on top of the spinners' share: a run
+            # the host throttled (it does after minutes of load) is not a run "under $p %".
+            echo "=== run $i: the hypervisor stole $(awk -v s=$((s1 - s0)) -v t=$((t1 - t0)) \
+                'BEGIN{printf "%.1f", t ? 100*s/t : 0}') % on top (/proc/stat)"
+            [ $status = 0 ] || break
         done
     fi
     kill -INT $pid; wait $pid || true

@@ -200,6 +200,12 @@ fn release_once() {
         ),
         "{m}"
     );
+    let report = json(&out.join("report.json"));
+    assert_eq!(
+        (&report["enable_releases"], &report["master_faults"]),
+        (&serde_json::json!(1), &serde_json::json!(0)),
+        "report.json tells the release from a fault"
+    );
     let data = master_data(&out).unwrap();
     let released = data
         .events
@@ -261,6 +267,8 @@ fn fades_once() {
         (&serde_json::json!(1), &serde_json::json!(1)),
         "{m}"
     );
+    let report = json(&out.join("report.json"));
+    assert_eq!(report["master_device_faults"], 1, "{report}");
     let data = master_data(&out).unwrap();
     let ticks = &data.ticks;
     let fade = ticks

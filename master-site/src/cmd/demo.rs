@@ -166,6 +166,28 @@ pub fn main(args: &DemoArgs) -> Result<()> {
     }
 }
 
+/// A device TOML for a simulated device is a mistake: said naming the demo's flag.
+fn check_device_configs(args: &DemoArgs) -> Result<()> {
+    for (flag, config, device) in [
+        (
+            "--slave-device-config",
+            &args.slave_device_config,
+            args.slave_device,
+        ),
+        (
+            "--master-device-config",
+            &args.master_device_config,
+            args.master_device,
+        ),
+    ] {
+        if config.is_some() && device == teleop_site::device_udp::DeviceChoice::Sim {
+            let why = "maps a device on the UDP link: give its --…-device udp:IP:PORT too";
+            return Err(SiteError::config(flag, why).into());
+        }
+    }
+    Ok(())
+}
+
 /// The checked flags as the run of both sites; errors name the flag.
 fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
     for (flag, v) in [
@@ -184,6 +206,7 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
             return Err(SiteError::config(flag, why).into());
         }
     }
+    check_device_configs(args)?;
     let playout_ms = playout(args)?;
     // The buffer releases at the least delay (D − J) plus its margin: design for that.
     let design_delay_ms = match playout_ms {
@@ -295,5 +318,12 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("--preset"), "{e}");
+        let e = pair_config(
+            &Cli::try_parse_from(["demo", "--master-device-config", "d.toml"])
+                .unwrap()
+                .demo,
+        )
+        .unwrap_err();
+        assert!(e.to_string().starts_with("--master-device-config"), "{e}");
     }
 }

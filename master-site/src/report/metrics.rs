@@ -8,6 +8,7 @@ use teleop_protocol::{EventKind, FaultCode, MasterMode, SlaveMode};
 use teleop_synth::sim::Trace;
 
 use super::extract::{MasterData, SlaveData};
+use crate::safety::RELEASED;
 use crate::stats::exact_quantiles;
 
 /// Contact threshold for the force-scale fit, N: below it the slave is taken as in free space
@@ -103,8 +104,14 @@ pub struct Report {
     /// Time spent engaged, s.
     pub engaged_s: f64,
     /// Times the master left Engaged for a fault (stale state, peer lost, slave safe,
-    /// divergence).
+    /// divergence, its own device).
     pub master_faults: u64,
+    /// Of those, its device's (`FaultCode::Device`: a master device on the UDP link silent,
+    /// faulted or outside its workspace).
+    pub master_device_faults: u64,
+    /// Times the operator released the master device's enable while engaged (fades, not
+    /// faults).
+    pub enable_releases: u64,
     /// Times the master's divergence detector caught the closed loop diverging (its
     /// transitions into Fading with fault `Divergence`); each stopped the run.
     pub divergence_trips: u64,
@@ -282,21 +289,36 @@ fn slave_side(s: &SlaveData) -> SlaveSide {
     }
 }
 
-/// The master's faults (its transitions out of Engaged, other than stopping) and, of them,
-/// the divergence trips.
-fn fault_counts(m: &MasterData) -> (u64, u64) {
-    let faults = m.events.iter().filter(|e| {
+/// The master's transitions out of Engaged other than stopping, counted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct FaultCounts {
+    faults: u64,
+    divergence: u64,
+    device: u64,
+    releases: u64,
+}
+
+/// The master's faults (its transitions out of Engaged, other than stopping and the operator
+/// releasing the enable) and, of them, the divergence trips and device faults; and the
+/// releases.
+fn fault_counts(m: &MasterData) -> FaultCounts {
+    let leaving = m.events.iter().filter(|e| {
         let r = e.msg.reason.as_str();
         e.msg.kind == EventKind::Transition
             && r.starts_with("Engaged -> Fading")
             && !r.ends_with("stopping")
     });
-    let (mut all, mut diverged) = (0, 0);
-    for e in faults {
-        all += 1;
-        diverged += u64::from(e.msg.fault == FaultCode::Divergence);
+    let mut c = FaultCounts::default();
+    for e in leaving {
+        if e.msg.fault == FaultCode::None && e.msg.reason.as_str().ends_with(RELEASED) {
+            c.releases += 1;
+            continue;
+        }
+        c.faults += 1;
+        c.divergence += u64::from(e.msg.fault == FaultCode::Divergence);
+        c.device += u64::from(e.msg.fault == FaultCode::Device);
     }
-    (all, diverged)
+    c
 }
 
 /// The report of a run from its master recording and, optionally, the slave's.
@@ -342,7 +364,7 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
     if let Some(t) = s.and_then(|s| s.truncated.clone()) {
         truncated.insert("slave".into(), t);
     }
-    let (master_faults, divergence_trips) = fault_counts(m);
+    let counts = fault_counts(m);
     Ok(Report {
         rtt_ms: Spread::of(&rtt_ms),
         transport_rtt_ms,
@@ -371,8 +393,10 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
             .unwrap_or_default(),
         duration_s: span,
         engaged_s,
-        master_faults,
-        divergence_trips,
+        master_faults: counts.faults,
+        master_device_faults: counts.device,
+        enable_releases: counts.releases,
+        divergence_trips: counts.divergence,
         slave,
         truncated,
     })
