@@ -16,6 +16,9 @@
 //! period), reported beside it. The link's **CPU** is the receive thread's plus the loop
 //! thread's excess over the simulated case.
 //!
+//! A fourth case per round runs the link with the sites' `--cpu-latency-us 0` held (idle CPUs
+//! poll instead of halting: a blocked receive thread wakes without a halted vCPU's wake-up).
+//!
 //! `cargo bench -p teleop-site --bench device_link [-- SECONDS]` (default 5 s per case, three
 //! rounds). Run as root (or with CAP_SYS_NICE) for the sites' SCHED_FIFO 10 loop; it says which
 //! it got.
@@ -229,14 +232,30 @@ fn print_case(what: &str, c: &Case) {
     );
 }
 
+/// Steal and total ticks of every vCPU (`/proc/stat`): the host's share, printed beside.
+fn steal_ticks() -> (u64, u64) {
+    let stat = std::fs::read_to_string("/proc/stat").unwrap_or_default();
+    let v: Vec<u64> = stat
+        .lines()
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .skip(1)
+        .take(8)
+        .filter_map(|x| x.parse().ok())
+        .collect();
+    (v.get(7).copied().unwrap_or(0), v.iter().sum())
+}
+
 fn main() {
     clock::init();
+    let (steal0, total0) = steal_ticks();
     let seconds = std::env::args()
         .skip(1)
         .find_map(|a| a.parse::<f64>().ok())
         .unwrap_or(5.0);
     let bin = device_binary();
-    let (mut sims, mut udps) = (Vec::new(), Vec::new());
+    let (mut sims, mut udps, mut polled) = (Vec::new(), Vec::new(), Vec::new());
     let mut realtime = true;
     for round in 1..=3 {
         println!("round {round}");
@@ -244,9 +263,15 @@ fn main() {
         print_case("sim", &s);
         let (u, rt_u) = udp_case(&bin, seconds);
         print_case("udp", &u);
+        let (state, held) = teleop_site::cpu_latency::request("bench", Some(0));
+        let (p, _) = udp_case(&bin, seconds);
+        drop(held);
+        print_case("udp0", &p);
+        println!("      (udp0: --cpu-latency-us 0: {state:?})");
         realtime &= rt_s && rt_u;
         sims.push(s);
         udps.push(u);
+        polled.push(p);
     }
     let m = |v: &[Case], f: fn(&Case) -> f64| median(v.iter().map(f).collect());
     let added_p50 =
@@ -268,5 +293,18 @@ fn main() {
         m(&udps, |c| c.loop_cpu_pct),
         m(&sims, |c| c.loop_cpu_pct),
         m(&udps, |c| c.wait_p50_us),
+    );
+    let (steal1, total1) = steal_ticks();
+    println!(
+        "the host stole {:.1} % of the CPU over the bench (/proc/stat)",
+        100.0 * (steal1 - steal0) as f64 / (total1 - total0).max(1) as f64
+    );
+    println!(
+        "with --cpu-latency-us 0: added latency p50 {:.1} µs (transit {:.1} + work {:.1} − {:.1})",
+        m(&polled, |c| c.transit_p50_us) + m(&polled, |c| c.work_p50_us)
+            - m(&sims, |c| c.work_p50_us),
+        m(&polled, |c| c.transit_p50_us),
+        m(&polled, |c| c.work_p50_us),
+        m(&sims, |c| c.work_p50_us),
     );
 }
