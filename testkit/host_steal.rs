@@ -188,10 +188,13 @@ fn retry_on<T>(what: &str, host: &Host<'_>, mut body: impl FnMut(usize) -> T) ->
 /// [`retry_if_host_stole`]'s repeats across every test binary of one CI run.
 pub const RETRY_LOG_VAR: &str = "TELEOP_HOST_RETRY_LOG";
 
-/// Time all repeats of one CI run may take together: the CI takes ~21 minutes on a quiet host
-/// and must finish within 90, so a host that spoils every test still ends the run in time
-/// (each test alone is capped by [`STALL_ATTEMPTS`]).
-pub const RETRY_BUDGET: Duration = Duration::from_secs(20 * 60);
+/// Time all repeats of one CI run may take together. The CI must finish within 90 minutes
+/// and takes 8–10 on a quiet host (a fresh clone's build adds 5–10): 30 minutes of repeats
+/// still ends a run that a host spoils throughout in about an hour. Measured: the in-place CI
+/// of 2026-12-21 03:00 UTC, the host stealing 16 % over the tests (45 % in its spells), spent
+/// 975 s of the then 20-minute budget on 20 repeats and passed; a few more spoiled runs would
+/// have failed it. Each test alone is capped by [`STALL_ATTEMPTS`].
+pub const RETRY_BUDGET: Duration = Duration::from_secs(30 * 60);
 
 /// The repeats' shared account: one line of milliseconds per repeat in the file named by
 /// [`RETRY_LOG_VAR`] (appended whole, so parallel tests and binaries add up); no file, no
@@ -329,8 +332,12 @@ mod steal_tests {
         assert!(budget.spend(Duration::from_secs(600)));
         assert!(budget.spend(Duration::from_secs(500)));
         assert_eq!(budget.spent_ms(), 1_100_000);
-        assert!(!budget.spend(Duration::from_secs(101)), "past 20 minutes");
-        assert!(budget.spend(Duration::from_secs(100)));
+        let left = RETRY_BUDGET - Duration::from_secs(1100);
+        assert!(
+            !budget.spend(left + Duration::from_secs(1)),
+            "past the budget"
+        );
+        assert!(budget.spend(left));
         assert!(RetryBudget { log: None }.spend(Duration::from_secs(10_000)));
         let _ = std::fs::remove_file(&log);
     }

@@ -128,7 +128,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "S")]
     pub duration_s: Option<f64>,
 
-    /// Give up if the slave has not engaged within this long, s.
+    /// Give up if the slave has not become engageable within this long, s (waiting for the
+    /// operator to press a device's enable, `--device udp`, never gives up).
     #[arg(long, value_name = "S", default_value_t = 15.0)]
     pub engage_wait_s: f64,
 
