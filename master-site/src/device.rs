@@ -54,6 +54,13 @@ pub trait MasterDevice: Send {
     fn condition(&self) -> DeviceCondition {
         DeviceCondition::Ready
     }
+    /// Axis `axis`'s force `f_n` as the device will be sent it (a device TOML's
+    /// `force_limit_n`; a device on the link counts the commands it cut); the simulated device
+    /// takes any force.
+    fn limit_n(&mut self, axis: usize, f_n: f64) -> f64 {
+        let _ = axis;
+        f_n
+    }
     /// The device link's counts, for a device on it.
     fn link_counts(&self) -> Option<DeviceLinkCounts> {
         None

@@ -411,7 +411,9 @@ impl<'a> MasterLoop<'a> {
             let (f_ma, h_ma) = ax.lim_ma.apply_after(f_ma_want, periods);
             let (f_sa, h_sa) = ax.lim_sa.apply_after(f_sa_want, periods);
             count_hits(&mut self.summary.limit_hits, h_ma, h_sa);
-            ax.f_ma = f_ma;
+            // The device's own limit (a device TOML's force_limit_n), so that what is recorded
+            // and published is what the device is sent.
+            ax.f_ma = self.device.limit_n(i, f_ma);
             ax.f_sa = f_sa;
             if run {
                 let saturated = h_ma.force || h_sa.force;

@@ -313,3 +313,47 @@ fn fades_once() {
         "{after:?}"
     );
 }
+
+/// The device TOML at the master: its `force_limit_n` bounds every f_ma the device is sent, the
+/// recording holds what was sent, and the cut commands are counted (the limit, 10 mN, is far
+/// below the feedback of the hand's 2 N push into the wall: it is reached).
+#[test]
+fn a_master_device_toml_limits_the_force_the_device_is_sent() {
+    retry_if_host_stole("a_master_device_toml_limits_the_force", |_| {
+        limits_once();
+    });
+}
+
+fn limits_once() {
+    let _one = serial();
+    let port = free_udp_port();
+    let mut device = spawn_device(port, &[]);
+    let out = test_dir("master-device-toml");
+    let toml = out.join("master-device.toml");
+    std::fs::write(&toml, "[[axis]]\nindex = 0\nforce_limit_n = 0.01\n").unwrap();
+    let o = demo(
+        &out,
+        "3",
+        &[
+            "--master-device",
+            &udp_flag(port),
+            "--master-device-config",
+            toml.to_str().unwrap(),
+        ],
+    );
+    let _ = interrupt(&mut device, Duration::from_secs(5), "emulated_device.py");
+    assert_succeeded(&o);
+    let data = master_data(&out).unwrap();
+    let peak = max_abs(data.ticks.iter().map(|t| t.msg.f_ma.as_slice()[0]));
+    println!("|f_ma| peaked at {peak:.4} N under a 0.01 N device limit");
+    assert!(peak <= 0.01, "f_ma reached {peak} N");
+    assert!(
+        peak > 0.008,
+        "the limit was never reached ({peak} N): the test shows nothing"
+    );
+    let link = &master_summary(&out)["device_link"];
+    assert!(
+        link["commands_force_limited"].as_u64().unwrap() > 0,
+        "{link}"
+    );
+}
