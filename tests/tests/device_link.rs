@@ -23,6 +23,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use common::devices::{assert_succeeded, demo, tracking_m};
 use common::*;
 use teleop_protocol::{FaultCode, SlaveMode};
 
@@ -61,29 +62,6 @@ fn spawn_device(port: u16, secs: f64) -> Child {
         .stdout(Stdio::piped())
         .spawn()
         .expect("the device process starts")
-}
-
-/// `master-site demo` into `out`; its exit status is the caller's to judge.
-fn demo(out: &Path, secs: &str, extra: &[&str]) -> std::process::Output {
-    Command::new(master_bin())
-        .args(["demo", "--quiet", "--duration-s", secs, "--out"])
-        .arg(out)
-        .args(extra)
-        .output()
-        .unwrap()
-}
-
-fn assert_succeeded(o: &std::process::Output) {
-    assert!(
-        o.status.success(),
-        "demo failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
-fn tracking_m(out: &Path) -> f64 {
-    let r = json(&out.join("report.json"));
-    r["position_tracking_rms_m"].as_f64().unwrap()
 }
 
 #[test]

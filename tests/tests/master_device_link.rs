@@ -22,6 +22,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
+use common::devices::{assert_succeeded, tracking_m};
 use common::*;
 use teleop_protocol::{CommandMode, EventKind, FaultCode, MasterMode, SlaveMode};
 
@@ -75,25 +76,12 @@ fn spawn_device(port: u16, extra: &[&str]) -> Child {
         .expect("python3 runs deploy/devices/emulated_device.py")
 }
 
-/// `master-site demo` into `out`; its exit status is the caller's to judge.
+/// The demo on `HAND`'s scenario (written into `out`).
 fn demo(out: &Path, secs: &str, extra: &[&str]) -> std::process::Output {
     let scenario = scenario(out);
-    Command::new(master_bin())
-        .args(["demo", "--quiet", "--duration-s", secs, "--out"])
-        .arg(out)
-        .arg("--scenario")
-        .arg(&scenario)
-        .args(extra)
-        .output()
-        .unwrap()
-}
-
-fn assert_succeeded(o: &std::process::Output) {
-    assert!(
-        o.status.success(),
-        "demo failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let mut args = vec!["--scenario", scenario.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    common::devices::demo(out, secs, &args)
 }
 
 fn master_summary(out: &Path) -> serde_json::Value {
@@ -135,8 +123,7 @@ fn closes_the_loop_once() {
     assert_succeeded(&o);
     let sim = test_dir("master-device-sim");
     assert_succeeded(&demo(&sim, "3", &[]));
-    let tracking = |out: &Path| json(&out.join("report.json"))["position_tracking_rms_m"].as_f64();
-    let (t_udp, t_sim) = (tracking(&udp).unwrap(), tracking(&sim).unwrap());
+    let (t_udp, t_sim) = (tracking_m(&udp), tracking_m(&sim));
     let motion = max_abs(
         master_data(&sim)
             .unwrap()

@@ -16,6 +16,7 @@
     clippy::panic
 )]
 
+pub mod devices;
 pub mod pair;
 pub mod sim;
 
