@@ -22,11 +22,15 @@ fi
 test=loss_and_jitter_at_20_ms_stay_stable_and_track_within_twice_the_clean_run
 cargo test --workspace --release --test loss_jitter --no-run --quiet || exit 1
 log=$(mktemp)
+runs_dir=$(mktemp -d /tmp/loss-jitter-ab.XXXX)
+echo "each run's output in $runs_dir"
 for i in $(seq 1 "$n"); do
   for p in 11 off; do
     out=$(TELEOP_LOSS_JITTER_PLAYOUT_MS=$p cargo test --workspace --release --quiet \
       --test loss_jitter -- --include-ignored --exact "$test" --nocapture 2>&1)
     rc=$?
+    # Each run's whole output, so that a failed run's assertion is on record.
+    printf '%s\n' "$out" > "$runs_dir/run-$i-playout-$p.log"
     line=$(grep -E "tracking rms from" <<<"$out" | tail -1)
     # tracking ratio, chatter clean, chatter lossy (N)
     nums=$(sed -E 's/.*\(ratio ([0-9.]+)\); f_ma change per tick rms clean ([^ ]+) N, lossy ([^ ]+) N.*/\1 \2 \3/' <<<"$line")
