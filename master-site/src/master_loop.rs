@@ -4,8 +4,8 @@
 //! 1. sample the master device (position, velocity, hand force) — after deadlines the host
 //!    made the loop skip, the device first `elapse`s them with its force held;
 //! 2. take the newest slave state from its slot; a new echo closes a round trip ([`RttRing`]);
-//! 3. let the [`Supervisor`] decide the mode (stale state, peer gone → fade; re-arm → reset
-//!    and engage);
+//! 3. let the [`Supervisor`] decide the mode (stale state, peer gone, the master device not
+//!    ready — its enable released, silent, faulted — → fade; re-arm → reset and engage);
 //! 4. step the controller of each axis (or fade the held feedback; after k skipped deadlines
 //!    it first catches up k steps on its held inputs, see `MasterLoop::catch_up`), limit both actuator forces
 //!    in magnitude and rate ([`ForceLimiter`]), and watch the engaged loop for divergence
@@ -31,6 +31,7 @@ use teleop_protocol::{
     Axes, CommandMode, EventKind, FaultCode, MasterMode, MasterState, SessionName, SlaveCommand,
     MAX_AXES,
 };
+use teleop_site::device_port::DeviceCondition;
 use teleop_site::events::EventSink;
 use teleop_site::playout::{Playout, PlayoutSummary};
 use teleop_site::{clock, Shutdown, Ticker};
@@ -40,8 +41,6 @@ use crate::device::{MasterDevice, MasterSample};
 use crate::divergence::{Divergence, DivergenceConfig, DivergenceDetector};
 use crate::io::MasterIo;
 use crate::rtt::RttRing;
-use teleop_site::device_port::DeviceCondition;
-
 use crate::safety::{ForceLimiter, Health, LimitHits, SafetyConfig, Supervisor, Transition};
 use crate::stats::{Histogram, Quantiles};
 use crate::status::Status;
