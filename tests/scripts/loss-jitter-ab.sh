@@ -7,6 +7,8 @@
 # --burst-ms 1..4") SIGSTOPs this checkout's master-site, slave-site and linkem processes each on
 # its own random schedule for the whole A/B (issue 18: the scenario on an irregular host); the
 # runs then repeat as the host-stall rule says (five attempts each) and take ~2 min.
+# Known (2026-12-21): with --pause every run so far failed at the test's stop of linkem
+# ("linkem did not exit within 5s"), so the paused A/B has no measurement yet (issue 18).
 set -uo pipefail
 cd "$(dirname "$0")/../.."
 pause=""
