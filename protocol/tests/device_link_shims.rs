@@ -13,6 +13,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+#[path = "../../testkit/c_device.rs"]
+mod c_device;
+
 use teleop_protocol::device_link::*;
 
 const STIFFNESS: f64 = 180.0;
@@ -23,19 +26,7 @@ fn devices_dir() -> PathBuf {
 }
 
 fn build_c_shim() -> PathBuf {
-    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("example_device");
-    let status = Command::new("cc")
-        .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-o"])
-        .arg(&out)
-        .arg(devices_dir().join("example_device.c"))
-        .arg("-lm")
-        .status()
-        .expect("cc runs (gcc is on every CI machine)");
-    assert!(
-        status.success(),
-        "cc -Wall -Wextra -Werror example_device.c failed"
-    );
-    out
+    c_device::example_device(Path::new(env!("CARGO_TARGET_TMPDIR")))
 }
 
 fn spawn(program: &Path, python: bool, site: SocketAddr) -> Child {

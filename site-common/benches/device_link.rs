@@ -36,6 +36,9 @@ use teleop_site::device_port::DevicePort;
 use teleop_site::histogram::Histogram;
 use teleop_site::Ticker;
 
+#[path = "../../testkit/c_device.rs"]
+mod c_device;
+
 /// The sites' loop priority.
 const PRIORITY: u8 = 10;
 
@@ -54,17 +57,7 @@ struct Case {
 }
 
 fn device_binary() -> PathBuf {
-    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("example_device");
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/devices/example_device.c");
-    let ok = Command::new("cc")
-        .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-o"])
-        .arg(&out)
-        .arg(src)
-        .arg("-lm")
-        .status()
-        .expect("cc runs");
-    assert!(ok.success(), "cc example_device.c failed");
-    out
+    c_device::example_device(Path::new(env!("CARGO_TARGET_TMPDIR")))
 }
 
 fn free_udp_port() -> u16 {

@@ -38,20 +38,7 @@ const WALL: [&str; 6] = [
 ];
 
 fn c_device() -> PathBuf {
-    let out = Path::new(env!("CARGO_TARGET_TMPDIR")).join("example_device");
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/devices/example_device.c");
-    let ok = Command::new("cc")
-        .args(["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-o"])
-        .arg(&out)
-        .arg(src)
-        .arg("-lm")
-        .status()
-        .expect("cc runs");
-    assert!(
-        ok.success(),
-        "cc -Wall -Wextra -Werror example_device.c failed"
-    );
-    out
+    common::c_device::example_device(Path::new(env!("CARGO_TARGET_TMPDIR")))
 }
 
 fn spawn_device(port: u16, secs: f64) -> Child {

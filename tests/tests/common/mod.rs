@@ -33,6 +33,8 @@ pub use procs::{
 };
 pub use sites::{scenario_file, tick_pattern, x_s_as_seen};
 
+#[path = "../../../testkit/c_device.rs"]
+pub mod c_device;
 #[path = "../../../testkit/procs.rs"]
 mod procs;
 #[path = "../../../testkit/sites.rs"]
