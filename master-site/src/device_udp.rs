@@ -33,10 +33,6 @@ pub struct UdpMaster {
     condition: DeviceCondition,
     started_ns: Option<u64>,
     now_ns: u64,
-    /// `limit_n` cut a force for the coming command; commands so cut, counted at `apply`
-    /// (the loop limits before it records, so the port's own clamp never cuts).
-    cut_this_tick: bool,
-    force_limited: u64,
 }
 
 impl UdpMaster {
@@ -48,8 +44,6 @@ impl UdpMaster {
             condition: DeviceCondition::NoReading,
             started_ns: None,
             now_ns: 0,
-            cut_this_tick: false,
-            force_limited: 0,
         })
     }
 }
@@ -88,7 +82,6 @@ impl MasterDevice for UdpMaster {
             DeviceMode::HoldZero
         };
         self.port.command(mode, f_ma, clock::now_ns());
-        self.force_limited += u64::from(std::mem::take(&mut self.cut_this_tick));
         Ok(())
     }
 
@@ -102,9 +95,7 @@ impl MasterDevice for UdpMaster {
     }
 
     fn limit_n(&mut self, axis: usize, f_n: f64) -> f64 {
-        let limited = self.port.map().limit_n(axis, f_n);
-        self.cut_this_tick |= limited != f_n && f_n.is_finite();
-        limited
+        self.port.limit_n(axis, f_n)
     }
 
     fn condition(&self) -> DeviceCondition {
@@ -112,10 +103,6 @@ impl MasterDevice for UdpMaster {
     }
 
     fn link_counts(&self) -> Option<DeviceLinkCounts> {
-        let counts = self.port.counts();
-        Some(DeviceLinkCounts {
-            commands_force_limited: counts.commands_force_limited + self.force_limited,
-            ..counts
-        })
+        Some(self.port.counts())
     }
 }

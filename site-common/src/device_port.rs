@@ -54,6 +54,8 @@ pub struct DevicePort {
     map: DeviceMap,
     timeout_ns: u64,
     used: Option<Newest>,
+    /// [`DevicePort::limit_n`] cut a force of the coming command.
+    cut: bool,
     force_limited: u64,
     outside_workspace: u64,
 }
@@ -68,6 +70,7 @@ impl DevicePort {
             map,
             timeout_ns,
             used: None,
+            cut: false,
             force_limited: 0,
             outside_workspace: 0,
         })
@@ -122,15 +125,27 @@ impl DevicePort {
         &self.map
     }
 
+    /// Teleop axis `axis`'s force `f_n` as the coming command will carry it (the TOML's
+    /// `force_limit_n`; 0 when not finite): for a site that records what it sends before it
+    /// sends it. A cut here counts for the coming command as one the clamp in
+    /// [`DevicePort::command`] makes.
+    pub fn limit_n(&mut self, axis: usize, f_n: f64) -> f64 {
+        let limited = self.map.limit_n(axis, f_n);
+        self.cut |= limited != f_n && f_n.is_finite();
+        limited
+    }
+
     /// Sends the tick's teleop forces (one per axis) in `mode`, mapped and clamped, to the
-    /// source of the reading the tick sampled, naming its seq. Before any reading there is
+    /// source of the reading the tick sampled, naming its seq; a command whose force was cut
+    /// (here or by [`DevicePort::limit_n`] before) is counted. Before any reading there is
     /// nowhere to send: nothing is sent (the device holds zero force on its own timeout).
     pub fn command(&mut self, mode: DeviceMode, f_n: &[f64], now_ns: u64) {
+        let cut = std::mem::take(&mut self.cut);
         let Some(used) = self.used else {
             return;
         };
         let (forces, clamped) = self.map.device_forces(f_n);
-        self.force_limited += u64::from(clamped);
+        self.force_limited += u64::from(clamped || cut);
         self.link.send(&used, mode, &forces, now_ns);
     }
 
@@ -210,12 +225,16 @@ mod tests {
             DeviceCondition::Fault,
             "a fault is judged before the workspace"
         );
+        // Limited before the command (a site that records what it sends): counted all the same.
+        assert_eq!(port.limit_n(0, -7.0), -2.0);
+        port.command(DeviceMode::Apply, &[-2.0], 2);
+        port.command(DeviceMode::Apply, &[-2.0], 3);
         let later = crate::clock::now_ns() + 60_000_000;
         assert_eq!(port.sample(later), DeviceCondition::Stale);
         let counts = port.counts();
         assert_eq!(
             (counts.commands_force_limited, counts.outside_workspace),
-            (1, 1)
+            (2, 1)
         );
         assert!(DeviceCondition::Stale
             .why()

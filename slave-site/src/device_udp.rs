@@ -19,7 +19,7 @@ use teleop_protocol::device_link::DeviceMode;
 use teleop_protocol::Axes;
 use teleop_site::clock;
 use teleop_site::device_map::DeviceMap;
-use teleop_site::device_port::{DeviceCondition, DevicePort};
+use teleop_site::device_port::DevicePort;
 use teleop_site::device_udp::DeviceLinkCounts;
 
 use crate::device::{DeviceError, SlaveDevice, SlaveReading};
@@ -51,9 +51,7 @@ impl SlaveDevice for UdpSlave {
     }
 
     fn sample(&mut self, _t_s: f64) -> Result<SlaveReading, DeviceError> {
-        let condition = self.port.sample(clock::now_ns());
-        if let Some(message) = condition.why() {
-            debug_assert!(condition != DeviceCondition::Ready);
+        if let Some(message) = self.port.sample(clock::now_ns()).why() {
             return Err(DeviceError { message });
         }
         let (mut x_s, mut v_s, mut f_e) = (self.zeros, self.zeros, self.zeros);
@@ -73,12 +71,13 @@ impl SlaveDevice for UdpSlave {
     fn actuate(&mut self, f_sa: &Axes) -> Result<Axes, DeviceError> {
         // Not sent (no device yet, or a full socket buffer): the device's own watchdog holds
         // zero force, and the next tick sends again; a lasting silence shows in `sample`.
-        self.port
-            .command(DeviceMode::Apply, f_sa.as_slice(), clock::now_ns());
+        // The force as sent (the TOML's limit) is what the site records.
         let mut sent = *f_sa;
         for (i, f) in sent.as_mut_slice().iter_mut().enumerate() {
-            *f = self.port.map().limit_n(i, *f);
+            *f = self.port.limit_n(i, *f);
         }
+        self.port
+            .command(DeviceMode::Apply, sent.as_slice(), clock::now_ns());
         Ok(sent)
     }
 
