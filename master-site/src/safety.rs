@@ -36,6 +36,11 @@ use teleop_site::device_port::DeviceCondition;
 /// report tells releases from faults by it).
 pub const RELEASED: &str = "the operator released the enable";
 
+/// The reason of the transition when the engaged slave falls to its safe mode; its fault code
+/// is the slave's (`Device` when the slave's device failed), so the report tells the master's
+/// own device faults from the slave's by it.
+pub const SLAVE_SAFE: &str = "slave fell to safe mode";
+
 /// Clamp to ±`limit_n` and to a slew of `rate_n_per_s` per second; remembers its last output.
 #[derive(Clone, Copy, Debug)]
 pub struct ForceLimiter {
@@ -249,7 +254,7 @@ impl Supervisor {
                 } else {
                     h.slave_fault
                 };
-                return Some((fault, "slave fell to safe mode"));
+                return Some((fault, SLAVE_SAFE));
             }
             _ => {}
         }

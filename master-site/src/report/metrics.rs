@@ -8,7 +8,7 @@ use teleop_protocol::{EventKind, FaultCode, MasterMode, SlaveMode};
 use teleop_synth::sim::Trace;
 
 use super::extract::{MasterData, SlaveData};
-use crate::safety::RELEASED;
+use crate::safety::{RELEASED, SLAVE_SAFE};
 use crate::stats::exact_quantiles;
 
 /// Contact threshold for the force-scale fit, N: below it the slave is taken as in free space
@@ -316,7 +316,9 @@ fn fault_counts(m: &MasterData) -> FaultCounts {
         }
         c.faults += 1;
         c.divergence += u64::from(e.msg.fault == FaultCode::Divergence);
-        c.device += u64::from(e.msg.fault == FaultCode::Device);
+        // `Device` from the slave's safe mode is the slave's device, not the master's.
+        let slaves = e.msg.reason.as_str().ends_with(SLAVE_SAFE);
+        c.device += u64::from(e.msg.fault == FaultCode::Device && !slaves);
     }
     c
 }
@@ -404,8 +406,62 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
 
 #[cfg(test)]
 mod tests {
-    use super::{reason_field, rejection_name};
-    use teleop_protocol::EventKind;
+    #![allow(clippy::unwrap_used)]
+    use super::{fault_counts, reason_field, rejection_name, FaultCounts};
+    use crate::report::extract::{Logged, MasterData};
+    use teleop_protocol::{Event, EventKind, FaultCode, Reason, SessionName, SiteName};
+
+    fn transition(fault: FaultCode, reason: &str) -> Logged<Event> {
+        Logged {
+            log_ns: 0,
+            msg: Event {
+                session: SessionName::new("s").unwrap(),
+                site: SiteName::new("master").unwrap(),
+                time_ns: 0,
+                kind: EventKind::Transition,
+                fault,
+                reason: Reason::truncated(reason),
+            },
+        }
+    }
+
+    /// A release is not a fault; `Device` is the master's own device only when the reason is
+    /// not the slave's safe mode (whose code is the slave's).
+    #[test]
+    fn releases_and_the_masters_device_faults_are_told_apart() {
+        let events = vec![
+            transition(
+                FaultCode::None,
+                "Engaged -> Fading: the operator released the enable",
+            ),
+            transition(
+                FaultCode::Device,
+                "Engaged -> Fading: no reading from the device within --device-timeout-ms",
+            ),
+            transition(
+                FaultCode::Device,
+                "Engaged -> Fading: slave fell to safe mode",
+            ),
+            transition(
+                FaultCode::Divergence,
+                "Engaged -> Fading: the closed loop diverged",
+            ),
+            transition(FaultCode::None, "Engaged -> Fading: stopping"),
+        ];
+        let m = MasterData {
+            events,
+            ..MasterData::default()
+        };
+        assert_eq!(
+            fault_counts(&m),
+            FaultCounts {
+                faults: 3,
+                divergence: 1,
+                device: 1,
+                releases: 1
+            }
+        );
+    }
 
     #[test]
     fn rejection_names_parse() {
