@@ -303,18 +303,14 @@ impl<'a> MasterLoop<'a> {
         }
         self.device_condition = c;
         self.device_event_ns = now_ns;
-        let why = c.why().unwrap_or("");
-        let (state, sep) = if c.why().is_some() {
-            ("not ready", ": ")
+        let (kind, fault) = (EventKind::Warning, FaultCode::None);
+        if let Some(why) = c.why() {
+            let text = format_args!("master device not ready: {why}");
+            self.events.emit(now_ns, kind, fault, text);
         } else {
-            ("ready", "")
-        };
-        self.events.emit(
-            now_ns,
-            EventKind::Warning,
-            FaultCode::None,
-            format_args!("master device {state}{sep}{why}"),
-        );
+            let text = format_args!("master device ready");
+            self.events.emit(now_ns, kind, fault, text);
+        }
     }
 
     /// The newest slave state and the health the supervisor needs.

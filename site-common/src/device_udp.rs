@@ -6,12 +6,13 @@
 //! axes, finiteness, rising sequence numbers, a quiet restart), stamps the valid ones with the
 //! site clock and stores the newest in a [`LatestSlot`]; rejections are counted per reason and
 //! logged at most once a second per reason. (The gate also keeps to one source address while
-//! the device streams: `other_source` counts a second sender's datagrams.) The loop never waits on any of this: each tick it
-//! loads the slot ([`UdpDeviceLink::newest`]) and sends one command ([`UdpDeviceLink::send`])
-//! to the source address of the reading it used — a `send_to` of 80 bytes on a UDP
-//! socket, which returns at once unless the kernel's send buffer is full (it drains at the
-//! link's rate, 80 kB/s at 1 kHz, against a buffer of ~200 kB), and a full buffer drops the
-//! command rather than waiting: the next tick's supersedes it.
+//! the device streams: `other_source` counts a second sender's datagrams.) The loop never
+//! waits on any of this: each tick it loads the slot ([`UdpDeviceLink::newest`]) and sends one
+//! command ([`UdpDeviceLink::send`]) to the source address of the reading it used — a
+//! `send_to` of 80 bytes on a UDP socket, which returns at once unless the kernel's send
+//! buffer is full (it drains at the link's rate, 80 kB/s at 1 kHz, against a buffer of
+//! ~200 kB), and a full buffer drops the command rather than waiting: the next tick's
+//! supersedes it.
 
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};

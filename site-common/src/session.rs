@@ -181,9 +181,8 @@ fn bind_check(endpoint: &str) -> Option<String> {
 /// (`CloseBuilder`'s default), and a `teleop-router` told to stop by SIGINT once took longer than
 /// that to exit (under `tests/scripts/under-steal.sh` 5 %; not reproduced in 50 stops outside the
 /// suite; eclipse-zenoh/zenoh#2675 reports the same symptom): a process that was asked to stop
-/// should not hang that long. Everything the
-/// run owes is done before the close (the recording finished, the summary made, tokens
-/// undeclared), and the sockets close with the process.
+/// should not hang that long. Everything the run owes is done before the close (the recording
+/// finished, the summary made, tokens undeclared), and the sockets close with the process.
 pub const CLOSE_LIMIT: std::time::Duration = std::time::Duration::from_secs(2);
 
 /// Closes `session` on a helper thread and waits at most [`CLOSE_LIMIT`]; past it, says so on
