@@ -126,8 +126,11 @@ fn check_caught(run: &PairRun) {
         .find(|x| x.msg.applied_cmd_seq >= first_disengage)
         .expect("the slave applied the Disengage");
     assert_eq!(idle.msg.mode, SlaveMode::Idle);
-    let ramp_end = idle.log_ns + ((RAMP_MS + 3.0) * 1e6) as u64;
-    for x in s.states.iter().filter(|x| x.log_ns >= ramp_end) {
+    // On the slave's own clock, which its ramp runs on: a loop the host held between a tick
+    // and its recording logs a state of a tick inside the ramp after the ramp's end (seen under
+    // teleop-steal at 10 %: 1.96 N "after" the ramp by log time).
+    let ramp_end = idle.msg.slave_time_ns + ((RAMP_MS + 3.0) * 1e6) as u64;
+    for x in s.states.iter().filter(|x| x.msg.slave_time_ns >= ramp_end) {
         assert_eq!(x.msg.mode, SlaveMode::Idle);
         assert_eq!(
             x.msg.f_sa_applied.as_slice()[0],
