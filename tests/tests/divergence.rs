@@ -104,7 +104,10 @@ fn check_caught(run: &PairRun) {
         .iter()
         .position(|t| t.msg.mode == MasterMode::Safe)
         .expect("the master reached Safe");
-    let fade_ms = (after[first_safe].log_ns - trip.log_ns) as f64 * 1e-6;
+    // On the master's clock (its fade runs on it), from the first tick logged at the trip:
+    // log times also hold the time the host held the loop before a record (issue 17).
+    let fade_ms =
+        (after[first_safe].msg.master_time_ns - after[0].msg.master_time_ns) as f64 * 1e-6;
     assert!(fade_ms <= FADE_MS + 5.0, "the fade took {fade_ms:.1} ms");
     for t in &after[first_safe..] {
         assert_eq!(t.msg.f_ma.as_slice()[0], 0.0, "f_ma in Safe after the trip");
