@@ -131,6 +131,17 @@ impl Histogram {
         self.max as f64
     }
 
+    /// The counted buckets: each one's value (its midpoint, clamped to the exact min and max)
+    /// and count, in increasing value.
+    pub fn buckets(&self) -> impl Iterator<Item = (f64, u64)> + '_ {
+        let (lo, hi) = (self.min as f64, self.max as f64);
+        self.counts
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| **c > 0)
+            .map(move |(idx, c)| (value_of(idx).clamp(lo, hi), *c))
+    }
+
     /// p50, p99, max, min and mean in ns (zeros when empty).
     pub fn quantiles(&self) -> Quantiles {
         if self.total == 0 {

@@ -38,7 +38,7 @@
 //! unused axis, and a sequence number of 0. A later version that needs any of these changes the
 //! magic. Each rejection is a [`Reject`] value (`Copy`, with a static [`Reject::reason`] for
 //! counters): decoding allocates nothing and builds no text, so a flood of garbage costs the
-//! receive thread only the check. The per-stream rules — one source address while the device
+//! receiving loop only the check. The per-stream rules — one source address while the device
 //! streams, the axis count the site expects, a sequence number above the last accepted — are
 //! [`ReadingGate`]'s.
 

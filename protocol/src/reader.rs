@@ -5,11 +5,16 @@
 //! chunk, then the iterator reports the truncation once and ends. [`McapReader::read_recovering`]
 //! collects that prefix without treating the truncation as a failure.
 //!
-//! The whole file is read into memory; recordings are compressed and a session's file is
-//! typically tens of megabytes.
+//! It streams: a file is read through a buffer, one record (at most a chunk, decompressed) in
+//! memory at a time, so an hour's recording costs what a minute's does. Iterate
+//! [`McapReader::messages`] for that; [`McapReader::read_recovering`] collects everything (a
+//! short run, a test).
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::fs::File;
+use std::io::{BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use std::collections::HashMap;
 
@@ -67,35 +72,64 @@ impl Recording {
 /// file is untrusted, and a recording's records are at most a few hundred kilobytes (a chunk).
 pub const MAX_RECORD_LEN: usize = 64 << 20;
 
-/// A recording in memory.
+/// A recording: a file (read anew, streaming, by each iteration) or bytes in memory.
 #[derive(Clone, Debug)]
 pub struct McapReader {
-    bytes: Vec<u8>,
+    source: Source,
 }
 
+#[derive(Clone, Debug)]
+enum Source {
+    File(PathBuf),
+    Bytes(Arc<Vec<u8>>),
+}
+
+/// Read buffer of a file: a few of the recorder's chunks.
+const FILE_BUFFER: usize = 1 << 20;
+
 impl McapReader {
-    /// Reads the file at `path`.
+    /// The file at `path` (opened here to say at once if it cannot be; read as it is iterated).
     pub fn open(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let bytes = std::fs::read(path).map_err(|source| ProtocolError::Io {
+        File::open(path).map_err(|source| ProtocolError::Io {
             context: format!("reading recording {}", path.display()),
             source,
         })?;
-        Ok(Self { bytes })
+        Ok(Self {
+            source: Source::File(path.to_path_buf()),
+        })
     }
 
     /// Wraps the bytes of a recording.
     pub fn from_bytes(bytes: Vec<u8>) -> Self {
-        Self { bytes }
+        Self {
+            source: Source::Bytes(Arc::new(bytes)),
+        }
     }
 
-    /// Iterates every message in file order. Undecodable messages give an `Err` and the
-    /// iteration goes on; an error of the MCAP structure (a truncated or damaged file) gives
-    /// one `Err` and ends it.
+    /// Iterates every message in file order, reading as it goes. Undecodable messages give an
+    /// `Err` and the iteration goes on; an error of the MCAP structure (a truncated or damaged
+    /// file) or of reading the file gives one `Err` and ends it.
     pub fn messages(&self) -> Messages<'_> {
         Messages {
-            scan: Scan::new(&self.bytes),
+            scan: self.scan(),
         }
+    }
+
+    /// Every record in file order, messages and metadata, as [`McapReader::messages`] reads.
+    pub fn items(&self) -> Items<'_> {
+        Items { scan: self.scan() }
+    }
+
+    fn scan(&self) -> Scan<'_> {
+        let input: Box<dyn Read + '_> = match &self.source {
+            Source::Bytes(b) => Box::new(b.as_slice()),
+            Source::File(path) => match File::open(path) {
+                Ok(f) => Box::new(BufReader::with_capacity(FILE_BUFFER, f)),
+                Err(e) => Box::new(FailingRead(Some(e))),
+            },
+        };
+        Scan::new(input)
     }
 
     /// The messages on one topic (e.g. [`Topic::key`](crate::Topic::key)), errors included as
@@ -117,27 +151,53 @@ impl McapReader {
     /// damage, and why reading stopped early, if it did.
     pub fn read_recovering(&self) -> Recording {
         let mut rec = Recording::default();
-        let mut scan = Scan::new(&self.bytes);
-        while let Some(item) = scan.next_item() {
+        for item in self.items() {
             match item {
-                Scanned::Message(Ok(m)) => rec.messages.push(m),
-                Scanned::Message(Err(e)) => rec.undecodable.push(e.to_string()),
-                Scanned::Metadata(name, map) => rec.metadata.push((name, map)),
-                Scanned::Fatal(e) => rec.truncated = Some(e.to_string()),
+                Item::Message(Ok(m)) => rec.messages.push(m),
+                Item::Message(Err(e)) => rec.undecodable.push(e.to_string()),
+                Item::Metadata(name, map) => rec.metadata.push((name, map)),
+                Item::Stopped(why) => rec.truncated = Some(why),
             }
         }
         rec
     }
 }
 
-/// What one step of the scan found.
+/// A reader that fails once with the error it holds (a file that could not be reopened).
+struct FailingRead(Option<std::io::Error>);
+
+impl Read for FailingRead {
+    fn read(&mut self, _: &mut [u8]) -> std::io::Result<usize> {
+        Err(self
+            .0
+            .take()
+            .unwrap_or_else(|| std::io::Error::other("the recording could not be reopened")))
+    }
+}
+
+/// What one step of a scan found ([`McapReader::items`]).
 // One exists at a time, returned by value: boxing the message would allocate per message.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug)]
+pub enum Item {
+    /// A message, or why it could not be decoded.
+    Message(Result<RecordedMessage>),
+    /// A metadata record: its name and entries.
+    Metadata(String, BTreeMap<String, String>),
+    /// Why reading stopped before the end of a complete file (truncated, damaged, unreadable);
+    /// the last item.
+    Stopped(String),
+}
+
+/// What one step of the scan found.
 #[allow(clippy::large_enum_variant)]
 enum Scanned {
     Message(Result<RecordedMessage>),
     Metadata(String, BTreeMap<String, String>),
     /// A structural error: the scan ends.
     Fatal(mcap::McapError),
+    /// The file could not be read: the scan ends.
+    Unreadable(std::io::Error),
 }
 
 /// A channel as needed to decode its messages.
@@ -151,7 +211,7 @@ struct ChannelInfo {
 /// crate's `MessageStream` sets no bound inside chunks, so a damaged length there could ask
 /// for exabytes), chunk CRCs checked before any record of the chunk is used.
 struct Scan<'a> {
-    rest: &'a [u8],
+    input: Box<dyn Read + 'a>,
     reader: LinearReader,
     schemas: HashMap<u16, String>,
     channels: HashMap<u16, ChannelInfo>,
@@ -159,12 +219,12 @@ struct Scan<'a> {
 }
 
 impl<'a> Scan<'a> {
-    fn new(bytes: &'a [u8]) -> Self {
+    fn new(input: Box<dyn Read + 'a>) -> Self {
         let options = LinearReaderOptions::default()
             .with_record_length_limit(MAX_RECORD_LEN)
             .with_prevalidate_chunk_crcs(true);
         Self {
-            rest: bytes,
+            input,
             reader: LinearReader::new_with_options(options),
             schemas: HashMap::new(),
             channels: HashMap::new(),
@@ -179,7 +239,7 @@ impl<'a> Scan<'a> {
                 Ok(r) => r,
                 Err(e) => {
                     self.done = true;
-                    return Some(Scanned::Fatal(e));
+                    return Some(e);
                 }
             };
             match record {
@@ -207,20 +267,30 @@ impl<'a> Scan<'a> {
         None
     }
 
-    /// The next raw record, feeding the sans-I/O reader from the buffer.
-    fn next_record(&mut self) -> Option<std::result::Result<Record<'static>, mcap::McapError>> {
+    /// The next raw record, feeding the sans-I/O reader from the input (a read of 0 bytes
+    /// is the end of the file, which the reader judges: complete, or truncated).
+    fn next_record(&mut self) -> Option<std::result::Result<Record<'static>, Scanned>> {
         loop {
             match self.reader.next_event()? {
                 Ok(LinearReadEvent::ReadRequest(need)) => {
-                    let n = need.min(self.rest.len());
-                    self.reader.insert(n).copy_from_slice(&self.rest[..n]);
+                    let buf = self.reader.insert(need);
+                    let n = loop {
+                        match self.input.read(buf) {
+                            Ok(n) => break n,
+                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                            Err(e) => return Some(Err(Scanned::Unreadable(e))),
+                        }
+                    };
                     self.reader.notify_read(n);
-                    self.rest = &self.rest[n..];
                 }
                 Ok(LinearReadEvent::Record { data, opcode }) => {
-                    return Some(mcap::parse_record(opcode, data).map(Record::into_owned));
+                    return Some(
+                        mcap::parse_record(opcode, data)
+                            .map(Record::into_owned)
+                            .map_err(Scanned::Fatal),
+                    );
                 }
-                Err(e) => return Some(Err(e)),
+                Err(e) => return Some(Err(Scanned::Fatal(e))),
             }
         }
     }
@@ -281,7 +351,39 @@ impl Iterator for Messages<'_> {
                 Scanned::Message(m) => return Some(m),
                 Scanned::Metadata(..) => {}
                 Scanned::Fatal(e) => return Some(Err(ProtocolError::Mcap(e))),
+                Scanned::Unreadable(source) => {
+                    return Some(Err(ProtocolError::Io {
+                        context: "reading the recording".into(),
+                        source,
+                    }))
+                }
             }
         }
+    }
+}
+
+/// Iterator over every record of a recording; see [`McapReader::items`].
+pub struct Items<'a> {
+    scan: Scan<'a>,
+}
+
+impl std::fmt::Debug for Items<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Items")
+            .field("done", &self.scan.done)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Iterator for Items<'_> {
+    type Item = Item;
+
+    fn next(&mut self) -> Option<Item> {
+        Some(match self.scan.next_item()? {
+            Scanned::Message(m) => Item::Message(m),
+            Scanned::Metadata(name, map) => Item::Metadata(name, map),
+            Scanned::Fatal(e) => Item::Stopped(e.to_string()),
+            Scanned::Unreadable(e) => Item::Stopped(format!("reading the file: {e}")),
+        })
     }
 }

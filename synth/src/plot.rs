@@ -162,21 +162,34 @@ pub fn histogram(
     let (lo, hi) = range(finite.iter().copied(), false);
     let bins = bins.max(1);
     let width = (hi - lo) / bins as f64;
-    let mut counts = vec![0usize; bins];
+    let mut counts = vec![0u64; bins];
     for v in &finite {
         let i = (((v - lo) / width) as usize).min(bins - 1);
         counts[i] += 1;
     }
-    let mut points = Vec::with_capacity(2 * bins + 2);
+    binned_histogram(stem, title, x_label, lo, width, &counts)
+}
+
+/// A histogram already binned: `counts[i]` samples in `[lo + i·width, lo + (i+1)·width)`
+/// (for a caller that streams its samples into bins instead of keeping them).
+pub fn binned_histogram(
+    stem: &Path,
+    title: &str,
+    x_label: &str,
+    lo: f64,
+    width: f64,
+    counts: &[u64],
+) -> Result<Vec<PathBuf>> {
+    let mut points = Vec::with_capacity(2 * counts.len() + 2);
     points.push((lo, 0.0));
     for (i, c) in counts.iter().enumerate() {
         let x = lo + i as f64 * width;
         points.push((x, *c as f64));
         points.push((x + width, *c as f64));
     }
-    points.push((hi, 0.0));
+    points.push((lo + counts.len() as f64 * width, 0.0));
     let series = [Series {
-        name: format!("{} samples", finite.len()),
+        name: format!("{} samples", counts.iter().sum::<u64>()),
         points,
     }];
     line_plot(

@@ -1,15 +1,15 @@
 //! The numbers of a report; see the module above for where each comes from.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 
 use anyhow::Result;
 use serde::Serialize;
-use teleop_protocol::{EventKind, FaultCode, MasterMode, SlaveMode};
-use teleop_synth::sim::Trace;
+use teleop_protocol::{Event, EventKind, FaultCode};
 
-use super::extract::{MasterData, SlaveData};
+use super::accumulate::{Join, MasterAcc, SlaveAcc};
+use super::extract::{Logged, MasterData, SlaveData};
 use crate::safety::{RELEASED, SLAVE_SAFE};
-use crate::stats::exact_quantiles;
+use crate::stats::{exact_quantiles, Histogram};
 
 /// Contact threshold for the force-scale fit, N: below it the slave is taken as in free space
 /// (the demo's contact forces are tens of mN: n_f = 40 turns them into about a newton).
@@ -32,6 +32,18 @@ impl Spread {
     /// From samples.
     pub fn of(values: &[f64]) -> Self {
         let q = exact_quantiles(values);
+        Self {
+            p50: q.p50,
+            p99: q.p99,
+            max: q.max,
+            count: q.count,
+        }
+    }
+
+    /// From a histogram of nanoseconds, divided by `divisor` (1e3: µs, 1e6: ms); the quantiles
+    /// within 0.1 % (the histogram's bins), max and count exact.
+    pub fn of_ns(h: &Histogram, divisor: f64) -> Self {
+        let q = h.quantiles().scaled(divisor);
         Self {
             p50: q.p50,
             p99: q.p99,
@@ -121,40 +133,6 @@ pub struct Report {
     pub truncated: BTreeMap<String, String>,
 }
 
-fn round_trips(m: &MasterData) -> Vec<(u64, u64)> {
-    let sent: HashMap<u64, u64> = m.commands.iter().map(|c| (c.msg.seq, c.log_ns)).collect();
-    let mut last = 0;
-    let mut out = Vec::new();
-    for s in &m.states {
-        let seq = s.msg.applied_cmd_seq;
-        if seq == 0 || seq <= last {
-            continue;
-        }
-        last = seq;
-        if let Some(t) = sent.get(&seq) {
-            out.push((seq, s.log_ns.saturating_sub(*t)));
-        }
-    }
-    out
-}
-
-fn dwell_ns(s: &SlaveData) -> HashMap<u64, u64> {
-    let recv: HashMap<u64, u64> = s.commands.iter().map(|c| (c.msg.seq, c.log_ns)).collect();
-    let mut last = 0;
-    let mut out = HashMap::new();
-    for st in &s.states {
-        let seq = st.msg.applied_cmd_seq;
-        if seq == 0 || seq <= last {
-            continue;
-        }
-        last = seq;
-        if let Some(t) = recv.get(&seq) {
-            out.insert(seq, st.log_ns.saturating_sub(*t));
-        }
-    }
-    out
-}
-
 /// The value of `key=` in an event reason such as `stopped: ticks=5000 deadline_misses=0`.
 pub fn reason_field(reason: &str, key: &str) -> Option<u64> {
     reason.split_whitespace().find_map(|w| {
@@ -166,81 +144,16 @@ pub fn reason_field(reason: &str, key: &str) -> Option<u64> {
     })
 }
 
-fn deadline_misses(m: &MasterData) -> (u64, String) {
+fn deadline_misses(m: &MasterAcc) -> (u64, String) {
     let from_loop = m
         .events
         .iter()
         .rev()
         .find_map(|e| reason_field(e.msg.reason.as_str(), "deadline_misses"));
-    if let Some(n) = from_loop {
-        return (n, "loop".into());
+    match from_loop {
+        Some(n) => (n, "loop".into()),
+        None => (m.tick_gaps, "tick gaps".into()),
     }
-    let gaps = m
-        .ticks
-        .windows(2)
-        .map(|w| w[1].msg.seq.saturating_sub(w[0].msg.seq).saturating_sub(1))
-        .sum();
-    (gaps, "tick gaps".into())
-}
-
-fn tracking(m: &MasterData, n_p: f64) -> (Option<f64>, Option<f64>, f64) {
-    let mut tr = Trace::default();
-    let mut engaged_ticks = 0u64;
-    for t in &m.ticks {
-        let (MasterMode::Engaged, Some(s)) = (t.msg.mode, t.msg.slave_state) else {
-            continue;
-        };
-        engaged_ticks += 1;
-        let axes = t.msg.x_m.as_slice().iter().zip(t.msg.f_ma.as_slice());
-        for (i, (x_m, f_ma)) in axes.enumerate() {
-            let x_s = s.x_s.as_slice().get(i).copied().unwrap_or(f64::NAN);
-            let f_e = s.f_e.as_slice().get(i).copied().unwrap_or(f64::NAN);
-            tr.x_m_m.push(*x_m);
-            tr.x_s_m.push(x_s);
-            tr.f_ma_n.push(*f_ma);
-            tr.f_e_n.push(f_e);
-        }
-    }
-    let period_s = median_period_s(m);
-    let engaged_s = engaged_ticks as f64 * period_s;
-    if tr.x_m_m.is_empty() {
-        return (None, None, 0.0);
-    }
-    let rms = tr.position_tracking_rms_m(n_p);
-    (
-        rms.is_finite().then_some(rms),
-        tr.force_scale_achieved(MIN_CONTACT_N),
-        engaged_s,
-    )
-}
-
-fn periods_ns(m: &MasterData) -> Vec<f64> {
-    m.ticks
-        .windows(2)
-        .map(|w| {
-            w[1].msg
-                .master_time_ns
-                .saturating_sub(w[0].msg.master_time_ns) as f64
-        })
-        .collect()
-}
-
-fn median_period_s(m: &MasterData) -> f64 {
-    Spread::of(&periods_ns(m)).p50 * 1e-9
-}
-
-fn watchdog_trips(states: &[super::extract::Logged<teleop_protocol::SlaveState>]) -> u64 {
-    let mut trips = 0;
-    let mut prev: Option<(SlaveMode, FaultCode)> = None;
-    for s in states {
-        let now = (s.msg.mode, s.msg.fault);
-        let tripped = now == (SlaveMode::Safe, FaultCode::CommandTimeout);
-        if tripped && prev != Some(now) {
-            trips += 1;
-        }
-        prev = Some(now);
-    }
-    trips
 }
 
 /// The rejection's name in a slave event such as
@@ -256,8 +169,8 @@ fn rejection_name(kind: EventKind, reason: &str) -> Option<&str> {
 }
 
 /// Watchdog trips in the slave's events: faults whose reason names the watchdog.
-fn watchdog_events(s: &SlaveData) -> u64 {
-    s.events
+fn watchdog_events(events: &[Logged<Event>]) -> u64 {
+    events
         .iter()
         .filter(|e| {
             e.msg.kind == EventKind::Fault
@@ -267,8 +180,7 @@ fn watchdog_events(s: &SlaveData) -> u64 {
         .count() as u64
 }
 
-fn slave_side(s: &SlaveData) -> SlaveSide {
-    let dwell: Vec<f64> = dwell_ns(s).values().map(|d| *d as f64 * 1e-3).collect();
+fn slave_side(s: &SlaveAcc) -> SlaveSide {
     let mut rejected = BTreeMap::new();
     for e in &s.events {
         if let Some(name) = rejection_name(e.msg.kind, e.msg.reason.as_str()) {
@@ -282,9 +194,9 @@ fn slave_side(s: &SlaveData) -> SlaveSide {
         .count() as u64;
     SlaveSide {
         device_faults,
-        commands_received: s.commands.len() as u64,
-        states_sent: s.states.len() as u64,
-        dwell_us: Spread::of(&dwell),
+        commands_received: s.commands,
+        states_sent: s.states,
+        dwell_us: Spread::of_ns(&s.dwell, 1e3),
         rejected_by_reason: rejected,
     }
 }
@@ -301,8 +213,8 @@ struct FaultCounts {
 /// The master's faults (its transitions out of Engaged, other than stopping and the operator
 /// releasing the enable) and, of them, the divergence trips and device faults; and the
 /// releases.
-fn fault_counts(m: &MasterData) -> FaultCounts {
-    let leaving = m.events.iter().filter(|e| {
+fn fault_counts(events: &[Logged<Event>]) -> FaultCounts {
+    let leaving = events.iter().filter(|e| {
         let r = e.msg.reason.as_str();
         e.msg.kind == EventKind::Transition
             && r.starts_with("Engaged -> Fading")
@@ -323,24 +235,116 @@ fn fault_counts(m: &MasterData) -> FaultCounts {
     c
 }
 
-/// The report of a run from its master recording and, optionally, the slave's.
+/// A run's recordings, accumulated ([`super::accumulate`]).
+#[derive(Debug)]
+pub struct Accumulated {
+    /// The master recording's `teleop` metadata.
+    pub metadata: BTreeMap<String, String>,
+    /// The master's recording.
+    pub master: MasterAcc,
+    /// The slave's, when given.
+    pub slave: Option<SlaveAcc>,
+    /// Round trips against the slave's dwells.
+    pub join: Join,
+    /// Why a recording ended early, per site.
+    pub truncated: BTreeMap<String, String>,
+}
+
+impl Accumulated {
+    /// Ready for a master recording with `metadata` (and a slave's, if `with_slave`).
+    pub fn new(metadata: BTreeMap<String, String>, with_slave: bool) -> Self {
+        let num = |k: &str, default: f64| {
+            metadata
+                .get(k)
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(default)
+        };
+        Self {
+            master: MasterAcc::new(num("n_p", DEFAULT_N_P), num("n_f", DEFAULT_N_F), MIN_CONTACT_N),
+            slave: with_slave.then(SlaveAcc::default),
+            join: Join::default(),
+            truncated: BTreeMap::new(),
+            metadata,
+        }
+    }
+
+    /// One message of the master's recording.
+    pub fn push_master(&mut self, log_ns: u64, message: &teleop_protocol::Message) {
+        if let Some((seq, rtt)) = self.master.push(log_ns, message) {
+            if self.slave.is_some() {
+                self.join.rtt(seq, rtt);
+            }
+        }
+    }
+
+    /// One message of the slave's recording.
+    pub fn push_slave(&mut self, log_ns: u64, message: &teleop_protocol::Message) {
+        let Some(s) = &mut self.slave else {
+            return;
+        };
+        if let Some((seq, dwell)) = s.push(log_ns, message) {
+            self.join.dwell(seq, dwell);
+        }
+    }
+}
+
+/// Scales assumed when a recording has no metadata (the κ presets').
+const DEFAULT_N_P: f64 = 10.0;
+const DEFAULT_N_F: f64 = 40.0;
+
+/// The report of a run from its master recording and, optionally, the slave's, in memory (the
+/// same accumulators as the streaming [`super::write_report`]).
 pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
-    let n_p = m.meta_f64("n_p").unwrap_or(10.0);
-    let n_f = m.meta_f64("n_f").unwrap_or(40.0);
-    let rtts = round_trips(m);
-    let rtt_ms: Vec<f64> = rtts.iter().map(|(_, r)| *r as f64 * 1e-6).collect();
-    let transport_rtt_ms = s.map(|s| {
-        let dwell = dwell_ns(s);
-        let v: Vec<f64> = rtts
-            .iter()
-            .filter_map(|(seq, r)| dwell.get(seq).map(|d| r.saturating_sub(*d) as f64 * 1e-6))
-            .collect();
-        Spread::of(&v)
-    });
-    let periods_us: Vec<f64> = periods_ns(m).iter().map(|p| p * 1e-3).collect();
+    use teleop_protocol::Message as M;
+    let mut acc = Accumulated::new(m.metadata.clone(), s.is_some());
+    // In log-time order, as the recording holds them (a command before the states echoing
+    // it: its send precedes their receipt), so the accumulators see what a stream shows them.
+    let mut order: Vec<(u64, u8, usize)> = Vec::new();
+    order.extend(m.commands.iter().enumerate().map(|(i, c)| (c.log_ns, 0, i)));
+    order.extend(m.states.iter().enumerate().map(|(i, c)| (c.log_ns, 1, i)));
+    order.extend(m.ticks.iter().enumerate().map(|(i, c)| (c.log_ns, 2, i)));
+    order.extend(m.events.iter().enumerate().map(|(i, c)| (c.log_ns, 3, i)));
+    order.sort_unstable();
+    for (log_ns, kind, i) in order {
+        let msg = match kind {
+            0 => M::SlaveCommand(m.commands[i].msg),
+            1 => M::SlaveState(m.states[i].msg),
+            2 => M::MasterState(m.ticks[i].msg),
+            _ => M::Event(m.events[i].msg),
+        };
+        acc.push_master(log_ns, &msg);
+    }
+    if let Some(s) = s {
+        let mut order: Vec<(u64, u8, usize)> = Vec::new();
+        order.extend(s.commands.iter().enumerate().map(|(i, c)| (c.log_ns, 0, i)));
+        order.extend(s.states.iter().enumerate().map(|(i, c)| (c.log_ns, 1, i)));
+        order.extend(s.events.iter().enumerate().map(|(i, c)| (c.log_ns, 2, i)));
+        order.sort_unstable();
+        for (log_ns, kind, i) in order {
+            let msg = match kind {
+                0 => M::SlaveCommand(s.commands[i].msg),
+                1 => M::SlaveState(s.states[i].msg),
+                _ => M::Event(s.events[i].msg),
+            };
+            acc.push_slave(log_ns, &msg);
+        }
+    }
+    if let Some(t) = &m.truncated {
+        acc.truncated.insert("master".into(), t.clone());
+    }
+    if let Some(t) = s.and_then(|s| s.truncated.clone()) {
+        acc.truncated.insert("slave".into(), t);
+    }
+    Ok(report_of(&acc))
+}
+
+/// The report of accumulated recordings.
+pub fn report_of(acc: &Accumulated) -> Report {
+    let m = &acc.master;
     let (deadline_misses, source) = deadline_misses(m);
-    let (rms, scale, engaged_s) = tracking(m, n_p);
-    let slave = s.map(slave_side);
+    let (rms, scale) = m.tracking();
+    let engaged_s = m.engaged_ticks as f64 * m.periods.quantile(0.5) * 1e-9;
+    let slave = acc.slave.as_ref().map(slave_side);
     let master_rejected = m
         .events
         .iter()
@@ -352,25 +356,25 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
         .map_or(0, |s| s.rejected_by_reason.values().sum());
     // The slave's events name the watchdog; without them, entries into (Safe, CommandTimeout)
     // in the states the master received (which also counts commands rejected as too old).
-    let watchdog = s.map_or_else(|| watchdog_trips(&m.states), watchdog_events);
-    let span = match (m.ticks.first(), m.ticks.last()) {
-        (Some(a), Some(b)) => {
-            b.msg.master_time_ns.saturating_sub(a.msg.master_time_ns) as f64 * 1e-9
-        }
-        _ => 0.0,
+    let watchdog = acc
+        .slave
+        .as_ref()
+        .map_or(m.watchdog_entries, |s| watchdog_events(&s.events));
+    let span = m
+        .span_ns
+        .map_or(0.0, |(a, b)| b.saturating_sub(a) as f64 * 1e-9);
+    let counts = fault_counts(&m.events);
+    let meta = |k: &str| acc.metadata.get(k).cloned().unwrap_or_default();
+    let num = |k: &str, default: f64| {
+        acc.metadata
+            .get(k)
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(default)
     };
-    let mut truncated = BTreeMap::new();
-    if let Some(t) = &m.truncated {
-        truncated.insert("master".into(), t.clone());
-    }
-    if let Some(t) = s.and_then(|s| s.truncated.clone()) {
-        truncated.insert("slave".into(), t);
-    }
-    let counts = fault_counts(m);
-    Ok(Report {
-        rtt_ms: Spread::of(&rtt_ms),
-        transport_rtt_ms,
-        loop_period_us: Spread::of(&periods_us),
+    Report {
+        rtt_ms: Spread::of_ns(&m.rtt, 1e6),
+        transport_rtt_ms: acc.slave.as_ref().map(|_| Spread::of_ns(&acc.join.transport, 1e6)),
+        loop_period_us: Spread::of_ns(&m.periods, 1e3),
         deadline_misses,
         deadline_misses_source: source,
         deadline_misses_not_running: m
@@ -378,21 +382,17 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
             .iter()
             .rev()
             .find_map(|e| reason_field(e.msg.reason.as_str(), "deadline_misses_not_running")),
-        commands_sent: m.commands.len() as u64,
-        states_received: m.states.len() as u64,
+        commands_sent: m.commands,
+        states_received: m.states,
         rejected_messages: master_rejected + slave_rejected,
         watchdog_trips: watchdog,
         position_tracking_rms_m: rms,
         force_scale_achieved: scale,
-        n_p,
-        n_f,
-        controller: m.metadata.get("controller").cloned().unwrap_or_default(),
-        link: m.metadata.get("link").cloned().unwrap_or_default(),
-        controller_hash: m
-            .metadata
-            .get("controller_hash")
-            .cloned()
-            .unwrap_or_default(),
+        n_p: num("n_p", DEFAULT_N_P),
+        n_f: num("n_f", DEFAULT_N_F),
+        controller: meta("controller"),
+        link: meta("link"),
+        controller_hash: meta("controller_hash"),
         duration_s: span,
         engaged_s,
         master_faults: counts.faults,
@@ -400,15 +400,15 @@ pub fn compute(m: &MasterData, s: Option<&SlaveData>) -> Result<Report> {
         enable_releases: counts.releases,
         divergence_trips: counts.divergence,
         slave,
-        truncated,
-    })
+        truncated: acc.truncated.clone(),
+    }
 }
 
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::{fault_counts, reason_field, rejection_name, FaultCounts};
-    use crate::report::extract::{Logged, MasterData};
+    use crate::report::extract::Logged;
     use teleop_protocol::{Event, EventKind, FaultCode, Reason, SessionName, SiteName};
 
     fn transition(fault: FaultCode, reason: &str) -> Logged<Event> {
@@ -448,12 +448,8 @@ mod tests {
             ),
             transition(FaultCode::None, "Engaged -> Fading: stopping"),
         ];
-        let m = MasterData {
-            events,
-            ..MasterData::default()
-        };
         assert_eq!(
-            fault_counts(&m),
+            fault_counts(&events),
             FaultCounts {
                 faults: 3,
                 divergence: 1,

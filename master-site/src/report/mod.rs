@@ -12,18 +12,27 @@
 //! watchdog trips (the slave's transitions into safe mode for `CommandTimeout`), rejected
 //! commands, and the slave's dwell (command receipt to the state echoing it, slave clock).
 
+//!
+//! `report` streams the recordings (`teleop_protocol::reader` reads a chunk at a time; the
+//! metrics are accumulators, [`accumulate`]), so its memory does not grow with a session's
+//! length; the quantiles are within 0.1 % of the exact ones. [`compute`] gives the same numbers
+//! from recordings already in memory.
+
+mod accumulate;
+mod envelope;
 mod extract;
 mod metrics;
 mod plots;
 
 pub use extract::{Logged, MasterData, SlaveData};
-pub use metrics::{compute, Report, Spread};
+pub use metrics::{compute, report_of, Accumulated, Report, Spread, MIN_CONTACT_N};
 pub use plots::write_plots;
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use teleop_protocol::reader::Recording;
+use teleop_protocol::reader::{Item, Items, Recording};
 use teleop_protocol::McapReader;
 
 /// Reads a recording, tolerating a truncated end (a killed process); says which file failed.
@@ -50,18 +59,131 @@ pub fn write_report(
     slave: Option<&Path>,
     out: &Path,
 ) -> Result<(Report, Vec<std::path::PathBuf>)> {
-    let m = MasterData::from_recording(&read_recording(master)?);
-    let s = slave
-        .map(|p| read_recording(p).map(|r| SlaveData::from_recording(&r)))
-        .transpose()?;
-    let report = compute(&m, s.as_ref())?;
+    let acc = accumulate_files(master, slave)?;
+    let report = report_of(&acc);
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let path = out.join("report.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("writing {}", path.display()))?;
     let mut files = vec![path];
-    files.extend(write_plots(&m, &report, out)?);
+    files.extend(write_plots(&acc, &report, out)?);
     Ok((report, files))
+}
+
+/// One recording being streamed: its items, what was seen, whether it ended.
+struct Stream<'a> {
+    path: &'a Path,
+    items: Items<'a>,
+    messages: u64,
+    stopped: Option<String>,
+    done: bool,
+}
+
+impl<'a> Stream<'a> {
+    fn new(path: &'a Path, reader: &'a McapReader) -> Self {
+        Self {
+            path,
+            items: reader.items(),
+            messages: 0,
+            stopped: None,
+            done: false,
+        }
+    }
+
+    /// The next message (log time and message); `None` at the end. Metadata go to `metadata`
+    /// (the first `teleop` record); undecodable messages are passed over, as the in-memory
+    /// reader does.
+    fn next(
+        &mut self,
+        metadata: Option<&mut BTreeMap<String, String>>,
+    ) -> Option<(u64, teleop_protocol::Message)> {
+        let mut metadata = metadata;
+        while !self.done {
+            match self.items.next() {
+                None => self.done = true,
+                Some(Item::Message(Ok(m))) => {
+                    self.messages += 1;
+                    return Some((m.log_time_ns, m.message));
+                }
+                Some(Item::Message(Err(_))) => {}
+                Some(Item::Metadata(name, map)) => {
+                    if let Some(meta) = metadata.as_deref_mut() {
+                        if name == teleop_protocol::recorder::METADATA_NAME && meta.is_empty() {
+                            *meta = map;
+                        }
+                    }
+                }
+                Some(Item::Stopped(why)) => {
+                    self.stopped = Some(why);
+                    self.done = true;
+                }
+            }
+        }
+        None
+    }
+
+    /// An error unless the recording held a message.
+    fn check(&self) -> Result<()> {
+        if self.messages == 0 {
+            anyhow::bail!(
+                "recording {} holds no teleop messages{}",
+                self.path.display(),
+                self.stopped
+                    .as_ref()
+                    .map(|t| format!(" (reading stopped: {t})"))
+                    .unwrap_or_default()
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Streams the master's recording and the slave's, if given, into the report's accumulators,
+/// reading the two files side by side — whichever has echoed the lower command sequence number
+/// next — so the round trips wait for their dwells only as long as the files are apart.
+pub fn accumulate_files(master: &Path, slave: Option<&Path>) -> Result<Accumulated> {
+    let open = |p: &Path| {
+        McapReader::open(p).with_context(|| format!("opening recording {}", p.display()))
+    };
+    let m_reader = open(master)?;
+    let s_reader = slave.map(open).transpose()?;
+    let mut m = Stream::new(master, &m_reader);
+    let mut s = slave.zip(s_reader.as_ref()).map(|(p, r)| Stream::new(p, r));
+    // The metadata record comes first in teleop's recordings; the scales it holds are needed
+    // before the first message.
+    let mut metadata = BTreeMap::new();
+    let first = m.next(Some(&mut metadata));
+    let mut acc = Accumulated::new(metadata, s.is_some());
+    if let Some((t, msg)) = first {
+        acc.push_master(t, &msg);
+    }
+    loop {
+        let slave_next = s
+            .as_ref()
+            .is_some_and(|s| !s.done && (m.done || acc.join.slave_behind()));
+        if slave_next {
+            if let Some((t, msg)) = s.as_mut().and_then(|s| s.next(None)) {
+                acc.push_slave(t, &msg);
+            }
+        } else if !m.done {
+            if let Some((t, msg)) = m.next(None) {
+                acc.push_master(t, &msg);
+            }
+        } else {
+            break;
+        }
+    }
+    m.check()?;
+    if let Some(s) = &s {
+        s.check()?;
+    }
+    if let Some(t) = m.stopped {
+        acc.truncated.insert("master".into(), t);
+    }
+    if let Some(t) = s.and_then(|s| s.stopped) {
+        acc.truncated.insert("slave".into(), t);
+    }
+    Ok(acc)
 }
 
 fn opt(v: Option<f64>, scale: f64, unit: &str) -> String {

@@ -1,15 +1,18 @@
 //! The report's plots (PNG and SVG each, via `teleop_synth::plot`): x_m against n_p·x_s and
-//! f_ma against n_f·f_e over time (axis 0, the slave's values as the master received them),
-//! and histograms of the round-trip time and the loop period.
+//! f_ma against n_f·f_e over time (axis 0, the slave's values as the master received them; a
+//! min/max envelope of at most a few thousand points, [`super::envelope`]), and histograms of
+//! the round-trip time and the loop period (from the report's own histograms).
 
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use teleop_synth::plot::{histogram, line_plot, LinePlot, Series};
+use teleop_synth::plot::{binned_histogram, line_plot, LinePlot, Series};
 
-use super::extract::MasterData;
-use super::metrics::Report;
+use super::metrics::{Accumulated, Report};
+use crate::stats::Histogram;
+
+/// Bars of the histogram plots.
+const BARS: usize = 60;
 
 fn series(name: &str, points: Vec<(f64, f64)>) -> Series {
     Series {
@@ -18,47 +21,29 @@ fn series(name: &str, points: Vec<(f64, f64)>) -> Series {
     }
 }
 
-fn time_series(m: &MasterData, report: &Report) -> [Vec<(f64, f64)>; 4] {
-    let t0 = m.ticks.first().map_or(0, |t| t.msg.master_time_ns);
-    let mut out: [Vec<(f64, f64)>; 4] = Default::default();
-    for t in &m.ticks {
-        let ts = t.msg.master_time_ns.saturating_sub(t0) as f64 * 1e-9;
-        let first = |a: &teleop_protocol::Axes| a.as_slice().first().copied().unwrap_or(f64::NAN);
-        out[0].push((ts, first(&t.msg.x_m)));
-        out[2].push((ts, first(&t.msg.f_ma)));
-        if let Some(s) = t.msg.slave_state {
-            out[1].push((ts, report.n_p * first(&s.x_s)));
-            out[3].push((ts, report.n_f * first(&s.f_e)));
-        }
+/// `BARS` equal bins over the histogram's range, in the unit `divisor` makes of ns; the lower
+/// edge of the range and the bin width.
+fn bars(h: &Histogram, divisor: f64) -> (f64, f64, Vec<u64>) {
+    let q = h.quantiles();
+    let (lo, hi) = (q.min / divisor, q.max / divisor);
+    let width = (hi - lo) / BARS as f64;
+    let mut counts = vec![0u64; BARS];
+    for (v, c) in h.buckets() {
+        let i = (((v / divisor - lo) / width) as usize).min(BARS - 1);
+        counts[i] += c;
     }
-    out
-}
-
-fn rtt_ms(m: &MasterData) -> Vec<f64> {
-    let sent: HashMap<u64, u64> = m.commands.iter().map(|c| (c.msg.seq, c.log_ns)).collect();
-    let mut last = 0;
-    let mut v = Vec::new();
-    for s in &m.states {
-        let seq = s.msg.applied_cmd_seq;
-        if seq > last {
-            last = seq;
-            if let Some(t) = sent.get(&seq) {
-                v.push(s.log_ns.saturating_sub(*t) as f64 * 1e-6);
-            }
-        }
-    }
-    v
+    (lo, width, counts)
 }
 
 /// Writes `positions`, `forces`, `rtt_histogram` and `loop_period_histogram` (`.png` and
 /// `.svg`) into `dir`; returns the paths written.
-pub fn write_plots(m: &MasterData, report: &Report, dir: &Path) -> Result<Vec<PathBuf>> {
+pub fn write_plots(acc: &Accumulated, report: &Report, dir: &Path) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    let [x_m, x_s, f_ma, f_e] = time_series(m, report);
+    let [x_m, x_s, f_ma, f_e] = &acc.master.series.lines;
     let mut written = Vec::new();
     let pos = [
-        series("x_m", x_m),
-        series(&format!("n_p·x_s (n_p = {})", report.n_p), x_s),
+        series("x_m", x_m.points()),
+        series(&format!("n_p·x_s (n_p = {})", report.n_p), x_s.points()),
     ];
     written.extend(line_plot(
         &dir.join("positions"),
@@ -71,8 +56,8 @@ pub fn write_plots(m: &MasterData, report: &Report, dir: &Path) -> Result<Vec<Pa
         },
     )?);
     let forces = [
-        series("f_ma", f_ma),
-        series(&format!("n_f·f_e (n_f = {})", report.n_f), f_e),
+        series("f_ma", f_ma.points()),
+        series(&format!("n_f·f_e (n_f = {})", report.n_f), f_e.points()),
     ];
     written.extend(line_plot(
         &dir.join("forces"),
@@ -84,30 +69,23 @@ pub fn write_plots(m: &MasterData, report: &Report, dir: &Path) -> Result<Vec<Pa
             series: &forces,
         },
     )?);
-    let rtt = rtt_ms(m);
-    written.extend(histogram(
+    let (lo, width, counts) = bars(&acc.master.rtt, 1e6);
+    written.extend(binned_histogram(
         &dir.join("rtt_histogram"),
         "Round-trip time (command sent to echo received, master clock)",
         "round-trip time (ms)",
-        &rtt,
-        60,
+        lo,
+        width,
+        &counts,
     )?);
-    let periods: Vec<f64> = m
-        .ticks
-        .windows(2)
-        .map(|w| {
-            w[1].msg
-                .master_time_ns
-                .saturating_sub(w[0].msg.master_time_ns) as f64
-                * 1e-3
-        })
-        .collect();
-    written.extend(histogram(
+    let (lo, width, counts) = bars(&acc.master.periods, 1e3);
+    written.extend(binned_histogram(
         &dir.join("loop_period_histogram"),
         "Master loop period",
         "period (µs)",
-        &periods,
-        60,
+        lo,
+        width,
+        &counts,
     )?);
     Ok(written)
 }
