@@ -6,18 +6,20 @@
 //!
 //! Per case: the loop's period p99 error and deadline misses (the ticker's); the tick's work,
 //! wake to command sent; for each new reading its **transit** (the device's send,
-//! `device_time_ns` on CLOCK_MONOTONIC, to its arrival in the port's slot, on the same clock)
-//! and its **wait** (arrival to the tick that used it); the CPU of the receive thread
-//! (`/proc/self/task/*/schedstat`) and of the loop thread, per second of run.
+//! `device_time_ns` on CLOCK_MONOTONIC, to its arrival in the site's socket queue, the kernel's
+//! stamp, on the same clock) and its **wait** (arrival to the tick that read it); the CPU of the
+//! link's log thread (`/proc/self/task/*/schedstat`) and of the loop thread, per second of run.
+//! (Until the loop read the socket itself, a receive thread took each reading into a slot and
+//! the transit ended there; that thread's CPU was measured where the log thread's is now.)
 //!
 //! The link's **added latency** is transit + (tick work on the link − tick work simulated): what
 //! a reading spends getting into the loop beyond what a simulated device costs. The wait is not
 //! in it: it is the sampling any free-running device has against a site's tick (uniform over a
-//! period), reported beside it. The link's **CPU** is the receive thread's plus the loop
-//! thread's excess over the simulated case.
+//! period), reported beside it. The link's **CPU** is the log thread's plus the loop thread's
+//! excess over the simulated case (the loop's now includes the reads).
 //!
 //! A fourth case per round runs the link with the sites' `--cpu-latency-us 0` held (idle CPUs
-//! poll instead of halting: a blocked receive thread wakes without a halted vCPU's wake-up).
+//! poll instead of halting: the loop's own wake-up is then cheaper).
 //!
 //! `cargo bench -p teleop-site --bench device_link [-- SECONDS]` (default 5 s per case, three
 //! rounds). Run as root (or with CAP_SYS_NICE) for the sites' SCHED_FIFO 10 loop; it says which
@@ -51,7 +53,7 @@ struct Case {
     transit_p50_us: f64,
     transit_p99_us: f64,
     wait_p50_us: f64,
-    rx_cpu_pct: f64,
+    log_cpu_pct: f64,
     loop_cpu_pct: f64,
     readings: u64,
 }
@@ -113,7 +115,7 @@ impl Sim {
 fn run_case(mut port: Option<DevicePort>, seconds: f64) -> (Case, bool) {
     let period = Duration::from_millis(1);
     let ticks = (seconds * 1000.0) as u64;
-    let rx0 = thread_cpu_ns("device-rx");
+    let rx0 = thread_cpu_ns("device-log");
     let wall0 = Instant::now();
     let handle = std::thread::spawn(move || {
         let rt = teleop_site::realtime::promote_current_thread(PRIORITY).is_ok();
@@ -167,8 +169,8 @@ fn run_case(mut port: Option<DevicePort>, seconds: f64) -> (Case, bool) {
         (case, rt, port)
     });
     let (mut case, rt, port) = handle.join().unwrap();
-    case.rx_cpu_pct = if port.is_some() {
-        (thread_cpu_ns("device-rx").saturating_sub(rx0)) as f64 * 1e-9
+    case.log_cpu_pct = if port.is_some() {
+        (thread_cpu_ns("device-log").saturating_sub(rx0)) as f64 * 1e-9
             / wall0.elapsed().as_secs_f64()
             * 100.0
     } else {
@@ -219,9 +221,9 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn print_case(what: &str, c: &Case) {
     println!(
-        "{what:>4}  p99|err| {:>6.1} µs  misses {:>4}  work p50 {:>5.1} p99 {:>5.1} µs  transit p50 {:>5.1} p99 {:>6.1} µs  wait p50 {:>6.1} µs  rx cpu {:>4.2} %  loop cpu {:>5.2} %  readings {}",
+        "{what:>4}  p99|err| {:>6.1} µs  misses {:>4}  work p50 {:>5.1} p99 {:>5.1} µs  transit p50 {:>5.1} p99 {:>6.1} µs  wait p50 {:>6.1} µs  log cpu {:>4.2} %  loop cpu {:>5.2} %  readings {}",
         c.p99_error_us, c.misses, c.work_p50_us, c.work_p99_us, c.transit_p50_us,
-        c.transit_p99_us, c.wait_p50_us, c.rx_cpu_pct, c.loop_cpu_pct, c.readings
+        c.transit_p99_us, c.wait_p50_us, c.log_cpu_pct, c.loop_cpu_pct, c.readings
     );
 }
 
@@ -271,18 +273,18 @@ fn main() {
         m(&udps, |c| c.transit_p50_us) + m(&udps, |c| c.work_p50_us) - m(&sims, |c| c.work_p50_us);
     let err_ratio = m(&udps, |c| c.p99_error_us) / m(&sims, |c| c.p99_error_us).max(1e-9);
     let cpu =
-        m(&udps, |c| c.rx_cpu_pct) + m(&udps, |c| c.loop_cpu_pct) - m(&sims, |c| c.loop_cpu_pct);
+        m(&udps, |c| c.log_cpu_pct) + m(&udps, |c| c.loop_cpu_pct) - m(&sims, |c| c.loop_cpu_pct);
     println!(
         "medians of 3 ({}): added latency p50 {added_p50:.1} µs (transit {:.1} + work {:.1} − {:.1}); \
          loop period p99 error udp/sim {err_ratio:.2} ({:.1} / {:.1} µs); link CPU {cpu:.2} % of a core \
-         (receive thread {:.2} % + loop {:.2} − {:.2} %); reading wait p50 {:.1} µs (sampling, not added)",
+         (log thread {:.2} % + loop {:.2} − {:.2} %); reading wait p50 {:.1} µs (sampling, not added)",
         if realtime { "SCHED_FIFO 10" } else { "normal scheduling: not root?" },
         m(&udps, |c| c.transit_p50_us),
         m(&udps, |c| c.work_p50_us),
         m(&sims, |c| c.work_p50_us),
         m(&udps, |c| c.p99_error_us),
         m(&sims, |c| c.p99_error_us),
-        m(&udps, |c| c.rx_cpu_pct),
+        m(&udps, |c| c.log_cpu_pct),
         m(&udps, |c| c.loop_cpu_pct),
         m(&sims, |c| c.loop_cpu_pct),
         m(&udps, |c| c.wait_p50_us),

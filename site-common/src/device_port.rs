@@ -5,8 +5,8 @@
 //! `UdpMaster`) are this plus what their site does with a device that is not ready — so the
 //! two sites judge a device by one rule.
 //!
-//! Nothing here allocates, locks or blocks: the reading comes from the link's latest-value
-//! slot, the command is one non-blocking `send_to` (see [`crate::device_udp`]).
+//! Nothing here allocates, locks or blocks: the readings are the link's non-blocking reads of
+//! its socket at the tick, the command is one non-blocking `send_to` (see [`crate::device_udp`]).
 
 use std::net::SocketAddr;
 
@@ -119,7 +119,7 @@ impl DevicePort {
 
     /// Takes the newest reading for this tick at `now_ns` (site clock) and judges it.
     pub fn sample(&mut self, now_ns: u64) -> DeviceCondition {
-        let Some(n) = self.link.newest() else {
+        let Some(n) = self.link.poll() else {
             return DeviceCondition::NoReading;
         };
         self.used = Some(n);
@@ -231,7 +231,7 @@ mod tests {
     fn next(port: &mut DevicePort, device: &UdpSocket, bytes: &[u8], seq: u32) -> DeviceCondition {
         device.send_to(bytes, port.local_addr().unwrap()).unwrap();
         for _ in 0..500 {
-            if port.link.newest().is_some_and(|n| n.reading.seq == seq) {
+            if port.link.poll().is_some_and(|n| n.reading.seq == seq) {
                 return port.sample(crate::clock::now_ns());
             }
             std::thread::sleep(Duration::from_millis(2));

@@ -1,18 +1,28 @@
 //! A site's end of the teleop device link over UDP (`--device udp:ADDR`; the messages and their
 //! validation are `teleop_protocol::device_link`, the contract `docs/device-link.md`).
 //!
-//! A receive thread owns the socket's reading side: it blocks in `recv_from` (100 ms timeout,
-//! to notice a stop), passes each datagram through a [`ReadingGate`] (size, magic, version,
-//! axes, finiteness, rising sequence numbers, a quiet restart), stamps the valid ones with the
-//! site clock and stores the newest in a [`LatestSlot`]; rejections are counted per reason and
-//! logged at most once a second per reason. (The gate also keeps to one source address while
-//! the device streams: `other_source` counts a second sender's datagrams.) The loop never
-//! waits on any of this: each tick it loads the slot ([`UdpDeviceLink::newest`]) and sends one
-//! command ([`UdpDeviceLink::send`]) to the source address of the reading it used — a
-//! `send_to` of 80 bytes on a UDP socket, which returns at once unless the kernel's send
-//! buffer is full (it drains at the link's rate, 80 kB/s at 1 kHz, against a buffer of
-//! ~200 kB), and a full buffer drops the command rather than waiting: the next tick's
-//! supersedes it.
+//! The loop reads the socket itself, at its tick: [`UdpDeviceLink::poll`] drains what the
+//! kernel queued since the last tick with non-blocking `recvmsg` calls (at most
+//! [`MAX_DATAGRAMS_PER_TICK`]), passes each datagram through a [`ReadingGate`] (size, magic,
+//! version, axes, finiteness, rising sequence numbers, one source while the device streams, a
+//! quiet restart) and keeps the newest valid reading, stamped with the kernel's arrival time
+//! ([`crate::rxstamp`]) so its age is true however late the tick came. Then it sends one command
+//! ([`UdpDeviceLink::send`]) to the source address of the reading it used — a `send_to` of 80
+//! bytes, which returns at once unless the kernel's send buffer is full (it drains at the
+//! link's rate, 80 kB/s at 1 kHz, against ~200 kB), and a full buffer drops the command rather
+//! than waiting: the next tick's supersedes it.
+//!
+//! Why no receive thread (it had one until the device-link benchmark): a blocked thread woken
+//! by each datagram cost a reading 17–25 µs on this VM before the loop could see it, most of it
+//! the wake-up of a halted vCPU, and 1–3 % of a core. Read at the tick, a reading waits in the
+//! kernel's queue instead, where nothing runs. The price is that the loop does the gate's work
+//! (a `recvmsg` and a decode per datagram, no allocation); the per-tick bound keeps a flood
+//! from stretching a tick — what it leaves queued is read next tick, and a device drowned in a
+//! flood looks stale, which is a device fault (safe mode), the right answer.
+//!
+//! Rejections are counted per reason in atomics; a helper thread (`device-log`, at normal
+//! priority) prints at most one line a second naming the reasons, the counts and the last
+//! sender, so the loop never writes to stderr.
 
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -20,14 +30,21 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
+use crossbeam_queue::ArrayQueue;
+
 use teleop_protocol::device_link::{
-    DeviceCommand, DeviceMode, DeviceReading, ReadingGate, Reject, LINK_AXES,
+    DeviceCommand, DeviceMode, DeviceReading, ReadingGate, Reject, LINK_AXES, READING_LEN,
 };
 
 use crate::clock;
 use crate::error::{Result, SiteError};
-use crate::ratelog::RateLimitedLog;
-use crate::slot::LatestSlot;
+use crate::rxstamp;
+
+/// Most datagrams one [`UdpDeviceLink::poll`] reads. A device streams one per tick or two; the
+/// kernel's default receive buffer (`rmem_default`, 212992 bytes here) holds 256 readings, so
+/// one poll after a stall of the loop empties it, while a flood costs a tick at most this many
+/// `recvmsg` calls (≈ 1 µs each here).
+pub const MAX_DATAGRAMS_PER_TICK: usize = 256;
 
 /// Which device a site drives: its simulation, or a device process on the UDP link.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -77,7 +94,7 @@ pub struct Newest {
     pub received_ns: u64,
 }
 
-/// What the receive thread counted.
+/// What the link counted.
 #[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct DeviceLinkCounts {
     /// Valid readings.
@@ -86,6 +103,8 @@ pub struct DeviceLinkCounts {
     pub device_epochs: u64,
     /// Rejected datagrams by reason (reasons of `teleop_protocol::device_link::Reject`).
     pub rejected: std::collections::BTreeMap<&'static str, u64>,
+    /// Reads of the socket that failed other than "nothing queued" (EINTR, an ICMP error).
+    pub receive_errors: u64,
     /// Commands sent.
     pub commands_sent: u64,
     /// Commands the socket did not take (send buffer full, or an error).
@@ -97,23 +116,28 @@ pub struct DeviceLinkCounts {
     pub outside_workspace: u64,
 }
 
+/// What the loop shares with the log thread: rejections by reason and the last one.
 struct Shared {
-    newest: LatestSlot<Newest>,
-    readings: AtomicU64,
-    epochs: AtomicU64,
     rejected: [AtomicU64; Reject::ALL.len()],
+    /// The latest rejections with their senders (lock-free; the loop overwrites the oldest).
+    last_rejected: ArrayQueue<(Reject, SocketAddr)>,
     stop: AtomicBool,
 }
 
 /// The site's end of the link. See the module documentation.
 pub struct UdpDeviceLink {
     socket: UdpSocket,
+    gate: ReadingGate,
+    newest: Option<Newest>,
     shared: Arc<Shared>,
-    thread: Option<JoinHandle<()>>,
+    log: Option<JoinHandle<()>>,
     axes: u8,
     seq: u32,
     sent: u64,
     failed: u64,
+    receive_errors: u64,
+    // One byte more than a reading, so a longer datagram shows as the wrong size.
+    buf: [u8; READING_LEN + 1],
 }
 
 impl std::fmt::Debug for UdpDeviceLink {
@@ -126,8 +150,9 @@ impl std::fmt::Debug for UdpDeviceLink {
 }
 
 impl UdpDeviceLink {
-    /// Binds `bind` and starts the receive thread, for a device of `axes` axes; a restarted
-    /// device is accepted once its old stream was silent `restart_quiet_ns`.
+    /// Binds `bind` (non-blocking, kernel receive stamps on) and starts the log thread, for a
+    /// device of `axes` axes; a restarted device is accepted once its old stream was silent
+    /// `restart_quiet_ns`.
     pub fn start(bind: SocketAddr, axes: usize, restart_quiet_ns: u64) -> Result<Self> {
         let axes = u8::try_from(axes)
             .ok()
@@ -136,30 +161,30 @@ impl UdpDeviceLink {
         let bind_err =
             |e: std::io::Error| SiteError::config("--device", format!("udp:{bind}: {e}"));
         let socket = UdpSocket::bind(bind).map_err(bind_err)?;
-        let rx = socket.try_clone().map_err(bind_err)?;
-        rx.set_read_timeout(Some(Duration::from_millis(100)))
-            .map_err(bind_err)?;
+        socket.set_nonblocking(true).map_err(bind_err)?;
+        rxstamp::enable(&socket).map_err(bind_err)?;
         let shared = Arc::new(Shared {
-            newest: LatestSlot::new(),
-            readings: AtomicU64::new(0),
-            epochs: AtomicU64::new(0),
             rejected: std::array::from_fn(|_| AtomicU64::new(0)),
+            last_rejected: ArrayQueue::new(4),
             stop: AtomicBool::new(false),
         });
-        let gate = ReadingGate::new(axes, restart_quiet_ns);
         let for_thread = Arc::clone(&shared);
-        let thread = std::thread::Builder::new()
-            .name("device-rx".into())
-            .spawn(move || receive(&rx, gate, &for_thread))
+        let log = std::thread::Builder::new()
+            .name("device-log".into())
+            .spawn(move || log_rejections(&for_thread))
             .map_err(|e| SiteError::config("--device", format!("starting its thread: {e}")))?;
         Ok(Self {
             socket,
+            gate: ReadingGate::new(axes, restart_quiet_ns),
+            newest: None,
             shared,
-            thread: Some(thread),
+            log: Some(log),
             axes,
             seq: 0,
             sent: 0,
             failed: 0,
+            receive_errors: 0,
+            buf: [0; READING_LEN + 1],
         })
     }
 
@@ -168,12 +193,46 @@ impl UdpDeviceLink {
         self.socket.local_addr().ok()
     }
 
-    /// The newest valid reading (never waits, never allocates).
-    pub fn newest(&self) -> Option<Newest> {
-        self.shared.newest.load().map(|(n, _)| n)
+    /// Reads what the kernel queued (see the module documentation) and returns the newest
+    /// valid reading so far. Never waits, never allocates.
+    pub fn poll(&mut self) -> Option<Newest> {
+        for _ in 0..MAX_DATAGRAMS_PER_TICK {
+            let (n, from, arrival) = match rxstamp::recv_from(&self.socket, &mut self.buf) {
+                Ok(got) => got,
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
+                Err(_) => {
+                    // e.g. EINTR, or an ICMP error reported on the socket: nothing to read now
+                    self.receive_errors += 1;
+                    break;
+                }
+            };
+            let received_ns = clock::instant_ns(arrival);
+            let Some(bytes) = self.buf.get(..n) else {
+                continue;
+            };
+            match self.gate.admit(bytes, from, received_ns) {
+                Ok(reading) => {
+                    self.newest = Some(Newest {
+                        reading,
+                        from,
+                        received_ns,
+                    });
+                }
+                Err(why) => {
+                    self.shared.rejected[why.index()].fetch_add(1, Ordering::Relaxed);
+                    let _ = self.shared.last_rejected.force_push((why, from)); // the oldest goes
+                }
+            }
+        }
+        self.newest
     }
 
-    /// Sends one command computed from `used` (a reading [`UdpDeviceLink::newest`] gave) to
+    /// The newest valid reading the last [`UdpDeviceLink::poll`] had (reads nothing).
+    pub fn newest(&self) -> Option<Newest> {
+        self.newest
+    }
+
+    /// Sends one command computed from `used` (a reading [`UdpDeviceLink::poll`] gave) to
     /// its source; `false` when the socket did not take it (counted).
     pub fn send(&mut self, used: &Newest, mode: DeviceMode, force_n: &[f64], now_ns: u64) -> bool {
         self.seq = self.seq.wrapping_add(1).max(1);
@@ -205,13 +264,14 @@ impl UdpDeviceLink {
     pub fn counts(&self) -> DeviceLinkCounts {
         let s = &self.shared;
         DeviceLinkCounts {
-            readings: s.readings.load(Ordering::Relaxed),
-            device_epochs: s.epochs.load(Ordering::Relaxed),
+            readings: self.gate.accepted(),
+            device_epochs: self.gate.epochs(),
             rejected: Reject::ALL
                 .iter()
                 .map(|r| (r.reason(), s.rejected[r.index()].load(Ordering::Relaxed)))
                 .filter(|(_, n)| *n > 0)
                 .collect(),
+            receive_errors: self.receive_errors,
             commands_sent: self.sent,
             commands_failed: self.failed,
             commands_force_limited: 0,
@@ -223,41 +283,53 @@ impl UdpDeviceLink {
 impl Drop for UdpDeviceLink {
     fn drop(&mut self) {
         self.shared.stop.store(true, Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join(); // a panicked receive thread has nothing left to report
+        if let Some(t) = self.log.take() {
+            let _ = t.join(); // a panicked log thread has nothing left to report
         }
     }
 }
 
-/// The receive thread: validate, stamp, store the newest; count and log the rest.
-fn receive(socket: &UdpSocket, mut gate: ReadingGate, shared: &Shared) {
-    let log = RateLimitedLog::<{ Reject::ALL.len() }>::new(1_000_000_000);
-    // One byte more than a reading, so a longer datagram shows as the wrong size.
-    let mut buf = [0u8; teleop_protocol::device_link::READING_LEN + 1];
-    while !shared.stop.load(Ordering::Relaxed) {
-        let Ok((n, from)) = socket.recv_from(&mut buf) else {
-            continue; // the read timeout: look at the stop flag
-        };
-        let now = clock::now_ns();
-        match gate.admit(&buf[..n], from, now) {
-            Ok(reading) => {
-                shared.newest.store(Newest {
-                    reading,
-                    from,
-                    received_ns: now,
-                });
-                shared.readings.store(gate.accepted(), Ordering::Relaxed);
-                shared.epochs.store(gate.epochs(), Ordering::Relaxed);
-            }
-            Err(why) => {
-                shared.rejected[why.index()].fetch_add(1, Ordering::Relaxed);
-                log.warn(
-                    why.index(),
-                    format_args!("device link: rejected a datagram from {from}: {why}"),
-                );
-            }
+/// The log thread: once a second, one line for the datagrams rejected since the last, by
+/// reason, with the last one's sender and cause; a last line at the stop.
+fn log_rejections(shared: &Shared) {
+    let mut logged = [0u64; Reject::ALL.len()];
+    let mut ticks = 0u32;
+    loop {
+        let stopping = shared.stop.load(Ordering::Relaxed);
+        if stopping || ticks.is_multiple_of(10) {
+            log_new_rejections(shared, &mut logged);
+        }
+        if stopping {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+        ticks = ticks.wrapping_add(1);
+    }
+}
+
+fn log_new_rejections(shared: &Shared, logged: &mut [u64; Reject::ALL.len()]) {
+    let mut parts = Vec::new();
+    for r in Reject::ALL {
+        let now = shared.rejected[r.index()].load(Ordering::Relaxed);
+        if now > logged[r.index()] {
+            parts.push(format!("{} {}", now - logged[r.index()], r.reason()));
+            logged[r.index()] = now;
         }
     }
+    if parts.is_empty() {
+        return;
+    }
+    let mut last = None;
+    while let Some(r) = shared.last_rejected.pop() {
+        last = Some(r);
+    }
+    let last = last
+        .map(|(why, from)| format!("; the last from {from}: {why}"))
+        .unwrap_or_default();
+    eprintln!(
+        "warning: device link: rejected datagrams ({}){last}",
+        parts.join(", ")
+    );
 }
 
 #[cfg(test)]
@@ -276,8 +348,9 @@ mod tests {
         .encode()
     }
 
-    fn wait_for(link: &UdpDeviceLink, readings: u64) {
+    fn wait_for(link: &mut UdpDeviceLink, readings: u64) {
         for _ in 0..500 {
+            link.poll();
             if link.counts().readings >= readings {
                 return;
             }
@@ -291,13 +364,13 @@ mod tests {
         clock::init();
         let mut link = UdpDeviceLink::start("127.0.0.1:0".parse().unwrap(), 1, 20_000_000).unwrap();
         let site = link.local_addr().unwrap();
-        assert!(link.newest().is_none(), "no device yet");
+        assert!(link.poll().is_none(), "no device yet");
         let device = UdpSocket::bind("127.0.0.1:0").unwrap();
         device
             .set_read_timeout(Some(Duration::from_secs(2)))
             .unwrap();
         device.send_to(&reading(1), site).unwrap();
-        wait_for(&link, 1);
+        wait_for(&mut link, 1);
         let n = link.newest().unwrap();
         assert_eq!((n.reading.seq, n.from), (1, device.local_addr().unwrap()));
         assert!(link.send(&n, DeviceMode::Apply, &[1.5], 7));
@@ -313,7 +386,7 @@ mod tests {
         device.send_to(b"hello", site).unwrap();
         device.send_to(&reading(1), site).unwrap();
         device.send_to(&reading(2), site).unwrap();
-        wait_for(&link, 2);
+        wait_for(&mut link, 2);
         let counts = link.counts();
         assert_eq!(counts.rejected.get("wrong_size"), Some(&1));
         assert_eq!(counts.rejected.get("stale_seq"), Some(&1));
@@ -324,25 +397,78 @@ mod tests {
     #[test]
     fn a_second_sender_cannot_take_a_live_device_over() {
         clock::init();
-        let link = UdpDeviceLink::start("127.0.0.1:0".parse().unwrap(), 1, 20_000_000).unwrap();
+        let mut link =
+            UdpDeviceLink::start("127.0.0.1:0".parse().unwrap(), 1, 20_000_000).unwrap();
         let site = link.local_addr().unwrap();
         let (device, stranger) = (
             UdpSocket::bind("127.0.0.1:0").unwrap(),
             UdpSocket::bind("127.0.0.1:0").unwrap(),
         );
         device.send_to(&reading(1), site).unwrap();
-        wait_for(&link, 1);
+        wait_for(&mut link, 1);
         stranger.send_to(&reading(1000), site).unwrap();
         device.send_to(&reading(2), site).unwrap();
-        wait_for(&link, 2);
+        wait_for(&mut link, 2);
         let n = link.newest().unwrap();
         assert_eq!((n.reading.seq, n.from), (2, device.local_addr().unwrap()));
         assert_eq!(link.counts().rejected.get("other_source"), Some(&1));
         // After the device's silence (20 ms), another address may take over.
         std::thread::sleep(Duration::from_millis(40));
         stranger.send_to(&reading(1000), site).unwrap();
-        wait_for(&link, 3);
+        wait_for(&mut link, 3);
         assert_eq!(link.newest().unwrap().from, stranger.local_addr().unwrap());
+    }
+
+    #[test]
+    fn a_reading_is_as_old_as_its_arrival_not_its_read() {
+        clock::init();
+        let mut link = UdpDeviceLink::start("127.0.0.1:0".parse().unwrap(), 1, 20_000_000).unwrap();
+        let device = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let sent_ns = clock::now_ns();
+        device.send_to(&reading(1), link.local_addr().unwrap()).unwrap();
+        // The loop away for 30 ms: the reading waits in the kernel's queue.
+        std::thread::sleep(Duration::from_millis(30));
+        let read_ns = clock::now_ns();
+        let n = link.poll().expect("the queued reading");
+        assert!(
+            n.received_ns >= sent_ns && n.received_ns + 25_000_000 < read_ns,
+            "stamped {} ms after the send, read {} ms after it",
+            (n.received_ns as f64 - sent_ns as f64) * 1e-6,
+            (read_ns - sent_ns) as f64 * 1e-6
+        );
+    }
+
+    #[test]
+    fn one_poll_reads_at_most_its_bound_and_the_next_the_rest() {
+        clock::init();
+        let mut link = UdpDeviceLink::start("127.0.0.1:0".parse().unwrap(), 1, 20_000_000).unwrap();
+        let site = link.local_addr().unwrap();
+        // The default buffer keeps 256 such datagrams here (rmem_default 212992): room for more
+        // (RcvBufForce needs CAP_NET_ADMIN; without it the buffer may drop, checked below).
+        use nix::sys::socket::{setsockopt, sockopt};
+        if setsockopt(&link.socket, sockopt::RcvBufForce, &(1 << 20)).is_err() {
+            let _ = setsockopt(&link.socket, sockopt::RcvBuf, &(1 << 20));
+        }
+        let device = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let extra = 20;
+        let total = MAX_DATAGRAMS_PER_TICK as u32 + extra;
+        for seq in 1..=total {
+            device.send_to(&reading(seq), site).unwrap();
+        }
+        // Loopback delivers at once, but give a loaded host a moment.
+        std::thread::sleep(Duration::from_millis(50));
+        let first = link.poll().unwrap().reading.seq;
+        let queued = u64::from(total);
+        let read = link.counts().readings;
+        if read < MAX_DATAGRAMS_PER_TICK as u64 {
+            // The kernel's receive buffer dropped some (it holds ~200 of these): nothing left.
+            assert_eq!(u64::from(first), read, "then the poll read all it kept");
+            return;
+        }
+        assert_eq!(read, MAX_DATAGRAMS_PER_TICK as u64, "one poll is bounded");
+        assert_eq!(first, MAX_DATAGRAMS_PER_TICK as u32);
+        let second = link.poll().unwrap().reading.seq;
+        assert!(second > first && u64::from(second) <= queued);
     }
 
     #[test]

@@ -15,6 +15,7 @@
 //! - [`ratelog::RateLimitedLog`]: at most one log line per interval and reason;
 //! - [`realtime::RtGuard`]: the loop thread at SCHED_FIFO while it runs (best effort);
 //! - [`cpu_latency`]: idle CPUs kept polling while the loop runs (PM QoS, best effort);
+//! - [`rxstamp`]: UDP datagrams with the kernel's arrival stamp (the device link, linkem);
 //! - [`router`]: the `teleop-router` binary's Zenoh router (routed multi-site operation).
 //!
 //! The loops of both sites follow one rule: after start-up they never allocate, lock or block
@@ -41,6 +42,7 @@ pub mod qos;
 pub mod ratelog;
 pub mod realtime;
 pub mod router;
+pub mod rxstamp;
 pub mod sequence;
 pub mod session;
 pub mod slot;

@@ -34,7 +34,7 @@ pub mod probe;
 pub mod queue;
 pub mod realtime;
 pub mod releaser;
-pub mod rxstamp;
+pub use teleop_site::rxstamp;
 pub mod stats;
 mod tcp;
 mod udp;
