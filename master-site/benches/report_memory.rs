@@ -27,7 +27,7 @@ fn axes(v: f64) -> Axes {
 
 fn event(session: &SessionName, t: u64, reason: &str) -> Event {
     Event {
-        session: session.clone(),
+        session: *session,
         site: SiteName::new("master").unwrap(),
         time_ns: t,
         kind: EventKind::Transition,
@@ -68,7 +68,7 @@ fn write_recording(path: &Path, seconds: u64) {
         push(
             t,
             Message::SlaveCommand(SlaveCommand {
-                session: session.clone(),
+                session,
                 seq,
                 send_time_ns: t,
                 mode: CommandMode::Engage,
@@ -76,7 +76,7 @@ fn write_recording(path: &Path, seconds: u64) {
             }),
         );
         let state = SlaveState {
-            session: session.clone(),
+            session,
             seq,
             slave_time_ns: t,
             applied_cmd_seq: seq.saturating_sub(RTT_TICKS),
@@ -91,7 +91,7 @@ fn write_recording(path: &Path, seconds: u64) {
         push(
             t + 50_000,
             Message::MasterState(MasterState {
-                session: session.clone(),
+                session,
                 seq,
                 master_time_ns: t,
                 x_m: axes(x),
@@ -118,8 +118,8 @@ fn write_recording(path: &Path, seconds: u64) {
 fn measure(args: &[String]) {
     let status = Command::new(&args[0]).args(&args[1..]).status().unwrap();
     assert!(status.success(), "{args:?}: {status}");
-    let usage = nix::sys::resource::getrusage(nix::sys::resource::UsageWho::RUSAGE_CHILDREN)
-        .unwrap();
+    let usage =
+        nix::sys::resource::getrusage(nix::sys::resource::UsageWho::RUSAGE_CHILDREN).unwrap();
     println!("{}", usage.max_rss());
 }
 
@@ -139,7 +139,11 @@ fn report_cost(mcap: &Path, out: &Path) -> (u64, f64) {
     let wall = start.elapsed().as_secs_f64();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);
-    let kib = text.lines().last().and_then(|l| l.trim().parse().ok()).unwrap();
+    let kib = text
+        .lines()
+        .last()
+        .and_then(|l| l.trim().parse().ok())
+        .unwrap();
     (kib, wall)
 }
 
@@ -160,7 +164,11 @@ fn main() {
         .unwrap_or(10);
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("report_memory");
     std::fs::create_dir_all(&dir).unwrap();
-    let lengths = [("short", 10u64), ("mid", minutes * 12), ("long", minutes * 60)];
+    let lengths = [
+        ("short", 10u64),
+        ("mid", minutes * 12),
+        ("long", minutes * 60),
+    ];
     let mut files = Vec::new();
     for (name, seconds) in lengths {
         let path = dir.join(format!("{name}.mcap"));
@@ -177,18 +185,30 @@ fn main() {
     for round in 1..=3 {
         for (i, (name, _, path)) in files.iter().enumerate() {
             let (kib, wall) = report_cost(path, &dir.join(format!("{name}-out")));
-            println!("round {round} {name:>5}: peak RSS {:.1} MiB, {wall:.2} s", kib as f64 / 1024.0);
+            println!(
+                "round {round} {name:>5}: peak RSS {:.1} MiB, {wall:.2} s",
+                kib as f64 / 1024.0
+            );
             results[i].0.push(kib as f64);
             results[i].1.push(wall);
         }
     }
-    let rss: Vec<f64> = results.iter().map(|r| median(r.0.clone()) / 1024.0).collect();
+    let rss: Vec<f64> = results
+        .iter()
+        .map(|r| median(r.0.clone()) / 1024.0)
+        .collect();
     let wall: Vec<f64> = results.iter().map(|r| median(r.1.clone())).collect();
     let len: Vec<f64> = files.iter().map(|f| f.1 as f64).collect();
     println!(
         "medians of 3: peak RSS {:.1} / {:.1} / {:.1} MiB for {} / {} / {} s: long against \
          short {:.3}",
-        rss[0], rss[1], rss[2], files[0].1, files[1].1, files[2].1, rss[2] / rss[0],
+        rss[0],
+        rss[1],
+        rss[2],
+        files[0].1,
+        files[1].1,
+        files[2].1,
+        rss[2] / rss[0],
     );
     println!(
         "wall {:.2} / {:.2} / {:.2} s; per recorded second: {:.1} µs from short to mid, {:.1} µs \

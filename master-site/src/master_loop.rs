@@ -65,6 +65,9 @@ pub struct LoopConfig {
     pub stop_ticks: u32,
     /// `--playout-ms` as ns (None: the newest slave state each tick).
     pub playout_margin_ns: Option<u64>,
+    /// `--floor-probe`: an idle loop beside this one with this real-time setup (the loop's),
+    /// the machine's floor (`teleop_site::floor`).
+    pub floor_probe: Option<teleop_site::RtConfig>,
 }
 
 impl LoopConfig {
@@ -132,6 +135,8 @@ pub struct LoopSummary {
     pub stopped_by: String,
     /// The playout buffer's counts (`--playout-ms`; null when off).
     pub playout: Option<PlayoutSummary>,
+    /// What an idle loop beside this one measured (`--floor-probe`; null when off).
+    pub floor: Option<teleop_site::floor::Floor>,
 }
 
 /// Shortest time between two events about the master device's condition, ns (100 ms).
@@ -165,6 +170,7 @@ pub struct MasterLoop<'a> {
     /// The master device's condition last logged, and when (see `watch_device`).
     device_condition: DeviceCondition,
     device_event_ns: u64,
+    floor: Option<teleop_site::floor::FloorProbe>,
 }
 
 impl std::fmt::Debug for MasterLoop<'_> {
@@ -224,6 +230,7 @@ impl<'a> MasterLoop<'a> {
             stopping: false,
             device_condition: DeviceCondition::Ready,
             device_event_ns: 0,
+            floor: None,
         })
     }
 
@@ -425,6 +432,12 @@ impl<'a> MasterLoop<'a> {
     /// Runs until the scenario's duration, a stop request, or a failure.
     pub fn run(mut self, shutdown: &Shutdown) -> Result<LoopSummary> {
         clock::init();
+        if let Some(rt) = self.cfg.floor_probe {
+            self.floor = Some(teleop_site::floor::FloorProbe::start(
+                self.cfg.period(),
+                rt,
+            )?);
+        }
         let mut ticker = Ticker::new(self.cfg.period());
         let started_at = clock::now_ns();
         let mut stop_tick: Option<u64> = None;
@@ -548,6 +561,28 @@ impl<'a> MasterLoop<'a> {
         self.summary.peer_disappearances = self.io.peer.disappearances();
         self.summary.scenario_time_s = self.device.scenario_time_s();
         self.summary.playout = self.playout.as_ref().map(Playout::summary);
+        self.summary.floor = self
+            .floor
+            .take()
+            .and_then(teleop_site::floor::FloorProbe::stop)
+            .map(|s| teleop_site::floor::Floor::from(&s));
+        if let Some(f) = self.summary.floor {
+            // Keys apart from the closing line's (the report reads both, by key).
+            self.events.emit(
+                clock::now_ns(),
+                EventKind::Transition,
+                FaultCode::None,
+                format_args!(
+                    "floor (an idle loop beside the loop): floor_ticks={} \
+                     floor_deadline_misses={} floor_period_error_p99_ns={} \
+                     loop_period_error_p99_ns={}",
+                    f.ticks,
+                    f.deadline_misses,
+                    (f.period_error_p99_us * 1e3).round() as u64,
+                    (self.summary.loop_period_error_us.p99 * 1e3).round() as u64,
+                ),
+            );
+        }
         self.events.emit(
             clock::now_ns(),
             EventKind::Transition,

@@ -17,7 +17,10 @@ struct Lcg(u64);
 
 impl Lcg {
     fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         self.0 >> 33
     }
 }
@@ -52,66 +55,44 @@ fn push(rec: &Recorder<std::io::BufWriter<std::fs::File>>, t: u64, m: Message) {
     }
 }
 
-/// Writes both recordings: each master tick a command and a master state; the slave receives
-/// each command after 0.2–5 ms, and each slave tick's state echoes the newest command it has,
-/// reaching the master 0.2–5 ms later unless lost (3 %). Ticks 7000–7400 of the master are
-/// missing (a stalled loop), one period is 4 ms long.
-fn write_pair(dir: &Path) {
-    let session = SessionName::new("s").unwrap();
-    let (m, s) = (
-        recorder(&dir.join("master.mcap"), "master"),
-        recorder(&dir.join("slave.mcap"), "slave"),
-    );
-    let mut rng = Lcg(7);
-    // Events of each site (filtered by site in the report).
-    let ev = |site: &str, t: u64, reason: &str| Event {
-        session: session.clone(),
-        site: SiteName::new(site).unwrap(),
-        time_ns: t,
-        kind: EventKind::Transition,
-        fault: FaultCode::None,
-        reason: Reason::truncated(reason),
-    };
-    push(&m, T0, Message::Event(ev("master", T0, "Idle -> Engaged")));
-    push(&s, T0, Message::Event(ev("slave", T0, "idle -> engaged")));
-    // (arrival at the slave, seq) of every command, in arrival order.
-    let mut at_slave = Vec::new();
-    let mut master_msgs: Vec<(u64, Message)> = Vec::new();
-    let mut slave_msgs: Vec<(u64, Message)> = Vec::new();
+type Msgs = Vec<(u64, Message)>;
+
+fn command(seq: u64, t: u64) -> Message {
+    Message::SlaveCommand(SlaveCommand {
+        session: SessionName::new("s").unwrap(),
+        seq,
+        send_time_ns: t,
+        mode: CommandMode::Engage,
+        f_sa: axes(0.0),
+    })
+}
+
+/// The master's commands, one a tick (ticks 7000–7400 missing: a stalled loop; one period
+/// 4 ms long), and when each reaches the slave (0.2–5 ms later), in arrival order.
+fn commands(rng: &mut Lcg) -> (Msgs, Vec<(u64, u64)>) {
+    let (mut sent, mut at_slave) = (Vec::new(), Vec::new());
     let mut time = T0;
     for seq in 1..=TICKS {
         time += if seq == 3000 { 4_000_000 } else { 1_000_000 };
         if (7000..7400).contains(&seq) {
             continue;
         }
-        master_msgs.push((
-            time,
-            Message::SlaveCommand(SlaveCommand {
-                session: session.clone(),
-                seq,
-                send_time_ns: time,
-                mode: CommandMode::Engage,
-                f_sa: axes(0.0),
-            }),
-        ));
-        at_slave.push((time + 200_000 + rng.next() % 4_800_000, seq, time));
+        sent.push((time, command(seq, time)));
+        at_slave.push((time + 200_000 + rng.next() % 4_800_000, seq));
     }
     at_slave.sort_unstable();
-    for (arrive, seq, _) in &at_slave {
-        slave_msgs.push((
-            *arrive,
-            Message::SlaveCommand(SlaveCommand {
-                session: session.clone(),
-                seq: *seq,
-                send_time_ns: 0,
-                mode: CommandMode::Engage,
-                f_sa: axes(0.0),
-            }),
-        ));
-    }
-    // The slave's ticks: each echoes the highest seq arrived so far.
+    (sent, at_slave)
+}
+
+/// The slave's recording (commands received, a state a tick echoing the newest command it
+/// has) and the states that reach the master (0.2–5 ms later, 3 % lost), by arrival.
+fn slave_states(rng: &mut Lcg, at_slave: &[(u64, u64)]) -> (Msgs, Vec<(u64, SlaveState)>) {
+    let mut recorded: Msgs = at_slave
+        .iter()
+        .map(|(t, seq)| (*t, command(*seq, 0)))
+        .collect();
     let (mut newest, mut next) = (0u64, 0usize);
-    let mut states_at_master: Vec<(u64, SlaveState)> = Vec::new();
+    let mut to_master = Vec::new();
     for tick in 1..=(TICKS + 10) {
         let t = T0 + tick * 1_000_000 + 300_000;
         while next < at_slave.len() && at_slave[next].0 <= t {
@@ -120,7 +101,7 @@ fn write_pair(dir: &Path) {
         }
         let x = 0.01 * (tick as f64 * 1e-3).sin();
         let st = SlaveState {
-            session: session.clone(),
+            session: SessionName::new("s").unwrap(),
             seq: tick,
             slave_time_ns: t,
             applied_cmd_seq: newest,
@@ -131,44 +112,46 @@ fn write_pair(dir: &Path) {
             mode: SlaveMode::Engaged,
             fault: FaultCode::None,
         };
-        slave_msgs.push((t, Message::SlaveState(st)));
+        recorded.push((t, Message::SlaveState(st)));
         if rng.next() % 100 >= 3 {
-            states_at_master.push((t + 200_000 + rng.next() % 4_800_000, st));
+            to_master.push((t + 200_000 + rng.next() % 4_800_000, st));
         }
     }
-    states_at_master.sort_by_key(|(t, _)| *t);
-    let mut newest_state: Option<SlaveState> = None;
+    to_master.sort_by_key(|(t, _)| *t);
+    (recorded, to_master)
+}
+
+/// The master's states received and its tick states (each with the newest state received),
+/// engaged from tick 100.
+fn master_states(sent: &Msgs, received: &[(u64, SlaveState)]) -> Msgs {
+    let mut out = Vec::new();
+    let mut newest: Option<SlaveState> = None;
     let mut si = 0;
-    let commands: Vec<(u64, u64)> = master_msgs
-        .iter()
-        .map(|(t, msg)| match msg {
-            Message::SlaveCommand(c) => (c.seq, *t),
-            _ => unreachable!(),
-        })
-        .collect();
-    for (seq, t) in commands {
-        while si < states_at_master.len() && states_at_master[si].0 <= t {
-            master_msgs.push((states_at_master[si].0, Message::SlaveState(states_at_master[si].1)));
-            newest_state = Some(states_at_master[si].1);
+    for (t, msg) in sent {
+        let Message::SlaveCommand(c) = msg else {
+            continue;
+        };
+        while si < received.len() && received[si].0 <= *t {
+            out.push((received[si].0, Message::SlaveState(received[si].1)));
+            newest = Some(received[si].1);
             si += 1;
         }
-        let x_m = 0.01 * (seq as f64 * 1e-3).sin();
-        let f_e = newest_state.map_or(0.0, |s| s.f_e.as_slice()[0]);
-        master_msgs.push((
+        let f_e = newest.map_or(0.0, |s| s.f_e.as_slice()[0]);
+        out.push((
             t + 50_000,
             Message::MasterState(MasterState {
-                session: session.clone(),
-                seq,
-                master_time_ns: t,
-                x_m: axes(x_m),
+                session: SessionName::new("s").unwrap(),
+                seq: c.seq,
+                master_time_ns: *t,
+                x_m: axes(0.01 * (c.seq as f64 * 1e-3).sin()),
                 f_h: axes(0.0),
                 f_ma: axes(40.0 * f_e + 0.01),
-                mode: if seq < 100 {
+                mode: if c.seq < 100 {
                     MasterMode::Idle
                 } else {
                     MasterMode::Engaged
                 },
-                slave_state: newest_state,
+                slave_state: newest,
                 slave_state_age_ns: 0,
                 device: DeviceStatus::Ready,
                 device_axis: 0,
@@ -178,16 +161,38 @@ fn write_pair(dir: &Path) {
             }),
         ));
     }
-    master_msgs.sort_by_key(|(t, _)| *t);
-    slave_msgs.sort_by_key(|(t, _)| *t);
-    for (t, msg) in master_msgs {
-        push(&m, t, msg);
+    out
+}
+
+fn transition(site: &str, reason: &str) -> Message {
+    Message::Event(Event {
+        session: SessionName::new("s").unwrap(),
+        site: SiteName::new(site).unwrap(),
+        time_ns: T0,
+        kind: EventKind::Transition,
+        fault: FaultCode::None,
+        reason: Reason::truncated(reason),
+    })
+}
+
+/// Writes both recordings (see the pieces above), each in log-time order.
+fn write_pair(dir: &Path) {
+    let mut rng = Lcg(7);
+    let (sent, at_slave) = commands(&mut rng);
+    let (mut slave, to_master) = slave_states(&mut rng, &at_slave);
+    let mut master = master_states(&sent, &to_master);
+    master.extend(sent);
+    master.push((T0, transition("master", "Idle -> Engaged")));
+    slave.push((T0, transition("slave", "idle -> engaged")));
+    for (msgs, name) in [(master, "master"), (slave, "slave")] {
+        let mut msgs = msgs;
+        msgs.sort_by_key(|(t, _)| *t);
+        let rec = recorder(&dir.join(format!("{name}.mcap")), name);
+        for (t, m) in msgs {
+            push(&rec, t, m);
+        }
+        rec.finish().unwrap();
     }
-    for (t, msg) in slave_msgs {
-        push(&s, t, msg);
-    }
-    m.finish().unwrap();
-    s.finish().unwrap();
 }
 
 fn exact(mut v: Vec<f64>) -> (f64, f64, f64, u64) {
@@ -227,9 +232,17 @@ fn the_streamed_report_agrees_with_an_exact_oracle() {
     let dir = std::env::temp_dir().join(format!("teleop-report-stream-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     write_pair(&dir);
-    let (report, files) =
-        write_report(&dir.join("master.mcap"), Some(&dir.join("slave.mcap")), &dir).unwrap();
-    assert_eq!(files.len(), 9, "report.json and four plots as PNG and SVG: {files:?}");
+    let (report, files) = write_report(
+        &dir.join("master.mcap"),
+        Some(&dir.join("slave.mcap")),
+        &dir,
+    )
+    .unwrap();
+    assert_eq!(
+        files.len(),
+        9,
+        "report.json and four plots as PNG and SVG: {files:?}"
+    );
 
     let m = MasterData::from_recording(&read_recording(&dir.join("master.mcap")).unwrap());
     let s = SlaveData::from_recording(&read_recording(&dir.join("slave.mcap")).unwrap());
@@ -266,11 +279,20 @@ fn the_streamed_report_agrees_with_an_exact_oracle() {
         .map(|w| (w[1].msg.master_time_ns - w[0].msg.master_time_ns) as f64 * 1e-3)
         .collect();
     let (p50, p99, max, n) = exact(periods);
-    assert_eq!((report.loop_period_us.count, report.loop_period_us.max), (n, max));
-    assert!(max > 400_000.0, "the stalled stretch is in the periods: {max} µs");
+    assert_eq!(
+        (report.loop_period_us.count, report.loop_period_us.max),
+        (n, max)
+    );
+    assert!(
+        max > 400_000.0,
+        "the stalled stretch is in the periods: {max} µs"
+    );
     close("period p50", report.loop_period_us.p50, p50);
     close("period p99", report.loop_period_us.p99, p99);
-    assert_eq!(report.deadline_misses, 400, "the tick numbers' gap (no closing event)");
+    assert_eq!(
+        report.deadline_misses, 400,
+        "the tick numbers' gap (no closing event)"
+    );
     assert_eq!(report.deadline_misses_source, "tick gaps");
 
     let mut tr = Trace::default();
@@ -282,7 +304,10 @@ fn the_streamed_report_agrees_with_an_exact_oracle() {
             tr.f_e_n.push(st.f_e.as_slice()[0]);
         }
     }
-    assert_eq!(report.position_tracking_rms_m, Some(tr.position_tracking_rms_m(10.0)));
+    assert_eq!(
+        report.position_tracking_rms_m,
+        Some(tr.position_tracking_rms_m(10.0))
+    );
     let scale = tr.force_scale_achieved(master_site::report::MIN_CONTACT_N);
     assert!(scale.is_some_and(|s| s > 30.0), "{scale:?}");
     assert_eq!(report.force_scale_achieved, scale);

@@ -111,9 +111,7 @@ impl McapReader {
     /// `Err` and the iteration goes on; an error of the MCAP structure (a truncated or damaged
     /// file) or of reading the file gives one `Err` and ends it.
     pub fn messages(&self) -> Messages<'_> {
-        Messages {
-            scan: self.scan(),
-        }
+        Messages { scan: self.scan() }
     }
 
     /// Every record in file order, messages and metadata, as [`McapReader::messages`] reads.

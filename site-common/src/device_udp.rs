@@ -397,8 +397,7 @@ mod tests {
     #[test]
     fn a_second_sender_cannot_take_a_live_device_over() {
         clock::init();
-        let mut link =
-            UdpDeviceLink::start("127.0.0.1:0".parse().unwrap(), 1, 20_000_000).unwrap();
+        let mut link = UdpDeviceLink::start("127.0.0.1:0".parse().unwrap(), 1, 20_000_000).unwrap();
         let site = link.local_addr().unwrap();
         let (device, stranger) = (
             UdpSocket::bind("127.0.0.1:0").unwrap(),
@@ -425,7 +424,9 @@ mod tests {
         let mut link = UdpDeviceLink::start("127.0.0.1:0".parse().unwrap(), 1, 20_000_000).unwrap();
         let device = UdpSocket::bind("127.0.0.1:0").unwrap();
         let sent_ns = clock::now_ns();
-        device.send_to(&reading(1), link.local_addr().unwrap()).unwrap();
+        device
+            .send_to(&reading(1), link.local_addr().unwrap())
+            .unwrap();
         // The loop away for 30 ms: the reading waits in the kernel's queue.
         std::thread::sleep(Duration::from_millis(30));
         let read_ns = clock::now_ns();

@@ -12,6 +12,7 @@
 //! - [`clock`]: the site clock ([`clock::now_ns`]) and wall time;
 //! - [`exit`]: exit codes, Ctrl-C/SIGTERM handling, the error report of `main`;
 //! - [`logging::init_from_env`]: Zenoh's log on stderr when `RUST_LOG` is set;
+//! - [`floor::FloorProbe`]: the machine's floor, an idle loop beside a site's;
 //! - [`ratelog::RateLimitedLog`]: at most one log line per interval and reason;
 //! - [`realtime::RtGuard`]: the loop thread at SCHED_FIFO while it runs (best effort);
 //! - [`cpu_latency`]: idle CPUs kept polling while the loop runs (PM QoS, best effort);
@@ -32,6 +33,7 @@ pub mod device_udp;
 pub mod error;
 pub mod events;
 pub mod exit;
+pub mod floor;
 pub mod histogram;
 pub mod live;
 pub mod live_plot;

@@ -16,8 +16,11 @@
 //!    ping/pong blocks on a channel instead, as Zenoh's `z_ping` does, so that its CPU may
 //!    idle between the legs like the sites' — on a VM whose idle vCPUs halt, that wake-up is
 //!    most of the difference.
-//! 3. The machine's floor (`bench_floor`): the hypervisor's steal time during every run, and two
-//!    idle loops on the sites' ticker at the sites' priority for as long as a loop run.
+//! 3. The machine's floor: beside every loop run, an idle loop on the sites' ticker at the
+//!    master's priority (`run --floor-probe`), and each run's misses and p99 period error as
+//!    ratios to its (`against_floor`, issue 16 §5: target ≤ 1.2); then (`bench_floor`) the
+//!    hypervisor's steal time during every run, and two idle loops on their own for as long as
+//!    a loop run.
 //!
 //! Prints a JSON object of the numbers on stdout.
 
@@ -209,6 +212,8 @@ fn loop_run(
         quiet: true,
         realtime,
         catch_up: true,
+        // The machine's floor beside each run (and once more on its own, after them).
+        floor_probe: true,
         master_live: teleop_site::live::LiveArgs::default(),
         slave_live: teleop_site::live::LiveArgs::default(),
     };
@@ -228,6 +233,20 @@ fn loop_run(
         "rtt_ms": m.rtt_ms,
         "steal_ms": steal_ms,
     });
+    if let Some(f) = m.floor {
+        let floor = report::FloorFigures {
+            ticks: f.ticks,
+            deadline_misses: f.deadline_misses,
+            period_error_p99_us: f.period_error_p99_us,
+        };
+        v["floor_beside"] = json!(floor);
+        v["against_floor"] = json!(report::AgainstFloor::of(
+            m.deadline_misses,
+            Some(m.ticks),
+            Some(m.loop_period_error_us.p99),
+            &floor,
+        ));
+    }
     if let (Some(mm), Some(sm)) = (&r.master_mcap, &r.slave_mcap) {
         let (rep, _) =
             report::write_report(mm, Some(sm), &args.out.join(format!("{name}-report")))?;

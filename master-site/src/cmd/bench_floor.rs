@@ -5,17 +5,18 @@
 //!   stolen vCPU runs no thread of any priority, so every millisecond of it in one piece is a
 //!   missed 1 kHz deadline that no change to the program can remove.
 //! - **The floor run**: two threads, as the two sites' loops, each with the sites' real-time
-//!   setup (SCHED_FIFO priority, CPU latency request) on the sites' own [`Ticker`] at the same
+//!   setup (SCHED_FIFO priority, CPU latency request) on the sites' own ticker at the same
 //!   period and spin margin, doing nothing else — no Zenoh, no controller, no recording — for
 //!   the same time. Their deadline misses
 //!   are what the scheduler and the hypervisor cost a loop that has no work at all: the loop
 //!   runs' misses above this floor are the program's.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde_json::json;
-use teleop_site::{RtConfig, RtGuard, Ticker};
+use teleop_site::floor::FloorProbe;
+use teleop_site::RtConfig;
 
 /// `/proc/stat` reports in USER_HZ ticks, which Linux fixes at 100 per second for user space
 /// on every architecture (`sysconf(_SC_CLK_TCK)`), so 10 ms a tick.
@@ -42,23 +43,29 @@ pub fn with_steal<T>(f: impl FnOnce() -> Result<T>) -> Result<(T, Option<f64>)> 
 }
 
 /// The floor run: two idle loops on the sites' ticker at `ts_s`, SCHED_FIFO `priority`, for
-/// `seconds`. Returns each loop's ticks, misses and period error, and their mean miss fraction.
+/// `seconds` (two `teleop_site::floor` probes, as beside the loops). Returns each loop's
+/// ticks, misses and period error, and their mean miss fraction.
 pub fn floor_run(seconds: f64, ts_s: f64, realtime: RtConfig) -> Result<serde_json::Value> {
     eprintln!("bench: floor (two idle loops at the sites' priority, {seconds} s)…");
     let period = Duration::from_secs_f64(ts_s);
-    let length = Duration::from_secs_f64(seconds);
-    let loops = ["floor-a", "floor-b"].map(|name| {
-        std::thread::Builder::new()
-            .name(name.into())
-            .spawn(move || idle_loop(period, length, realtime))
-    });
+    let probes = [
+        FloorProbe::start(period, realtime)?,
+        FloorProbe::start(period, realtime)?,
+    ];
+    std::thread::sleep(Duration::from_secs_f64(seconds));
     let mut runs = Vec::new();
-    for handle in loops {
-        let handle = handle.context("spawning a floor thread")?;
-        let v = handle
-            .join()
-            .map_err(|_| anyhow::anyhow!("a floor thread panicked"))?;
-        runs.push(v);
+    for p in probes {
+        let s = p
+            .stop()
+            .ok_or_else(|| anyhow::anyhow!("a floor thread panicked"))?;
+        runs.push(json!({
+            "ticks": s.ticks,
+            "deadline_misses": s.missed,
+            "deadline_misses_not_running": s.missed_not_running,
+            "deadline_miss_fraction": s.missed as f64 / s.ticks.max(1) as f64,
+            "loop_period_error_p99_us": s.p99_error_us,
+            "loop_period_max_us": s.max_us,
+        }));
     }
     let mean = runs
         .iter()
@@ -66,24 +73,4 @@ pub fn floor_run(seconds: f64, ts_s: f64, realtime: RtConfig) -> Result<serde_js
         .sum::<f64>()
         / runs.len() as f64;
     Ok(json!({ "loops": runs, "deadline_miss_fraction_mean": mean }))
-}
-
-fn idle_loop(period: Duration, length: Duration, realtime: RtConfig) -> serde_json::Value {
-    let rt = RtGuard::enter("bench floor", realtime);
-    let mut ticker = Ticker::new(period);
-    let start = Instant::now();
-    while start.elapsed() < length {
-        ticker.wait();
-    }
-    let s = ticker.stats();
-    json!({
-        "scheduling": rt.scheduling(),
-        "cpu_latency": rt.cpu_latency(),
-        "ticks": s.ticks,
-        "deadline_misses": s.missed,
-        "deadline_misses_not_running": s.missed_not_running,
-        "deadline_miss_fraction": s.missed as f64 / s.ticks.max(1) as f64,
-        "loop_period_error_p99_us": s.p99_error_us,
-        "loop_period_max_us": s.max_us,
-    })
 }

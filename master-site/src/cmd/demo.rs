@@ -55,6 +55,11 @@ pub struct DemoArgs {
     #[arg(long)]
     pub no_catch_up: bool,
 
+    /// No idle loop beside the master's (the machine's floor, `run --floor-probe`, on by
+    /// default so that `report.json` states the loop's misses and jitter against the host's).
+    #[arg(long)]
+    pub no_floor_probe: bool,
+
     /// Serve live views while the demo runs: the master on IP:PORT (`--live` alone:
     /// 127.0.0.1:8765, Foxglove's default), the slave on the next port. In Foxglove, "Open
     /// connection" → ws://127.0.0.1:8765 (see the README, "Watching a session").
@@ -267,6 +272,7 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
             cpu_latency_us: args.cpu_latency_us.0,
         },
         catch_up: !args.no_catch_up,
+        floor_probe: !args.no_floor_probe,
         master_live: LiveArgs {
             live: args.live,
             live_rate_hz: args.live_rate_hz,

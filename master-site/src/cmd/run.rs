@@ -155,6 +155,12 @@ pub struct RunArgs {
     #[arg(long)]
     pub no_catch_up: bool,
 
+    /// Run an idle loop beside the loop at its period and real-time setup, the machine's floor
+    /// (`teleop_site::floor`): its misses and period error go to the summary and the recording,
+    /// and `report.json` states the loop's against them.
+    #[arg(long)]
+    pub floor_probe: bool,
+
     /// No status line once a second on stderr.
     #[arg(long)]
     pub quiet: bool,
@@ -393,6 +399,7 @@ fn loop_config(args: &RunArgs, scenario: &Scenario, device: DeviceChoice) -> Res
         engage_wait: Duration::from_secs_f64(positive("--engage-wait-s", args.engage_wait_s)?),
         stop_ticks: 20,
         playout_margin_ns,
+        floor_probe: args.floor_probe.then(|| args.common.realtime()),
     })
 }
 

@@ -56,6 +56,8 @@ pub struct PairConfig {
     pub realtime: RtConfig,
     /// The master catches up on skipped deadlines (`run --no-catch-up` when false).
     pub catch_up: bool,
+    /// The master runs the machine's floor beside its loop (`run --floor-probe`).
+    pub floor_probe: bool,
     /// The master's live view (`run --live`).
     pub master_live: LiveArgs,
     /// The slave's live view (`slave-site --live`).
@@ -169,6 +171,9 @@ fn master_argv(
     ];
     if !c.catch_up {
         v.push(s("--no-catch-up"));
+    }
+    if c.floor_probe {
+        v.push(s("--floor-probe"));
     }
     v.extend(c.master_device.to_argv());
     v.extend(c.master_live.to_argv());

@@ -18,7 +18,7 @@
 
 use std::collections::{BTreeMap, VecDeque};
 
-use teleop_protocol::{Event, MasterMode, MasterState, Message, SlaveMode, FaultCode};
+use teleop_protocol::{Event, FaultCode, MasterMode, MasterState, Message, SlaveMode};
 
 use super::envelope::Envelope;
 use super::extract::Logged;
@@ -328,7 +328,10 @@ mod tests {
         assert_eq!(r.echo(2, 2600), None, "a repeated echo is not a round trip");
         assert_eq!(r.echo(1, 2700), None, "nor an older one");
         assert_eq!(r.echo(5, 9000), Some((5, 4000)));
-        assert!(r.pending.len() == 1, "only the echoed command's entry is left");
+        assert!(
+            r.pending.len() == 1,
+            "only the echoed command's entry is left"
+        );
         assert_eq!(r.echo(9, 9500), None, "a command never recorded");
         assert!(r.pending.is_empty());
     }

@@ -21,7 +21,11 @@ struct Bucket {
 impl Bucket {
     fn merge(self, later: Self) -> Self {
         Self {
-            low: if later.low.1 < self.low.1 { later.low } else { self.low },
+            low: if later.low.1 < self.low.1 {
+                later.low
+            } else {
+                self.low
+            },
             high: if later.high.1 > self.high.1 {
                 later.high
             } else {
@@ -121,7 +125,11 @@ mod tests {
         assert!(p.len() > MAX_BUCKETS / 2, "{} points", p.len());
         assert!(p.windows(2).all(|w| w[0].0 <= w[1].0), "time order");
         let top = p.iter().map(|x| x.1).fold(f64::MIN, f64::max);
-        assert_eq!(top, (777.777f64 * 3.0).sin() + 50.0, "the one-sample spike survives");
+        assert_eq!(
+            top,
+            (777.777f64 * 3.0).sin() + 50.0,
+            "the one-sample spike survives"
+        );
         let low = p.iter().map(|x| x.1).fold(f64::MAX, f64::min);
         assert!(low < -0.9999, "the troughs survive: {low}");
     }

@@ -70,6 +70,70 @@ pub struct SlaveSide {
     pub device_faults: u64,
 }
 
+/// What the idle loop beside the master's measured (its event in the recording).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct FloorFigures {
+    /// Ticks it ran.
+    pub ticks: u64,
+    /// Deadlines it missed.
+    pub deadline_misses: u64,
+    /// |period − Ts| p99, µs.
+    pub period_error_p99_us: f64,
+}
+
+/// The loop against the floor.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct AgainstFloor {
+    /// The loop's share of deadlines missed over the floor's (`None` when the floor missed
+    /// none: the ratio is then undefined and the loop's own count stands alone).
+    pub deadline_miss_ratio: Option<f64>,
+    /// The loop's |period − Ts| p99 over the floor's.
+    pub period_error_p99_ratio: Option<f64>,
+}
+
+/// The floor's event and the loop's own p99 period error, with the ratios.
+fn floor_figures(
+    events: &[Logged<Event>],
+    loop_misses: u64,
+) -> (Option<f64>, Option<FloorFigures>, Option<AgainstFloor>) {
+    let Some(r) = events
+        .iter()
+        .rev()
+        .map(|e| e.msg.reason.as_str())
+        .find(|r| reason_field(r, "floor_ticks").is_some())
+    else {
+        return (None, None, None);
+    };
+    let us = |key: &str| reason_field(r, key).map(|ns| ns as f64 * 1e-3);
+    let loop_p99 = us("loop_period_error_p99_ns");
+    let floor = FloorFigures {
+        ticks: reason_field(r, "floor_ticks").unwrap_or(0),
+        deadline_misses: reason_field(r, "floor_deadline_misses").unwrap_or(0),
+        period_error_p99_us: us("floor_period_error_p99_ns").unwrap_or(f64::NAN),
+    };
+    let loop_ticks = events
+        .iter()
+        .rev()
+        .find_map(|e| reason_field(e.msg.reason.as_str(), "ticks"));
+    let against = AgainstFloor::of(loop_misses, loop_ticks, loop_p99, &floor);
+    (loop_p99, Some(floor), Some(against))
+}
+
+impl AgainstFloor {
+    /// A loop's misses of `ticks` and p99 period error (µs) against `floor`'s.
+    pub fn of(misses: u64, ticks: Option<u64>, p99_us: Option<f64>, floor: &FloorFigures) -> Self {
+        let share = |misses: u64, ticks: u64| misses as f64 / ticks.max(1) as f64;
+        Self {
+            deadline_miss_ratio: ticks
+                .filter(|_| floor.deadline_misses > 0)
+                .map(|t| share(misses, t) / share(floor.deadline_misses, floor.ticks)),
+            period_error_p99_ratio: p99_us
+                .filter(|_| floor.period_error_p99_us > 0.0)
+                .map(|l| l / floor.period_error_p99_us),
+        }
+    }
+}
+
 /// The report of a run.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Report {
@@ -88,6 +152,14 @@ pub struct Report {
     /// not the loop's work (`teleop_site::ticker`); from the loop's closing event, `None` in
     /// recordings without it.
     pub deadline_misses_not_running: Option<u64>,
+    /// The loop's |period − Ts| p99, µs, as the loop measured it (its closing event; `None` in
+    /// recordings without it).
+    pub loop_period_error_p99_us: Option<f64>,
+    /// The machine's floor, measured beside the loop (`demo`, `run --floor-probe`): an idle
+    /// loop's ticks, misses and period error (`teleop_site::floor`).
+    pub floor: Option<FloorFigures>,
+    /// The loop's figures as ratios to the floor's (issue 16 §5: target ≤ 1.2).
+    pub against_floor: Option<AgainstFloor>,
     /// Commands in the master's recording.
     pub commands_sent: u64,
     /// Slave states in the master's recording.
@@ -260,7 +332,11 @@ impl Accumulated {
                 .unwrap_or(default)
         };
         Self {
-            master: MasterAcc::new(num("n_p", DEFAULT_N_P), num("n_f", DEFAULT_N_F), MIN_CONTACT_N),
+            master: MasterAcc::new(
+                num("n_p", DEFAULT_N_P),
+                num("n_f", DEFAULT_N_F),
+                MIN_CONTACT_N,
+            ),
             slave: with_slave.then(SlaveAcc::default),
             join: Join::default(),
             truncated: BTreeMap::new(),
@@ -364,6 +440,8 @@ pub fn report_of(acc: &Accumulated) -> Report {
         .span_ns
         .map_or(0.0, |(a, b)| b.saturating_sub(a) as f64 * 1e-9);
     let counts = fault_counts(&m.events);
+    let (loop_period_error_p99_us, floor, against_floor) =
+        floor_figures(&m.events, deadline_misses);
     let meta = |k: &str| acc.metadata.get(k).cloned().unwrap_or_default();
     let num = |k: &str, default: f64| {
         acc.metadata
@@ -373,7 +451,10 @@ pub fn report_of(acc: &Accumulated) -> Report {
     };
     Report {
         rtt_ms: Spread::of_ns(&m.rtt, 1e6),
-        transport_rtt_ms: acc.slave.as_ref().map(|_| Spread::of_ns(&acc.join.transport, 1e6)),
+        transport_rtt_ms: acc
+            .slave
+            .as_ref()
+            .map(|_| Spread::of_ns(&acc.join.transport, 1e6)),
         loop_period_us: Spread::of_ns(&m.periods, 1e3),
         deadline_misses,
         deadline_misses_source: source,
@@ -382,6 +463,9 @@ pub fn report_of(acc: &Accumulated) -> Report {
             .iter()
             .rev()
             .find_map(|e| reason_field(e.msg.reason.as_str(), "deadline_misses_not_running")),
+        loop_period_error_p99_us,
+        floor,
+        against_floor,
         commands_sent: m.commands,
         states_received: m.states,
         rejected_messages: master_rejected + slave_rejected,
@@ -407,7 +491,9 @@ pub fn report_of(acc: &Accumulated) -> Report {
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
-    use super::{fault_counts, reason_field, rejection_name, FaultCounts};
+    use super::{
+        fault_counts, floor_figures, reason_field, rejection_name, FaultCounts, FloorFigures,
+    };
     use crate::report::extract::Logged;
     use teleop_protocol::{Event, EventKind, FaultCode, Reason, SessionName, SiteName};
 
@@ -457,6 +543,41 @@ mod tests {
                 releases: 1
             }
         );
+    }
+
+    #[test]
+    fn the_floor_event_gives_the_figures_and_the_ratios() {
+        let events =
+            vec![
+            transition(
+                FaultCode::None,
+                "floor (an idle loop beside the loop): floor_ticks=2000 floor_deadline_misses=4 \
+                 floor_period_error_p99_ns=20000 loop_period_error_p99_ns=30000",
+            ),
+            transition(FaultCode::None, "stopped (duration): ticks=1000 deadline_misses=3"),
+        ];
+        let (p99, floor, against) = floor_figures(&events, 3);
+        assert_eq!(p99, Some(30.0));
+        assert_eq!(
+            floor,
+            Some(FloorFigures {
+                ticks: 2000,
+                deadline_misses: 4,
+                period_error_p99_us: 20.0
+            })
+        );
+        let a = against.unwrap();
+        // 3 of 1000 against 4 of 2000: 1.5×; 30 µs against 20 µs: 1.5×.
+        assert!((a.deadline_miss_ratio.unwrap() - 1.5).abs() < 1e-12);
+        assert!((a.period_error_p99_ratio.unwrap() - 1.5).abs() < 1e-12);
+        // A floor that missed nothing leaves the miss ratio undefined, not infinite.
+        let quiet = vec![transition(
+            FaultCode::None,
+            "floor: floor_ticks=2000 floor_deadline_misses=0 floor_period_error_p99_ns=20000",
+        )];
+        let (p99, _, a) = floor_figures(&quiet, 3);
+        assert_eq!((p99, a.unwrap().deadline_miss_ratio), (None, None));
+        assert_eq!(floor_figures(&events[1..], 3), (None, None, None));
     }
 
     #[test]

@@ -25,7 +25,9 @@ mod metrics;
 mod plots;
 
 pub use extract::{Logged, MasterData, SlaveData};
-pub use metrics::{compute, report_of, Accumulated, Report, Spread, MIN_CONTACT_N};
+pub use metrics::{
+    compute, report_of, Accumulated, AgainstFloor, FloorFigures, Report, Spread, MIN_CONTACT_N,
+};
 pub use plots::write_plots;
 
 use std::collections::BTreeMap;
@@ -209,11 +211,25 @@ pub fn human(r: &Report, out: &Path, files: &[std::path::PathBuf]) -> String {
     } else {
         String::new()
     };
+    let floor = match (r.floor, r.against_floor) {
+        (Some(f), Some(a)) => format!(
+            "\n  machine floor   an idle loop beside it: {} of {} deadlines missed, |period − Ts| p99 \
+             {:.1} µs; the loop against it: misses ×{}, p99 error ×{}",
+            f.deadline_misses,
+            f.ticks,
+            f.period_error_p99_us,
+            a.deadline_miss_ratio
+                .map_or_else(|| "n/a (the floor missed none)".to_owned(), |x| format!("{x:.2}")),
+            a.period_error_p99_ratio
+                .map_or_else(|| "n/a".to_owned(), |x| format!("{x:.2}")),
+        ),
+        _ => String::new(),
+    };
     format!(
         "{alarm}teleop run: {controller}, {link}\n\
          \x20 duration        {dur:.2} s ({engaged:.2} s engaged, {faults} fault(s))\n\
          \x20 round trip      p50 {r50:.3} ms  p99 {r99:.3} ms  max {rmax:.3} ms{transport}\n\
-         \x20 loop period     p50 {p50:.1} µs  p99 {p99:.1} µs  max {pmax:.1} µs  deadline misses {misses}\n\
+         \x20 loop period     p50 {p50:.1} µs  p99 {p99:.1} µs  max {pmax:.1} µs  deadline misses {misses}{floor}\n\
          \x20 messages        {sent} commands sent, {recv} states received, {rej} rejected, {wd} watchdog trip(s)\n\
          \x20 tracking        rms(x_m − n_p·x_s) = {rms}; force scale achieved {scale} (n_f = {n_f})\n\
          \x20 files in {dir}: {names}",
