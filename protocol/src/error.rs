@@ -153,6 +153,16 @@ pub enum ProtocolError {
     /// An argument is out of its documented range.
     #[error("{0}")]
     InvalidArgument(String),
+    /// A ROS 2 interface definition (`.msg`) that cannot be read, or names a type not known.
+    #[error("{interface}: line {line}: {reason}")]
+    Interface {
+        /// The interface's full name, `pkg/msg/Name`.
+        interface: String,
+        /// 1-based line of the definition (0: the interface as a whole).
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
 }
 
 /// Result with [`ProtocolError`].

@@ -25,6 +25,7 @@ pub mod qos;
 pub mod reader;
 #[cfg(feature = "recorder")]
 pub mod recorder;
+pub mod ros2;
 pub mod schema;
 pub mod text;
 

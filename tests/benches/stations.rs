@@ -86,8 +86,7 @@ fn report(dir: &Path) -> Value {
         .unwrap()
         .success();
     assert!(ok, "master-site report failed in {}", dir.display());
-    serde_json::from_str(&std::fs::read_to_string(dir.join("report/report.json")).unwrap())
-        .unwrap()
+    serde_json::from_str(&std::fs::read_to_string(dir.join("report/report.json")).unwrap()).unwrap()
 }
 
 /// `n` sessions at period `ts_s` through one router for `seconds`.
@@ -140,7 +139,11 @@ fn configuration(n: usize, ts_s: f64, seconds: f64, out: &Path) -> Value {
         .collect();
     for (i, mut m) in masters.into_iter().enumerate() {
         let status = m.wait().unwrap();
-        assert!(status.success(), "master {i} of {n}: {status}, see {}", dir.display());
+        assert!(
+            status.success(),
+            "master {i} of {n}: {status}, see {}",
+            dir.display()
+        );
     }
     let wall = started.elapsed().as_secs_f64();
     let router_cpu = cpu_s(router.id()) - router_cpu0;

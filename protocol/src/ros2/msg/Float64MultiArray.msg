@@ -1,0 +1,3 @@
+# std_msgs/msg/Float64MultiArray
+MultiArrayLayout layout
+float64[] data

@@ -1,0 +1,3 @@
+# std_msgs/msg/MultiArrayLayout
+MultiArrayDimension[] dim
+uint32 data_offset

@@ -1,0 +1,3 @@
+# geometry_msgs/msg/Wrench
+Vector3 force
+Vector3 torque

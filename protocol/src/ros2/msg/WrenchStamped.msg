@@ -1,0 +1,3 @@
+# geometry_msgs/msg/WrenchStamped
+std_msgs/Header header
+Wrench wrench
