@@ -1,0 +1,17 @@
+# The master's plot channel, /live/master: its values downsampled (not a wire message).
+# Arrays hold one value per axis. NaN: not known yet; an empty string: no slave state yet.
+float64 t_s # master clock since the first tick, s
+uint64 seq
+float64[] x_m # master position, m
+float64[] np_x_s # n_p times the slave position the controller used, m
+float64[] f_ma # master actuator force, N
+float64[] nf_f_e # n_f times the environment force the controller used, N
+float64[] f_h # hand force, N
+float64 rtt_ms # round trip of the state used: its command sent to its receipt, ms
+float64 period_max_us # longest loop period since the last message, us
+float64 state_age_ms # age of the slave state used, ms
+string mode
+string slave_mode
+string slave_fault
+string device
+uint64 deadlines_skipped # deadlines skipped since the last message

@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>teleop_msgs</name>
+  <version>0.1.0</version>
+  <description>The messages of a teleop session (commands, states, events, the live view's plot
+    messages), so that ROS 2 tools decode what teleop's sites publish and record. The .msg files
+    are generated from teleop's protocol crate; protocol/tests/ros2_package.rs fails when they
+    drift.</description>
+  <maintainer email="maintainers@users.noreply.teleop.example">teleop maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <buildtool_depend>ament_cmake</buildtool_depend>
+  <buildtool_depend>rosidl_default_generators</buildtool_depend>
+  <exec_depend>rosidl_default_runtime</exec_depend>
+  <member_of_group>rosidl_interface_packages</member_of_group>
+
+  <export>
+    <build_type>ament_cmake</build_type>
+  </export>
+</package>
