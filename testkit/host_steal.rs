@@ -10,30 +10,16 @@ use std::time::{Duration, Instant};
 
 use super::STALL_ATTEMPTS;
 
+#[path = "proc_stat.rs"]
+mod proc_stat;
+#[allow(unused_imports)]
+pub use proc_stat::{parse_cpu_line, read_cpu_line, share_between};
+
 /// Share of all CPU time (every vCPU, idle included, as `.ci/run` reports it) that the host may
 /// steal over a run before the run counts as spoiled. A quiet host steals 0.1–0.5 % (this VM,
 /// 2026-12-20); the CI run that failed seven test binaries stole 13 % over the whole test step,
 /// and its worst runs missed more than half of their deadlines while not running.
 pub const HOST_STEAL_LIMIT: f64 = 0.02;
-
-/// Steal and total ticks (USER_HZ) of every vCPU since boot, from `/proc/stat`'s text.
-pub fn parse_cpu_line(stat: &str) -> Option<(u64, u64)> {
-    let line = stat.lines().find(|l| l.starts_with("cpu "))?;
-    let values: Vec<u64> = line
-        .split_whitespace()
-        .skip(1)
-        .map(str::parse)
-        .collect::<Result<_, _>>()
-        .ok()?;
-    // user nice system idle iowait irq softirq steal [guest guest_nice]: guest time is already
-    // inside user, so the total is the first eight.
-    let steal = *values.get(7)?;
-    Some((steal, values.iter().take(8).sum()))
-}
-
-fn read_cpu_line() -> Option<(u64, u64)> {
-    parse_cpu_line(&std::fs::read_to_string("/proc/stat").ok()?)
-}
 
 /// Measures the host's steal from [`StealMeter::start`] on.
 #[derive(Clone, Copy, Debug)]
@@ -52,17 +38,6 @@ impl StealMeter {
     /// Share of all CPU time since the start that the host stole (0 when unknown).
     pub fn share(&self) -> f64 {
         share_between(self.start, read_cpu_line())
-    }
-}
-
-/// Steal over total between two readings of `/proc/stat`'s `cpu` line (0 when either is
-/// missing or no time passed).
-pub fn share_between(from: Option<(u64, u64)>, to: Option<(u64, u64)>) -> f64 {
-    match (from, to) {
-        (Some((s0, t0)), Some((s1, t1))) if t1 > t0 => {
-            s1.saturating_sub(s0) as f64 / (t1 - t0) as f64
-        }
-        _ => 0.0,
     }
 }
 

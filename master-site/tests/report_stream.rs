@@ -220,6 +220,30 @@ fn first_echoes(cmds: &[Logged<SlaveCommand>], states: &[Logged<SlaveState>]) ->
 
 use master_site::report::Logged;
 
+/// The tracking metrics exactly as `Trace` computes them, and the message counts.
+fn check_tracking_and_counts(report: &master_site::report::Report, m: &MasterData) {
+    let mut tr = Trace::default();
+    for t in &m.ticks {
+        if let (MasterMode::Engaged, Some(st)) = (t.msg.mode, t.msg.slave_state) {
+            tr.x_m_m.push(t.msg.x_m.as_slice()[0]);
+            tr.x_s_m.push(st.x_s.as_slice()[0]);
+            tr.f_ma_n.push(t.msg.f_ma.as_slice()[0]);
+            tr.f_e_n.push(st.f_e.as_slice()[0]);
+        }
+    }
+    assert_eq!(
+        report.position_tracking_rms_m,
+        Some(tr.position_tracking_rms_m(10.0))
+    );
+    let scale = tr.force_scale_achieved(master_site::report::MIN_CONTACT_N);
+    assert!(scale.is_some_and(|s| s > 30.0), "{scale:?}");
+    assert_eq!(report.force_scale_achieved, scale);
+    assert_eq!(
+        (report.commands_sent, report.states_received),
+        (m.commands.len() as u64, m.states.len() as u64)
+    );
+}
+
 fn close(what: &str, got: f64, want: f64) {
     assert!(
         (got - want).abs() <= want.abs() / 1024.0,
@@ -295,25 +319,6 @@ fn the_streamed_report_agrees_with_an_exact_oracle() {
     );
     assert_eq!(report.deadline_misses_source, "tick gaps");
 
-    let mut tr = Trace::default();
-    for t in &m.ticks {
-        if let (MasterMode::Engaged, Some(st)) = (t.msg.mode, t.msg.slave_state) {
-            tr.x_m_m.push(t.msg.x_m.as_slice()[0]);
-            tr.x_s_m.push(st.x_s.as_slice()[0]);
-            tr.f_ma_n.push(t.msg.f_ma.as_slice()[0]);
-            tr.f_e_n.push(st.f_e.as_slice()[0]);
-        }
-    }
-    assert_eq!(
-        report.position_tracking_rms_m,
-        Some(tr.position_tracking_rms_m(10.0))
-    );
-    let scale = tr.force_scale_achieved(master_site::report::MIN_CONTACT_N);
-    assert!(scale.is_some_and(|s| s > 30.0), "{scale:?}");
-    assert_eq!(report.force_scale_achieved, scale);
-    assert_eq!(
-        (report.commands_sent, report.states_received),
-        (m.commands.len() as u64, m.states.len() as u64)
-    );
+    check_tracking_and_counts(&report, &m);
     std::fs::remove_dir_all(&dir).ok();
 }

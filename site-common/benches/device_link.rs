@@ -40,6 +40,8 @@ use teleop_site::Ticker;
 
 #[path = "../../testkit/c_device.rs"]
 mod c_device;
+#[path = "../../testkit/proc_stat.rs"]
+mod proc_stat;
 
 /// The sites' loop priority.
 const PRIORITY: u8 = 10;
@@ -227,24 +229,9 @@ fn print_case(what: &str, c: &Case) {
     );
 }
 
-/// Steal and total ticks of every vCPU (`/proc/stat`): the host's share, printed beside.
-fn steal_ticks() -> (u64, u64) {
-    let stat = std::fs::read_to_string("/proc/stat").unwrap_or_default();
-    let v: Vec<u64> = stat
-        .lines()
-        .next()
-        .unwrap_or("")
-        .split_whitespace()
-        .skip(1)
-        .take(8)
-        .filter_map(|x| x.parse().ok())
-        .collect();
-    (v.get(7).copied().unwrap_or(0), v.iter().sum())
-}
-
 fn main() {
     clock::init();
-    let (steal0, total0) = steal_ticks();
+    let stat0 = proc_stat::read_cpu_line();
     let seconds = std::env::args()
         .skip(1)
         .find_map(|a| a.parse::<f64>().ok())
@@ -289,10 +276,10 @@ fn main() {
         m(&sims, |c| c.loop_cpu_pct),
         m(&udps, |c| c.wait_p50_us),
     );
-    let (steal1, total1) = steal_ticks();
+    let stat1 = proc_stat::read_cpu_line();
     println!(
         "the host stole {:.1} % of the CPU over the bench (/proc/stat)",
-        100.0 * (steal1 - steal0) as f64 / (total1 - total0).max(1) as f64
+        100.0 * proc_stat::share_between(stat0, stat1)
     );
     println!(
         "with --cpu-latency-us 0: added latency p50 {:.1} µs (transit {:.1} + work {:.1} − {:.1})",

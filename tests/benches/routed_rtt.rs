@@ -38,7 +38,7 @@ use teleop_site::{session, CommonArgs};
 // The deployment tests' helpers: binaries beside linkem, deploy/ files, free ports.
 #[path = "../tests/deploy_support/mod.rs"]
 mod deploy_support;
-use deploy_support::{bin, free_port, repo, wait_listening};
+use deploy_support::{bin, free_port, repo, report_of_run, wait_listening};
 
 /// Scenario seconds of each session run.
 const SESSION_S: &str = "4";
@@ -171,23 +171,7 @@ fn session_run(mode: Mode, round: usize, out: &Path, etc: &Path) -> Value {
         mode.name(),
         dir.display()
     );
-    let rep = Command::new(bin("master-site"))
-        .arg("report")
-        .arg(dir.join("master.mcap"))
-        .arg(dir.join("slave.mcap"))
-        .arg("--out")
-        .arg(dir.join("report"))
-        .stdout(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(
-        rep.success(),
-        "master-site report failed in {}",
-        dir.display()
-    );
-    let r: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("report/report.json")).unwrap())
-            .unwrap();
+    let r = report_of_run(&dir);
     json!({
         "rtt_ms": r["rtt_ms"],
         "transport_rtt_ms": r["transport_rtt_ms"],

@@ -25,7 +25,7 @@ use serde_json::{json, Value};
 
 #[path = "../tests/deploy_support/mod.rs"]
 mod deploy_support;
-use deploy_support::{bin, free_port, repo, wait_listening};
+use deploy_support::{bin, free_port, repo, report_of_run, wait_listening, StealMeter};
 
 fn spawn(cmd: &mut Command, log: &Path) -> Child {
     cmd.stdout(Stdio::null())
@@ -59,36 +59,6 @@ fn cpu_s(pid: u32) -> f64 {
     f.iter().sum::<f64>() / 100.0
 }
 
-/// Steal and total ticks over all CPUs (`/proc/stat`).
-fn steal_ticks() -> (u64, u64) {
-    let stat = std::fs::read_to_string("/proc/stat").unwrap_or_default();
-    let v: Vec<u64> = stat
-        .lines()
-        .next()
-        .unwrap_or("")
-        .split_whitespace()
-        .skip(1)
-        .take(8)
-        .filter_map(|x| x.parse().ok())
-        .collect();
-    (v.get(7).copied().unwrap_or(0), v.iter().sum())
-}
-
-fn report(dir: &Path) -> Value {
-    let ok = Command::new(bin("master-site"))
-        .arg("report")
-        .arg(dir.join("master.mcap"))
-        .arg(dir.join("slave.mcap"))
-        .arg("--out")
-        .arg(dir.join("report"))
-        .stdout(Stdio::null())
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "master-site report failed in {}", dir.display());
-    serde_json::from_str(&std::fs::read_to_string(dir.join("report/report.json")).unwrap()).unwrap()
-}
-
 /// `n` sessions at period `ts_s` through one router for `seconds`.
 fn configuration(n: usize, ts_s: f64, seconds: f64, out: &Path) -> Value {
     let dir = out.join(format!("{n}x{}hz", (1.0 / ts_s).round()));
@@ -116,7 +86,7 @@ fn configuration(n: usize, ts_s: f64, seconds: f64, out: &Path) -> Value {
         slaves.push(spawn(&mut c, &sd.join("slave.log")));
     }
     std::thread::sleep(Duration::from_millis(500));
-    let (steal0, total0) = steal_ticks();
+    let steal = StealMeter::start();
     let router_cpu0 = cpu_s(router.id());
     let started = Instant::now();
     let masters: Vec<Child> = (0..n)
@@ -147,13 +117,15 @@ fn configuration(n: usize, ts_s: f64, seconds: f64, out: &Path) -> Value {
     }
     let wall = started.elapsed().as_secs_f64();
     let router_cpu = cpu_s(router.id()) - router_cpu0;
-    let (steal1, total1) = steal_ticks();
+    let stolen = steal.share();
     for s in slaves {
         stop(s);
     }
     stop(router);
-    let sessions: Vec<Value> = (0..n).map(|i| report(&dir.join(format!("s{i}")))).collect();
-    let steal = 100.0 * (steal1 - steal0) as f64 / (total1 - total0).max(1) as f64;
+    let sessions: Vec<Value> = (0..n)
+        .map(|i| report_of_run(&dir.join(format!("s{i}"))))
+        .collect();
+    let steal = 100.0 * stolen;
     let mut c = summarize(&sessions);
     c["sessions"] = json!(n);
     c["rate_hz"] = json!((1.0 / ts_s).round());

@@ -22,7 +22,7 @@ use teleop_site::zenoh::{self, Wait};
 #[allow(unused_imports)]
 pub use procs::{
     free_port, host_took_ticks, json, poll, repeat_unstalled, retry_if_host_stole,
-    summaries_stall_ms, wait_exit, wait_listening, SITE_STALL_LIMIT_MS,
+    summaries_stall_ms, wait_exit, wait_listening, StealMeter, SITE_STALL_LIMIT_MS,
 };
 
 #[path = "../../../testkit/procs.rs"]
@@ -220,4 +220,21 @@ pub fn certificate_holder_config(certs: &Path, name: &str, mode: &str) -> String
         c(&format!("{name}.pem")),
         c(&format!("{name}.key"))
     )
+}
+
+/// `master-site report` of the run in `dir` (its `master.mcap` and `slave.mcap`) into
+/// `dir/report`, and the `report.json` it wrote.
+pub fn report_of_run(dir: &Path) -> serde_json::Value {
+    let ok = Command::new(bin("master-site"))
+        .arg("report")
+        .arg(dir.join("master.mcap"))
+        .arg(dir.join("slave.mcap"))
+        .arg("--out")
+        .arg(dir.join("report"))
+        .stdout(Stdio::null())
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "master-site report failed in {}", dir.display());
+    serde_json::from_str(&std::fs::read_to_string(dir.join("report/report.json")).unwrap()).unwrap()
 }
