@@ -72,6 +72,14 @@ pub const EVENTS: QosProfile = QosProfile {
     express: false,
 };
 
+/// The ROS 2 mirror of a session's topics (`--ros2`): `Data`, `Drop`, batched — a copy for
+/// ROS 2 tools, never ahead of the control traffic and never waiting for room.
+pub const ROS2_MIRROR: QosProfile = QosProfile {
+    priority: Priority::Data,
+    congestion_control: CongestionControl::Drop,
+    express: false,
+};
+
 /// The profile of `topic`.
 pub const fn profile(topic: Topic) -> QosProfile {
     match topic {

@@ -6,33 +6,8 @@
 
 use std::path::PathBuf;
 
-use teleop_protocol::ros2::{msg_def, Registry};
-use teleop_protocol::{plot, schema};
-
-/// (full name, ros2msg schema text) of every teleop message.
-fn schemas() -> [(&'static str, &'static str); 6] {
-    [
-        (schema::SLAVE_COMMAND_NAME, schema::SLAVE_COMMAND),
-        (schema::SLAVE_STATE_NAME, schema::SLAVE_STATE),
-        (schema::MASTER_STATE_NAME, schema::MASTER_STATE),
-        (schema::EVENT_NAME, schema::EVENT),
-        (plot::MASTER_SCHEMA_NAME, plot::MASTER_ROS2MSG),
-        (plot::SLAVE_SCHEMA_NAME, plot::SLAVE_ROS2MSG),
-    ]
-}
-
-/// A schema's own definition: up to the first `====` separator of a nested one.
-fn own_definition(schema: &str) -> String {
-    let mut out = String::new();
-    for line in schema.lines() {
-        if line.starts_with("====") {
-            break;
-        }
-        out.push_str(line);
-        out.push('\n');
-    }
-    out
-}
+use teleop_protocol::ros2::{teleop_definitions, teleop_registry};
+use teleop_protocol::schema;
 
 fn msg_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/ros2/teleop_msgs/msg")
@@ -41,9 +16,8 @@ fn msg_dir() -> PathBuf {
 #[test]
 fn the_package_holds_the_protocols_definitions() {
     let write = std::env::var_os("TELEOP_WRITE_MSGS").is_some();
-    for (name, text) in schemas() {
+    for (name, want) in teleop_definitions() {
         let file = msg_dir().join(format!("{}.msg", name.rsplit('/').next().unwrap()));
-        let want = own_definition(text);
         if write {
             std::fs::write(&file, &want).unwrap();
             continue;
@@ -63,11 +37,8 @@ fn the_package_holds_the_protocols_definitions() {
 
 #[test]
 fn every_definition_is_a_ros_interface_with_a_hash() {
-    let mut r = Registry::standard().unwrap();
-    for (name, text) in schemas() {
-        r.add(msg_def::parse(name, &own_definition(text)).unwrap());
-    }
-    for (name, _) in schemas() {
+    let r = teleop_registry().unwrap();
+    for (name, _) in teleop_definitions() {
         let h = r.type_hash(name).unwrap();
         assert!(h.starts_with("RIHS01_") && h.len() == 71, "{name}: {h}");
     }

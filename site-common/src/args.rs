@@ -91,6 +91,14 @@ pub struct CommonArgs {
         allow_negative_numbers = true
     )]
     pub playout_ms: PlayoutMargin,
+
+    /// Also publish this site's topics to ROS 2, in DOMAIN (`--ros2` alone: domain 0), the way
+    /// rmw_zenoh does: /teleop/<session>/{cmd,state,master,events} with the teleop_msgs types
+    /// (deploy/ros2/teleop_msgs), sample attachments and liveliness tokens, so that ROS 2 tools
+    /// on rmw_zenoh connected to this site's Zenoh network see them. Off the loop's thread;
+    /// needs a --session of letters, digits and '_' (ROS names allow no '-'). README, "ROS 2".
+    #[arg(long, value_name = "DOMAIN", num_args = 0..=1, default_missing_value = "0")]
+    pub ros2: Option<u32>,
 }
 
 /// `--playout-ms`: a margin in ms, or no playout buffer (`off`).
@@ -160,6 +168,7 @@ impl CommonArgs {
             rt_priority: crate::realtime::DEFAULT_PRIORITY,
             cpu_latency_us: CpuLatencyBound(None),
             playout_ms: PlayoutMargin(None),
+            ros2: None,
         }
     }
 

@@ -17,6 +17,7 @@
 //! - [`realtime::RtGuard`]: the loop thread at SCHED_FIFO while it runs (best effort);
 //! - [`cpu_latency`]: idle CPUs kept polling while the loop runs (PM QoS, best effort);
 //! - [`rxstamp`]: UDP datagrams with the kernel's arrival stamp (the device link, linkem);
+//! - [`ros2_mirror::Ros2Mirror`]: a session's topics published to ROS 2 (`--ros2`);
 //! - [`router`]: the `teleop-router` binary's Zenoh router (routed multi-site operation).
 //!
 //! The loops of both sites follow one rule: after start-up they never allocate, lock or block
@@ -43,6 +44,7 @@ pub mod playout;
 pub mod qos;
 pub mod ratelog;
 pub mod realtime;
+pub mod ros2_mirror;
 pub mod router;
 pub mod rxstamp;
 pub mod sequence;

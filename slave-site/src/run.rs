@@ -23,6 +23,7 @@ use teleop_site::live::LiveServer;
 use teleop_site::live_plot::LivePlot;
 use teleop_site::playout::{PlayoutFeed, PlayoutSummary};
 use teleop_site::qos::TopicPublisher;
+use teleop_site::ros2_mirror::Ros2Mirror;
 use teleop_site::zenoh::pubsub::Subscriber;
 use teleop_site::zenoh::Session;
 use teleop_site::{clock, session, PeerWatch, RtGuard, Scheduling, Shutdown, Ticker};
@@ -90,6 +91,7 @@ struct Site {
     /// Where the site's records go: the recorder's queue, and with `--live` the live view's.
     handle: Option<RecorderHandle>,
     live: Option<LiveServer>,
+    ros2: Option<Ros2Mirror>,
     session: Session,
 }
 
@@ -113,6 +115,14 @@ impl Site {
         };
         let live = LiveServer::start_announced(config.cli.live.config(name, false, 1.0, 1.0)?)?;
         let handle = LiveServer::feed_opt(live.as_ref(), recorder.as_ref().map(Recorder::handle));
+        let ros2 = Ros2Mirror::start_opt(
+            &session,
+            common.ros2,
+            &name,
+            "slave",
+            &[Topic::State, Topic::Events],
+        )?;
+        let handle = Ros2Mirror::feed_opt(ros2.as_ref(), handle);
         let (me, master) = (site_name("slave")?, site_name("master")?);
         let peer = PeerWatch::start(&session, &name, &me, &master)?;
         let events = EventSink::new(name, me, handle.clone());
@@ -150,6 +160,7 @@ impl Site {
             recorder,
             handle,
             live,
+            ros2,
             session,
         })
     }
@@ -271,6 +282,7 @@ impl Site {
         );
         self.logger.finish();
         let live = self.live.map(LiveServer::finish);
+        let ros2 = self.ros2.map(Ros2Mirror::finish);
         let recorder = match self.recorder {
             None => None,
             Some(r) => {
@@ -313,6 +325,7 @@ impl Site {
             playout: stats.playout,
             device_link: stats.device_link,
             live,
+            ros2,
         };
         drop(self.peer);
         drop(self.state_pub);

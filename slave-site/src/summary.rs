@@ -65,6 +65,8 @@ pub struct Summary {
     pub device_link: Option<teleop_site::device_udp::DeviceLinkCounts>,
     /// The live view's counts (`--live`; null without).
     pub live: Option<teleop_site::live::LiveCounts>,
+    /// The ROS 2 mirror's counts (`--ros2`; null without).
+    pub ros2: Option<teleop_site::ros2_mirror::Ros2Counts>,
 }
 
 /// The recorder's counts.

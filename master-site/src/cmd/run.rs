@@ -14,7 +14,9 @@ use clap::Args;
 use serde::Serialize;
 use std::sync::Arc;
 use teleop_protocol::controller_file::ControllerFile;
-use teleop_protocol::recorder::{Recorder, RecorderConfig, RecorderStats, RecordingMetadata};
+use teleop_protocol::recorder::{
+    Recorder, RecorderConfig, RecorderHandle, RecorderStats, RecordingMetadata,
+};
 
 use teleop_protocol::{SiteName, Topic};
 use teleop_site::cpu_latency::CpuLatency;
@@ -24,6 +26,7 @@ use teleop_site::events::{EventLogger, EventSink};
 use teleop_site::live::{LiveArgs, LiveCounts, LiveServer};
 use teleop_site::live_plot::LivePlot;
 use teleop_site::qos::TopicPublisher;
+use teleop_site::ros2_mirror::{Ros2Counts, Ros2Mirror};
 use teleop_site::{session, CommonArgs, RtGuard, Scheduling, Shutdown, SiteError};
 use teleop_synth::sim::Scenario;
 
@@ -194,6 +197,8 @@ pub struct RunSummary {
     pub cpu_latency: CpuLatency,
     /// The live view's counts (`None` without `--live`).
     pub live: Option<LiveCounts>,
+    /// The ROS 2 mirror's counts (`None` without `--ros2`).
+    pub ros2: Option<Ros2Counts>,
 }
 
 /// Recorder counts, for the summary.
@@ -494,11 +499,7 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
     announce(args, &info);
     let zsession = session::open(&args.common)?;
     let recorder = open_recorder(args, &info, &scenario, &replay)?;
-    let live = args
-        .live
-        .config(args.common.session, true, info.n_p, info.n_f)?;
-    let live = LiveServer::start_announced(live)?;
-    let handle = LiveServer::feed_opt(live.as_ref(), recorder.as_ref().map(Recorder::handle));
+    let (live, mirror, handle) = start_views(args, &zsession, &info, recorder.as_ref())?;
     let events = EventSink::new(
         args.common.session,
         SiteName::new(MasterIo::SITE)?,
@@ -537,6 +538,7 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
     drop(io);
     logger.finish();
     let live = live.map(LiveServer::finish);
+    let ros2 = mirror.map(Ros2Mirror::finish);
     let rec_stats = recorder.map(Recorder::finish).transpose();
     // A failed close changes nothing the run produced: reported on stderr only.
     if let Err(e) = teleop_site::session::close_bounded(zsession, "master-site") {
@@ -553,7 +555,36 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
         scheduling,
         cpu_latency,
         live,
+        ros2,
     })
+}
+
+/// The live view and the ROS 2 mirror, when asked for, and the handle that feeds the
+/// recorder (if any) and them.
+fn start_views(
+    args: &RunArgs,
+    zsession: &teleop_site::zenoh::Session,
+    info: &ControllerInfo,
+    recorder: Option<&Recorder<std::io::BufWriter<std::fs::File>>>,
+) -> Result<(
+    Option<LiveServer>,
+    Option<Ros2Mirror>,
+    Option<RecorderHandle>,
+)> {
+    let live = args
+        .live
+        .config(args.common.session, true, info.n_p, info.n_f)?;
+    let live = LiveServer::start_announced(live)?;
+    let handle = LiveServer::feed_opt(live.as_ref(), recorder.map(Recorder::handle));
+    let mirror = Ros2Mirror::start_opt(
+        zsession,
+        args.common.ros2,
+        &args.common.session,
+        MasterIo::SITE,
+        &[Topic::Cmd, Topic::Master, Topic::Events],
+    )?;
+    let handle = Ros2Mirror::feed_opt(mirror.as_ref(), handle);
+    Ok((live, mirror, handle))
 }
 
 fn announce(args: &RunArgs, info: &ControllerInfo) {

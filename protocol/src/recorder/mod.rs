@@ -191,15 +191,26 @@ impl Tap {
 pub struct RecorderHandle {
     /// The recorder's queue (`None`: a tap-only handle).
     shared: Option<Arc<Shared>>,
-    tap: Option<Arc<Tap>>,
+    /// Up to [`MAX_TAPS`] second consumers (the live view, the ROS 2 mirror).
+    taps: [Option<Arc<Tap>>; MAX_TAPS],
 }
 
+/// Most taps one handle feeds.
+pub const MAX_TAPS: usize = 2;
+
 impl RecorderHandle {
-    /// This handle, also copying every record into `tap`.
+    /// This handle, also copying every record into `tap` (beside the taps it has; with
+    /// [`MAX_TAPS`] already, `tap` takes the last one's place).
     pub fn with_tap(&self, tap: &Arc<Tap>) -> Self {
+        let mut taps = self.taps.clone();
+        let free = taps
+            .iter()
+            .position(Option::is_none)
+            .unwrap_or(MAX_TAPS - 1);
+        taps[free] = Some(Arc::clone(tap));
         Self {
             shared: self.shared.clone(),
-            tap: Some(Arc::clone(tap)),
+            taps,
         }
     }
 
@@ -207,7 +218,7 @@ impl RecorderHandle {
     pub fn tap_only(tap: &Arc<Tap>) -> Self {
         Self {
             shared: None,
-            tap: Some(Arc::clone(tap)),
+            taps: [Some(Arc::clone(tap)), None],
         }
     }
 
@@ -219,7 +230,7 @@ impl RecorderHandle {
             log_time_ns,
             message: message.into(),
         };
-        if let Some(tap) = &self.tap {
+        for tap in self.taps.iter().flatten() {
             tap.push(record);
         }
         let Some(shared) = &self.shared else {
@@ -349,7 +360,7 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
         Ok(Self {
             handle: RecorderHandle {
                 shared: Some(shared),
-                tap: None,
+                taps: [None, None],
             },
             thread: Some(thread),
         })

@@ -42,3 +42,52 @@ pub const STANDARD: &[(&str, &str)] = &[
         include_str!("msg/WrenchStamped.msg"),
     ),
 ];
+
+/// A ros2msg schema's own definition: its lines up to the first `====` separator of a nested
+/// one (the `.msg` file of that type).
+pub fn own_definition(schema: &str) -> String {
+    let mut out = String::new();
+    for line in schema.lines() {
+        if line.starts_with("====") {
+            break;
+        }
+        out.push_str(line);
+        out.push('\n');
+    }
+    out
+}
+
+/// teleop's messages (`teleop_msgs/msg/*`: the protocol's schemas and the live view's plot
+/// messages), by full name, with their `.msg` definitions.
+pub fn teleop_definitions() -> [(&'static str, String); 6] {
+    use crate::{plot, schema};
+    [
+        (
+            schema::SLAVE_COMMAND_NAME,
+            own_definition(schema::SLAVE_COMMAND),
+        ),
+        (
+            schema::SLAVE_STATE_NAME,
+            own_definition(schema::SLAVE_STATE),
+        ),
+        (
+            schema::MASTER_STATE_NAME,
+            own_definition(schema::MASTER_STATE),
+        ),
+        (schema::EVENT_NAME, own_definition(schema::EVENT)),
+        (
+            plot::MASTER_SCHEMA_NAME,
+            own_definition(plot::MASTER_ROS2MSG),
+        ),
+        (plot::SLAVE_SCHEMA_NAME, own_definition(plot::SLAVE_ROS2MSG)),
+    ]
+}
+
+/// The standard interfaces and teleop's, ready to hash.
+pub fn teleop_registry() -> crate::error::Result<Registry> {
+    let mut r = Registry::standard()?;
+    for (name, text) in teleop_definitions() {
+        r.add(msg_def::parse(name, &text)?);
+    }
+    Ok(r)
+}
