@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""What the live view costs the master (issue 12's figures), side by side in one run.
+"""What the live view (issue 12) or the ROS 2 mirror (issue 11, `--view ros2`) costs the
+master, side by side in one run.
 
 Alternates `master-site demo` without `--live` and with it plus one reading client (the
 Python `websockets` client of master-site/tests/python/foxglove_client.py), and per run reads:
@@ -10,7 +11,12 @@ host's steal over the window and over the whole run. Prints one line per run, th
 the ratio of the period-error p99 medians (live on over off) over all runs, and the median of
 the per-round ratios over the rounds the host left calm (`--max-steal`).
 
-    tests/scripts/live-cost.py [--runs 5] [--window-s 4] [--python PY] [--max-steal PCT]
+    tests/scripts/live-cost.py [--view live|ros2] [--runs 5] [--window-s 4] [--python PY]
+        [--max-steal PCT]
+
+With `--view ros2` the demo runs with `--ros2` (both sites mirror to ROS 2; no subscriber, so
+Zenoh routes the puts nowhere: the mirror's own cost) and the CPU is the `ros2-mirror`
+thread's.
 
 PY defaults to target/ci-venv/bin/python (`.ci/run` installs websockets there). Build first:
 `cargo build --release --workspace`.
@@ -28,10 +34,10 @@ import time
 HZ = os.sysconf("SC_CLK_TCK")
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CLIENT = os.path.join(ROOT, "master-site/tests/python/foxglove_client.py")
-LIVE_THREADS = ("teleop-live", "tokio-rt-worker")
+VIEW_THREADS = {"live": ("teleop-live", "tokio-rt-worker"), "ros2": ("ros2-mirror",)}
 
 
-def live_ticks(pid):
+def live_ticks(pid, threads):
     """utime + stime ticks of the live view's threads of `pid`."""
     total = 0
     for tid in os.listdir(f"/proc/{pid}/task"):
@@ -42,7 +48,7 @@ def live_ticks(pid):
             continue
         comm = stat[stat.index("(") + 1 : stat.rindex(")")]
         fields = stat[stat.rindex(")") + 2 :].split()
-        if comm.startswith(LIVE_THREADS):
+        if comm.startswith(threads):
             total += int(fields[11]) + int(fields[12])
     return total
 
@@ -53,23 +59,26 @@ def steal():
     return v[7], sum(v)
 
 
-def run(live, window_s, python, port):
+def run(live, window_s, python, port, view):
     out = tempfile.mkdtemp(prefix="live-cost-")
     args = [os.path.join(ROOT, "target/release/master-site"), "demo", "--duration-s",
             str(window_s + 4), "--quiet", "--out", out]
-    if live:
+    if live and view == "live":
         args += ["--live", f"127.0.0.1:{port}"]
+    elif live:
+        args += ["--ros2"]
     run_s0, run_a0 = steal()
     demo = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     client = None
     time.sleep(2.0)
-    if live:
+    if live and view == "live":
         client = subprocess.Popen([python, CLIENT, "listen", f"ws://127.0.0.1:{port}",
                                    str(window_s + 1), os.path.join(out, "client.json")])
         time.sleep(0.5)
-    t0, (s0, a0) = live_ticks(demo.pid), steal()
+    threads = VIEW_THREADS[view]
+    t0, (s0, a0) = live_ticks(demo.pid, threads), steal()
     time.sleep(window_s)
-    t1, (s1, a1) = live_ticks(demo.pid), steal()
+    t1, (s1, a1) = live_ticks(demo.pid, threads), steal()
     if client:
         client.wait()
     demo.wait()
@@ -84,13 +93,14 @@ def run(live, window_s, python, port):
         "steal_pct": 100.0 * (s1 - s0) / max(1, a1 - a0),
         # Over the whole run, as the summary's period error is.
         "run_steal_pct": 100.0 * (run_s1 - run_s0) / max(1, run_a1 - run_a0),
-        "records": (m.get("live") or {}).get("records"),
-        "dropped": (m.get("live") or {}).get("dropped"),
+        "records": (m.get(view) or {}).get("records", (m.get(view) or {}).get("published")),
+        "dropped": (m.get(view) or {}).get("dropped"),
     }
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--view", choices=("live", "ros2"), default="live")
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--window-s", type=float, default=4.0)
     ap.add_argument("--python", default=os.path.join(ROOT, "target/ci-venv/bin/python"))
@@ -104,7 +114,7 @@ def main():
     for i in range(a.runs):
         pair = []
         for live in (False, True):
-            r = run(live, a.window_s, a.python, a.port)
+            r = run(live, a.window_s, a.python, a.port, a.view)
             rows.append(r)
             pair.append(r)
             print(json.dumps(r), flush=True)

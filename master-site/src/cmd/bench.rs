@@ -214,6 +214,7 @@ fn loop_run(
         catch_up: true,
         // The machine's floor beside each run (and once more on its own, after them).
         floor_probe: true,
+        ros2: None,
         master_live: teleop_site::live::LiveArgs::default(),
         slave_live: teleop_site::live::LiveArgs::default(),
     };

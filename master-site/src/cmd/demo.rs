@@ -60,6 +60,11 @@ pub struct DemoArgs {
     #[arg(long)]
     pub no_floor_probe: bool,
 
+    /// Both sites mirror the session to ROS 2 in DOMAIN (`--ros2` alone: 0), as `run --ros2`
+    /// and `slave-site --ros2` (README, "ROS 2"; the session name must be a ROS name).
+    #[arg(long, value_name = "DOMAIN", num_args = 0..=1, default_missing_value = "0")]
+    pub ros2: Option<u32>,
+
     /// Serve live views while the demo runs: the master on IP:PORT (`--live` alone:
     /// 127.0.0.1:8765, Foxglove's default), the slave on the next port. In Foxglove, "Open
     /// connection" → ws://127.0.0.1:8765 (see the README, "Watching a session").
@@ -273,6 +278,7 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
         },
         catch_up: !args.no_catch_up,
         floor_probe: !args.no_floor_probe,
+        ros2: args.ros2,
         master_live: LiveArgs {
             live: args.live,
             live_rate_hz: args.live_rate_hz,

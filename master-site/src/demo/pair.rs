@@ -62,6 +62,8 @@ pub struct PairConfig {
     pub master_live: LiveArgs,
     /// The slave's live view (`slave-site --live`).
     pub slave_live: LiveArgs,
+    /// Both sites mirror the session to ROS 2 in this domain (`--ros2`).
+    pub ros2: Option<u32>,
 }
 
 /// What a run gave.
@@ -177,6 +179,9 @@ fn master_argv(
     }
     v.extend(c.master_device.to_argv());
     v.extend(c.master_live.to_argv());
+    if let Some(d) = c.ros2 {
+        v.extend([s("--ros2"), s(d)]);
+    }
     if c.controller_kind == ControllerKind::Hinf {
         v.extend([
             s("--preset"),
@@ -243,6 +248,9 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
     }
     slave_args.extend(c.slave_device.to_argv());
     slave_args.extend(c.slave_live.to_argv());
+    if let Some(d) = c.ros2 {
+        slave_args.extend(["--ros2".to_owned(), d.to_string()]);
+    }
     let slave = Running::spawn("slave-site", &slave_bin, &slave_args)?;
     let (link, master_port, link_note) = start_link(c.delay_ms, c.jitter_ms, slave_port)?;
     let argv = master_argv(
