@@ -51,6 +51,7 @@ pub mod sequence;
 pub mod session;
 pub mod slot;
 pub mod stations;
+pub mod tap_thread;
 pub mod ticker;
 
 pub use args::CommonArgs;

@@ -22,7 +22,6 @@
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
@@ -33,6 +32,7 @@ use teleop_protocol::{SessionName, Topic, MAX_ENCODED_LEN};
 
 use crate::error::{Result, SiteError};
 use crate::live_plot::{LivePlot, MASTER_SCHEMA, MASTER_TOPIC, SLAVE_SCHEMA, SLAVE_TOPIC};
+use crate::tap_thread::TapThread;
 
 /// Records the tap holds for the live thread: 8 s of a 1 kHz site's ~4 records per tick.
 pub const TAP_CAPACITY: usize = 32_768;
@@ -156,9 +156,7 @@ pub struct LiveCounts {
 /// The running live view. See the module documentation.
 #[derive(Debug)]
 pub struct LiveServer {
-    tap: Arc<Tap>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<LiveCounts>>,
+    inner: TapThread<LiveCounts>,
     port: u16,
 }
 
@@ -207,27 +205,15 @@ impl LiveServer {
     /// Starts the server on `cfg.addr` (an error names the address when it cannot listen
     /// there) and its thread.
     pub fn start(cfg: LiveConfig) -> Result<Self> {
-        let tap = Tap::new(TAP_CAPACITY);
-        let stop = Arc::new(AtomicBool::new(false));
         let (ready_tx, ready_rx) = mpsc::sync_channel(1);
-        let thread = {
-            let (tap, stop) = (Arc::clone(&tap), Arc::clone(&stop));
-            std::thread::Builder::new()
-                .name("teleop-live".into())
-                .spawn(move || serve(&cfg, &tap, &stop, &ready_tx))
-                .map_err(|e| sdk_err("starting the live thread", e))?
-        };
+        let inner = TapThread::spawn("teleop-live", TAP_CAPACITY, move |tap, stop| {
+            serve(&cfg, tap, stop, &ready_tx)
+        })
+        .map_err(|e| sdk_err("starting the live thread", e))?;
         match ready_rx.recv() {
-            Ok(Ok(port)) => Ok(Self {
-                tap,
-                stop,
-                thread: Some(thread),
-                port,
-            }),
-            Ok(Err(e)) => {
-                let _ = thread.join(); // it has already returned after reporting the error
-                Err(e)
-            }
+            Ok(Ok(port)) => Ok(Self { inner, port }),
+            // The thread has returned after reporting the error (dropping `inner` joins it).
+            Ok(Err(e)) => Err(e),
             Err(_) => Err(sdk_err("starting the live view", "its thread ended")),
         }
     }
@@ -259,42 +245,19 @@ impl LiveServer {
 
     /// `handle` (the recorder's) also feeding this view, or a tap-only handle without one.
     pub fn feed(&self, handle: Option<RecorderHandle>) -> RecorderHandle {
-        match handle {
-            Some(h) => h.with_tap(&self.tap),
-            None => RecorderHandle::tap_only(&self.tap),
-        }
+        self.inner.feed(handle)
     }
 
     /// Where a site's records go: the recorder's `handle`, also feeding `live` when there is
     /// one (the recorder's lock-free path; see the module documentation).
     pub fn feed_opt(live: Option<&Self>, handle: Option<RecorderHandle>) -> Option<RecorderHandle> {
-        match live {
-            Some(l) => Some(l.feed(handle)),
-            None => handle,
-        }
+        TapThread::feed_opt(live.map(|l| &l.inner), handle)
     }
 
     /// Serves what is left in the tap, stops the server and returns the counts.
-    pub fn finish(mut self) -> LiveCounts {
-        self.stop.store(true, Ordering::Release);
-        let counts = self
-            .thread
-            .take()
-            .and_then(|t| t.join().ok())
-            .unwrap_or_default();
-        LiveCounts {
-            dropped: self.tap.dropped(),
-            ..counts
-        }
-    }
-}
-
-impl Drop for LiveServer {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Release);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join(); // counts are only reported through `finish`
-        }
+    pub fn finish(self) -> LiveCounts {
+        let (counts, dropped) = self.inner.finish();
+        LiveCounts { dropped, ..counts }
     }
 }
 

@@ -15,8 +15,6 @@
 //! that fills (the thread fell behind) drops records for the mirror only, counted.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::thread::JoinHandle;
 use std::time::Duration;
 
 use sha2::{Digest, Sha256};
@@ -28,6 +26,7 @@ use zenoh::pubsub::Publisher;
 use zenoh::{Session, Wait};
 
 use crate::error::{Result, SiteError};
+use crate::tap_thread::TapThread;
 
 /// Records the tap holds: 8 s of a 1 kHz site's ~4 records a tick.
 const TAP_CAPACITY: usize = 32_768;
@@ -59,9 +58,8 @@ struct Mirrored {
 
 /// The ROS 2 mirror of a site; see the module documentation.
 pub struct Ros2Mirror {
-    tap: Arc<Tap>,
-    stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<Ros2Counts>>,
+    // Before the node's token: dropping the thread undeclares the publishers first.
+    inner: TapThread<Ros2Counts>,
     _node: LivelinessToken,
 }
 
@@ -166,13 +164,10 @@ impl Ros2Mirror {
                 seq: 0,
             });
         }
-        let tap = Tap::new(TAP_CAPACITY);
-        let stop = Arc::new(AtomicBool::new(false));
-        let (t, s) = (Arc::clone(&tap), Arc::clone(&stop));
-        let thread = std::thread::Builder::new()
-            .name("ros2-mirror".into())
-            .spawn(move || mirror(&t, &s, topics, site, domain))
-            .map_err(|e| ros2_err(format!("starting its thread: {e}")))?;
+        let inner = TapThread::spawn("ros2-mirror", TAP_CAPACITY, move |tap, stop| {
+            mirror(tap, stop, topics, site, domain)
+        })
+        .map_err(|e| ros2_err(format!("starting its thread: {e}")))?;
         let suffixes: Vec<&str> = own.iter().map(|t| t.suffix()).collect();
         eprintln!(
             "{site}: --ros2: publishing /teleop/{name}/{{{}}} to ROS 2 domain {domain} as node \
@@ -180,9 +175,7 @@ impl Ros2Mirror {
             suffixes.join(",")
         );
         Ok(Self {
-            tap,
-            stop,
-            thread: Some(thread),
+            inner,
             _node: node_live,
         })
     }
@@ -190,10 +183,7 @@ impl Ros2Mirror {
     /// `handle` (the recorder's, possibly already feeding a live view) also feeding the
     /// mirror, or a tap-only handle without one.
     pub fn feed(&self, handle: Option<RecorderHandle>) -> RecorderHandle {
-        match handle {
-            Some(h) => h.with_tap(&self.tap),
-            None => RecorderHandle::tap_only(&self.tap),
-        }
+        self.inner.feed(handle)
     }
 
     /// [`Ros2Mirror::feed`] when there is a mirror, else `handle` as it is.
@@ -201,33 +191,13 @@ impl Ros2Mirror {
         mirror: Option<&Self>,
         handle: Option<RecorderHandle>,
     ) -> Option<RecorderHandle> {
-        match mirror {
-            Some(m) => Some(m.feed(handle)),
-            None => handle,
-        }
+        TapThread::feed_opt(mirror.map(|m| &m.inner), handle)
     }
 
     /// Publishes what is left in the tap, stops, undeclares and returns the counts.
-    pub fn finish(mut self) -> Ros2Counts {
-        self.stop.store(true, Ordering::Release);
-        let counts = self
-            .thread
-            .take()
-            .and_then(|t| t.join().ok())
-            .unwrap_or_default();
-        Ros2Counts {
-            dropped: self.tap.dropped(),
-            ..counts
-        }
-    }
-}
-
-impl Drop for Ros2Mirror {
-    fn drop(&mut self) {
-        self.stop.store(true, Ordering::Release);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join(); // counts are only reported through `finish`
-        }
+    pub fn finish(self) -> Ros2Counts {
+        let (counts, dropped) = self.inner.finish();
+        Ros2Counts { dropped, ..counts }
     }
 }
 
