@@ -249,7 +249,12 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
     Ok(PairConfig {
         out: args.out.clone(),
         stem: String::new(),
-        session: format!("demo-{}", std::process::id()),
+        // With --ros2 the session's name is a topic token, and ROS names allow no '-'.
+        session: if args.ros2.is_some() {
+            format!("demo_{}", std::process::id())
+        } else {
+            format!("demo-{}", std::process::id())
+        },
         ts_s: args.ts_s,
         duration_s: args.duration_s,
         delay_ms: args.delay_ms,
