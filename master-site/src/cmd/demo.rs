@@ -334,6 +334,20 @@ mod tests {
     }
 
     #[test]
+    fn with_ros2_the_session_is_a_ros_name_and_both_sites_mirror() {
+        let plain = config(&[]);
+        assert_eq!(plain.ros2, None);
+        let c = config(&["--ros2"]);
+        assert_eq!(c.ros2, Some(0));
+        let topic = format!("/teleop/{}/state", c.session);
+        assert!(
+            teleop_protocol::ros2::rmw_zenoh::ros_name("topic", &topic).is_ok(),
+            "{topic}"
+        );
+        assert_eq!(config(&["--ros2", "7"]).ros2, Some(7));
+    }
+
+    #[test]
     fn auto_buffers_every_delayed_link_for_the_host_and_designs_for_the_delay_it_makes() {
         let direct = config(&[]);
         assert_eq!((direct.playout_ms, direct.design_delay_ms), (None, 0.0));
