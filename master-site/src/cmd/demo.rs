@@ -211,6 +211,13 @@ fn check_device_configs(args: &DemoArgs) -> Result<()> {
 }
 
 /// The checked flags as the run of both sites; errors name the flag.
+/// The demo's session: `demo-<pid>`, or with --ros2 `demo_<pid>` (the name is a topic token
+/// then, and ROS names allow no '-').
+fn session_name(args: &DemoArgs) -> String {
+    let sep = if args.ros2.is_some() { '_' } else { '-' };
+    format!("demo{sep}{}", std::process::id())
+}
+
 fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
     for (flag, v) in [
         ("--duration-s", args.duration_s),
@@ -249,12 +256,7 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
     Ok(PairConfig {
         out: args.out.clone(),
         stem: String::new(),
-        // With --ros2 the session's name is a topic token, and ROS names allow no '-'.
-        session: if args.ros2.is_some() {
-            format!("demo_{}", std::process::id())
-        } else {
-            format!("demo-{}", std::process::id())
-        },
+        session: session_name(args),
         ts_s: args.ts_s,
         duration_s: args.duration_s,
         delay_ms: args.delay_ms,
