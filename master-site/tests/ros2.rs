@@ -12,19 +12,16 @@ use std::process::Command;
 use std::time::Duration;
 
 use common::*;
+use teleop_protocol::recorder::SCHEMAS;
 use teleop_protocol::ros2::{rmw_zenoh, teleop_registry};
-use teleop_protocol::{schema, Topic};
+use teleop_protocol::Topic;
 
 #[path = "../../testkit/python.rs"]
 mod python;
 
+/// The `teleop_msgs` type of a topic (the recorder's schema table).
 fn type_of(topic: Topic) -> &'static str {
-    match topic {
-        Topic::Cmd => schema::SLAVE_COMMAND_NAME,
-        Topic::State => schema::SLAVE_STATE_NAME,
-        Topic::Master => schema::MASTER_STATE_NAME,
-        Topic::Events => schema::EVENT_NAME,
-    }
+    SCHEMAS[topic.index()].0
 }
 
 #[test]

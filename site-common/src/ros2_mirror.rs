@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use sha2::{Digest, Sha256};
-use teleop_protocol::recorder::{RecorderHandle, Tap};
+use teleop_protocol::recorder::{RecorderHandle, Tap, SCHEMAS};
 use teleop_protocol::ros2::rmw_zenoh::{self, Attachment, EntityKind, NodeInfo, Qos, TopicInfo};
 use teleop_protocol::{qos, SessionName, Topic};
 use zenoh::liveliness::LivelinessToken;
@@ -130,7 +130,7 @@ impl Ros2Mirror {
                 continue;
             }
             let ros_topic = format!("/teleop/{name}/{}", topic.suffix());
-            let full_type = topic_type(topic);
+            let full_type = SCHEMAS[topic.index()].0;
             let hash = registry.type_hash(full_type).map_err(ros2_err)?;
             let key = rmw_zenoh::topic_key(domain, &ros_topic, full_type, &hash).map_err(|e| {
                 ros2_err(format!(
@@ -198,17 +198,6 @@ impl Ros2Mirror {
     pub fn finish(self) -> Ros2Counts {
         let (counts, dropped) = self.inner.finish();
         Ros2Counts { dropped, ..counts }
-    }
-}
-
-/// The `teleop_msgs` type of a topic.
-fn topic_type(topic: Topic) -> &'static str {
-    use teleop_protocol::schema;
-    match topic {
-        Topic::Cmd => schema::SLAVE_COMMAND_NAME,
-        Topic::State => schema::SLAVE_STATE_NAME,
-        Topic::Master => schema::MASTER_STATE_NAME,
-        Topic::Events => schema::EVENT_NAME,
     }
 }
 

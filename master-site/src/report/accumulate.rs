@@ -80,16 +80,9 @@ impl Join {
     /// The master's round trip of `seq`.
     pub fn rtt(&mut self, seq: u64, rtt_ns: u64) {
         self.last_rtt = self.last_rtt.max(seq);
-        match self.dwell.remove(&seq) {
-            Some(d) => self.transport.record(rtt_ns.saturating_sub(d)),
-            None => {
-                self.rtt.insert(seq, rtt_ns);
-                if self.rtt.len() > MAX_PENDING {
-                    self.rtt.pop_first();
-                }
-            }
+        if let Some(d) = meet(&mut self.rtt, &mut self.dwell, seq, rtt_ns, self.last_rtt) {
+            self.transport.record(rtt_ns.saturating_sub(d));
         }
-        self.dwell = self.dwell.split_off(&self.last_rtt);
     }
 
     /// Whether the slave's stream has echoed no further than the master's (read it next).
@@ -100,17 +93,37 @@ impl Join {
     /// The slave's dwell of `seq`.
     pub fn dwell(&mut self, seq: u64, dwell_ns: u64) {
         self.last_dwell = self.last_dwell.max(seq);
-        match self.rtt.remove(&seq) {
-            Some(r) => self.transport.record(r.saturating_sub(dwell_ns)),
-            None => {
-                self.dwell.insert(seq, dwell_ns);
-                if self.dwell.len() > MAX_PENDING {
-                    self.dwell.pop_first();
-                }
-            }
+        if let Some(r) = meet(
+            &mut self.dwell,
+            &mut self.rtt,
+            seq,
+            dwell_ns,
+            self.last_dwell,
+        ) {
+            self.transport.record(r.saturating_sub(dwell_ns));
         }
-        self.rtt = self.rtt.split_off(&self.last_dwell);
     }
+}
+
+/// One side's `value` of `seq`: the other side's value of it if that was waiting, else this
+/// one waits (at most [`MAX_PENDING`]); then the other side's entries below `passed` (this
+/// side's highest sequence number, which it will not come back under) go.
+fn meet(
+    waiting: &mut BTreeMap<u64, u64>,
+    other: &mut BTreeMap<u64, u64>,
+    seq: u64,
+    value: u64,
+    passed: u64,
+) -> Option<u64> {
+    let matched = other.remove(&seq);
+    if matched.is_none() {
+        waiting.insert(seq, value);
+        if waiting.len() > MAX_PENDING {
+            waiting.pop_first();
+        }
+    }
+    *other = other.split_off(&passed);
+    matched
 }
 
 /// The sums of the tracking metrics (`Trace::position_tracking_rms_m`, `force_scale_achieved`).
@@ -267,6 +280,11 @@ impl MasterAcc {
             self.tracking
                 .push(*x_m, x_s, *f_ma, f_e, self.n_p, self.min_contact_n);
         }
+    }
+
+    /// The motion and force scales it was built for.
+    pub fn scales(&self) -> (f64, f64) {
+        (self.n_p, self.n_f)
     }
 
     /// RMS tracking error and force scale achieved.

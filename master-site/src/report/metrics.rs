@@ -443,12 +443,7 @@ pub fn report_of(acc: &Accumulated) -> Report {
     let (loop_period_error_p99_us, floor, against_floor) =
         floor_figures(&m.events, deadline_misses);
     let meta = |k: &str| acc.metadata.get(k).cloned().unwrap_or_default();
-    let num = |k: &str, default: f64| {
-        acc.metadata
-            .get(k)
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(default)
-    };
+    let (n_p, n_f) = m.scales();
     Report {
         rtt_ms: Spread::of_ns(&m.rtt, 1e6),
         transport_rtt_ms: acc
@@ -472,8 +467,8 @@ pub fn report_of(acc: &Accumulated) -> Report {
         watchdog_trips: watchdog,
         position_tracking_rms_m: rms,
         force_scale_achieved: scale,
-        n_p: num("n_p", DEFAULT_N_P),
-        n_f: num("n_f", DEFAULT_N_F),
+        n_p,
+        n_f,
         controller: meta("controller"),
         link: meta("link"),
         controller_hash: meta("controller_hash"),
