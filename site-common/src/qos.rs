@@ -46,6 +46,26 @@ pub fn apply<'a, 'b>(
         .express(profile.express)
 }
 
+/// The transmission-queue settings every site session gets (see [`crate::session::config`]),
+/// whatever its config file says: they are part of how the control streams are delivered.
+///
+/// An express message takes a batch of its own, and Zenoh's default `RealTime` queue holds two
+/// (`transport/link/tx/queue/size`): when Zenoh's transmit task is kept from running for two
+/// periods — by the sites' own real-time loops on a two-core machine, or by the host — the
+/// third command was dropped, silently, after the loop had waited up to
+/// `wait_before_drop` (1 ms) inside `put`. Measured before this (2026-12-21): in 4 of 16 runs
+/// of `tests/tests/slave_restart.rs` on a quiet host, one to seven of ~1290 commands never
+/// reached the new slave; after it, none in 38 runs. Sixteen batches (Zenoh's maximum) ride out 16 ms of a stalled transmit task at
+/// 1 kHz; once all sixteen are full the link is stalled anyway, and a newer command follows, so
+/// a droppable message is dropped at once instead of holding the loop.
+pub const TRANSPORT_QUEUE: [(&str, &str); 2] = [
+    ("transport/link/tx/queue/size/real_time", "16"),
+    (
+        "transport/link/tx/queue/congestion_control/drop/wait_before_drop",
+        "0",
+    ),
+];
+
 /// A publisher of one topic with its profile and a reused encoding buffer.
 #[derive(Debug)]
 pub struct TopicPublisher {

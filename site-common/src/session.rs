@@ -7,7 +7,8 @@
 //! names the flag. In peer mode an unreachable `--connect` endpoint is not an error: Zenoh keeps
 //! retrying in the background (every 100 ms to 1 s with the default config), so either site may
 //! start first. A `--listen` endpoint that cannot be bound fails [`open`], naming the endpoint and
-//! the operating system's reason.
+//! the operating system's reason. Every session gets the transmission-queue settings of
+//! [`crate::qos::TRANSPORT_QUEUE`], whatever the file says.
 //!
 //! Certificate and key paths in a config file's `transport/link/tls` section that are relative
 //! are taken relative to the directory of that file (not the working directory), so
@@ -118,6 +119,9 @@ pub fn config(args: &CommonArgs) -> Result<Config> {
     };
     set_endpoints(&mut config, "--listen", &args.listen)?;
     set_endpoints(&mut config, "--connect", &args.connect)?;
+    for (key, value) in crate::qos::TRANSPORT_QUEUE {
+        insert(&mut config, "--config", key, value)?;
+    }
     if args.no_multicast_scouting {
         insert(
             &mut config,

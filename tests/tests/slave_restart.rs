@@ -153,29 +153,88 @@ fn check_resumed_only_after_the_new_slave(
         .find(|c| c.msg.seq == engaged.msg.applied_cmd_seq)
         .unwrap();
     assert_eq!(cmd.msg.mode, CommandMode::Engage);
-    // ... and it applied the master's Engage commands from then on, one per tick: at least
-    // 90 % of them, less the ticks the host took from either site (deadlines missed while the
-    // loop was kept from running: a late slave tick finds the commands of the pause waiting
-    // and applies the newest; a late master's commands bunch, and the newest wins too).
-    let sent = m
-        .commands
-        .iter()
-        .filter(|c| c.msg.seq >= re_tick.msg.seq && c.msg.mode == CommandMode::Engage)
-        .count() as u64;
+    // ... and it applied the master's Engage commands from then on: every one reached it, and
+    // every tick applied the newest command that had been waiting a full period or more. (Not
+    // "one command per tick": two 1 kHz loops on their own schedules alias — when a command's
+    // arrival falls at the slave's tick, jitter puts two in one period and none in the next,
+    // and the newest wins.) A tick the host held may find an older one: at most the ticks the
+    // host took from either site.
+    check_every_command_reached(m, &s2, re_tick.msg.seq);
     let s2_summary = json(&dir.join("slave2.json"));
-    let applied = s2_summary["commands_applied"].as_u64().unwrap();
     let host_took = host_took_ticks(&json(&dir.join("master.json")), &s2_summary);
-    assert!(sent >= 1000, "{sent} Engage commands after the re-engage");
+    let (checked, stale) = stale_ticks(&s2, engaged.msg.seq);
+    assert!(checked >= 1000, "{checked} engaged ticks of the new slave");
     assert!(
-        (applied + host_took) as f64 >= 0.9 * sent as f64,
-        "the new slave applied {applied} of {sent} Engage commands, the host took {host_took} \
-         of the sites' ticks: {s2_summary}"
+        stale.len() as u64 <= host_took,
+        "{} of {checked} ticks applied a command older than one waiting a period, the host took \
+         {host_took} of the sites' ticks; first: {:?}",
+        stale.len(),
+        &stale[..stale.len().min(5)]
     );
     eprintln!(
         "killed at t0; PeerLost after {noticed_ms:.1} ms; new slave's first state at +{:.0} ms; \
-         re-engaged at +{:.0} ms; new slave engaged at +{:.0} ms",
+         re-engaged at +{:.0} ms; new slave engaged at +{:.0} ms; {} of {checked} ticks stale",
         ms(first_state.log_ns, t_kill),
         ms(re_tick.log_ns, t_kill),
-        ms(engaged.log_ns, t_kill)
+        ms(engaged.log_ns, t_kill),
+        stale.len()
     );
+}
+
+/// Every Engage command the master sent from its re-engage tick `from_seq` on reached the new
+/// slave (reliable Zenoh over loopback; a silent drop in Zenoh's queues shows here).
+fn check_every_command_reached(m: &MasterData, s2: &SlaveData, from_seq: u64) {
+    let sent: Vec<u64> = m
+        .commands
+        .iter()
+        .filter(|c| c.msg.seq >= from_seq && c.msg.mode == CommandMode::Engage)
+        .map(|c| c.msg.seq)
+        .collect();
+    assert!(
+        sent.len() >= 1000,
+        "{} Engage commands after the re-engage",
+        sent.len()
+    );
+    let received: std::collections::BTreeSet<u64> = s2.commands.iter().map(|c| c.msg.seq).collect();
+    let lost: Vec<u64> = sent
+        .iter()
+        .copied()
+        .filter(|s| !received.contains(s))
+        .collect();
+    assert!(
+        lost.is_empty(),
+        "the new slave never received commands {lost:?} of {}..={}",
+        sent[0],
+        sent[sent.len() - 1]
+    );
+}
+
+/// The slave's engaged ticks from state `from_seq` on, and those (state seq, applied seq,
+/// newest waiting seq) whose applied command was older than the newest one it had received a
+/// full period before the tick's deadline (arrival and deadline are both on the slave's clock).
+fn stale_ticks(s: &SlaveData, from_seq: u64) -> (usize, Vec<(u64, u64, u64)>) {
+    const PERIOD_NS: u64 = 1_000_000;
+    let mut arrivals: Vec<(u64, u64)> = s
+        .commands
+        .iter()
+        .filter(|c| c.msg.mode == CommandMode::Engage)
+        .map(|c| (c.log_ns, c.msg.seq))
+        .collect();
+    arrivals.sort_unstable();
+    let (mut next, mut newest, mut checked, mut stale) = (0, 0, 0, Vec::new());
+    for st in s.states.iter().filter(|x| x.msg.seq >= from_seq) {
+        if st.msg.mode != SlaveMode::Engaged {
+            continue;
+        }
+        let waited_since = st.msg.slave_time_ns.saturating_sub(PERIOD_NS);
+        while next < arrivals.len() && arrivals[next].0 <= waited_since {
+            newest = newest.max(arrivals[next].1);
+            next += 1;
+        }
+        checked += 1;
+        if st.msg.applied_cmd_seq < newest {
+            stale.push((st.msg.seq, st.msg.applied_cmd_seq, newest));
+        }
+    }
+    (checked, stale)
 }
