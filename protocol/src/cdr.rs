@@ -99,7 +99,7 @@ impl<'a> Writer<'a> {
         self.buf.push(v);
     }
 
-    fn u32(&mut self, v: u32) {
+    pub(crate) fn u32(&mut self, v: u32) {
         self.align(4);
         self.buf.extend_from_slice(&v.to_le_bytes());
     }
@@ -140,13 +140,13 @@ impl<'a> Writer<'a> {
 }
 
 /// Reads CDR from a byte slice, checking every length against what remains.
-struct Reader<'a> {
+pub(crate) struct Reader<'a> {
     data: &'a [u8],
     pos: usize,
 }
 
 impl<'a> Reader<'a> {
-    fn new(bytes: &'a [u8]) -> Result<Self> {
+    pub(crate) fn new(bytes: &'a [u8]) -> Result<Self> {
         let mut found = [0u8; 4];
         let n = bytes.len().min(4);
         found[..n].copy_from_slice(&bytes[..n]);
@@ -159,7 +159,7 @@ impl<'a> Reader<'a> {
         })
     }
 
-    fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8]> {
+    pub(crate) fn take(&mut self, n: usize, field: &'static str) -> Result<&'a [u8]> {
         let available = self.data.len() - self.pos;
         if n > available {
             return Err(ProtocolError::Truncated {
@@ -174,7 +174,7 @@ impl<'a> Reader<'a> {
         Ok(out)
     }
 
-    fn align(&mut self, n: usize, field: &'static str) -> Result<()> {
+    pub(crate) fn align(&mut self, n: usize, field: &'static str) -> Result<()> {
         let pad = (n - self.pos % n) % n;
         self.take(pad, field).map(|_| ())
     }
@@ -199,16 +199,16 @@ impl<'a> Reader<'a> {
         Ok(out)
     }
 
-    fn u32(&mut self, field: &'static str) -> Result<u32> {
+    pub(crate) fn u32(&mut self, field: &'static str) -> Result<u32> {
         self.array::<4>(field).map(u32::from_le_bytes)
     }
 
-    fn u64(&mut self, field: &'static str) -> Result<u64> {
+    pub(crate) fn u64(&mut self, field: &'static str) -> Result<u64> {
         self.array::<8>(field).map(u64::from_le_bytes)
     }
 
     /// A CDR string without its NUL, as bytes; the length is checked before slicing.
-    fn str(&mut self, field: &'static str) -> Result<&'a str> {
+    pub(crate) fn str(&mut self, field: &'static str) -> Result<&'a str> {
         let len = self.u32(field)? as usize;
         // Some writers encode the empty string with length 0 instead of a lone NUL.
         if len == 0 {
@@ -251,7 +251,7 @@ impl<'a> Reader<'a> {
     }
 
     /// Accepts the end of input, or up to 3 zero bytes padding the whole to a multiple of 4.
-    fn finish(self) -> Result<()> {
+    pub(crate) fn finish(self) -> Result<()> {
         let rest = &self.data[self.pos..];
         let padding_ok = rest.len() <= 3
             && rest.iter().all(|&b| b == 0)

@@ -97,6 +97,16 @@ pub enum ProtocolError {
         /// What is wrong with it.
         reason: &'static str,
     },
+    /// A ROS 2 sample (a robot's joint state, wrench) that cannot be used.
+    #[error("{message}: {field}: {reason}")]
+    Ros2Sample {
+        /// The ROS 2 message type.
+        message: &'static str,
+        /// The field.
+        field: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A number in a message is NaN or infinite; the receiver should reject the message.
     #[error("{field}[{axis}] is not finite")]
     NonFinite {

@@ -80,6 +80,14 @@ pub const ROS2_MIRROR: QosProfile = QosProfile {
     express: false,
 };
 
+/// A ROS 2 robot's effort commands and joint states (`slave-site --device ros2`): control
+/// traffic like the session's own, so `RealTime`, `Drop`, express.
+pub const ROS2_ROBOT: QosProfile = QosProfile {
+    priority: Priority::RealTime,
+    congestion_control: CongestionControl::Drop,
+    express: true,
+};
+
 /// The profile of `topic`.
 pub const fn profile(topic: Topic) -> QosProfile {
     match topic {

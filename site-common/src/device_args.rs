@@ -8,25 +8,30 @@ use clap::Args;
 use crate::device_map::DeviceMap;
 use crate::device_udp::DeviceChoice;
 use crate::error::{Result, SiteError};
+use crate::ros2_robot_config::Ros2RobotConfig;
 
 /// The device flags of a site.
 #[derive(Args, Clone, Debug)]
 pub struct DeviceArgs {
-    /// The device: `sim` (the scenario's simulated device), or `udp:IP:PORT` — listen there
+    /// The device: `sim` (the scenario's simulated device), `udp:IP:PORT` — listen there
     /// for a device process on the teleop device link (docs/device-link.md; e.g.
     /// deploy/devices/example_device.c or emulated_device.py) and send its actuator forces to
-    /// where its readings come from.
-    #[arg(long, value_name = "sim|udp:IP:PORT", default_value = "sim")]
+    /// where its readings come from — or, on the slave, `ros2`: a ros2_control robot over
+    /// rmw_zenoh, its joint states in and effort commands out (needs --device-config; README,
+    /// "ROS 2").
+    #[arg(long, value_name = "sim|udp:IP:PORT|ros2", default_value = "sim")]
     pub device: DeviceChoice,
 
-    /// With `--device udp`: a reading older than this at a tick is a device fault (the slave
+    /// With `--device udp` or `ros2`: a reading older than this at a tick is a device fault (the slave
     /// goes to safe mode and ramps its force to zero; the master fades and disengages), ms.
     #[arg(long, value_name = "MS", default_value_t = 20.0)]
     pub device_timeout_ms: f64,
 
     /// With `--device udp`: the device TOML — which device axis is each teleop axis, its
     /// sign, units, force limit and workspace (README, "Connecting a real device"). Default:
-    /// teleop axis i is the device's axis i, in m and N, unlimited.
+    /// teleop axis i is the device's axis i, in m and N, unlimited. With `--device ros2`
+    /// (required): the robot's file — domain, topics, the joint of each axis and its units
+    /// (site-common/src/ros2_robot_config.rs, deploy/ros2/robot.toml).
     #[arg(long, value_name = "FILE")]
     pub device_config: Option<PathBuf>,
 }
@@ -50,6 +55,8 @@ pub struct DeviceSetup {
     pub map: DeviceMap,
     /// The device timeout, ns.
     pub timeout_ns: u64,
+    /// The robot's file (`--device ros2`).
+    pub robot: Option<Ros2RobotConfig>,
 }
 
 impl DeviceArgs {
@@ -67,7 +74,19 @@ impl DeviceArgs {
                 ),
             ));
         }
+        let mut robot = None;
         let map = match (&self.device_config, self.device) {
+            (None, DeviceChoice::Ros2) => {
+                return Err(SiteError::config(
+                    "--device-config",
+                    "--device ros2 needs the robot's file: its topics and the joint of each \
+                     axis (deploy/ros2/robot.toml is an example)",
+                ))
+            }
+            (Some(path), DeviceChoice::Ros2) => {
+                robot = Some(Ros2RobotConfig::load(path, axes)?);
+                DeviceMap::identity(axes)
+            }
             (None, _) => DeviceMap::identity(axes),
             (Some(path), DeviceChoice::Udp(_)) => DeviceMap::load(path, axes)?,
             (Some(_), DeviceChoice::Sim) => {
@@ -81,6 +100,7 @@ impl DeviceArgs {
             choice: self.device,
             map,
             timeout_ns: (ms * 1e6).round() as u64,
+            robot,
         })
     }
 

@@ -95,16 +95,18 @@ struct FileToml {
     axis: Vec<AxisToml>,
 }
 
+/// One `[[axis]]` table as written (the ROS 2 robot's file has the same fields, with a joint
+/// name for the index: `crate::ros2_robot_config`).
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
-struct AxisToml {
-    index: i64,
-    sign: Option<i64>,
-    position_scale: Option<f64>,
-    position_offset_m: Option<f64>,
-    force_scale: Option<f64>,
-    force_limit_n: Option<f64>,
-    workspace_m: Option<[f64; 2]>,
+pub(crate) struct AxisToml {
+    pub index: i64,
+    pub sign: Option<i64>,
+    pub position_scale: Option<f64>,
+    pub position_offset_m: Option<f64>,
+    pub force_scale: Option<f64>,
+    pub force_limit_n: Option<f64>,
+    pub workspace_m: Option<[f64; 2]>,
 }
 
 /// The site's flag for errors.
@@ -238,7 +240,7 @@ fn positive_finite(field: &str, v: f64) -> std::result::Result<f64, String> {
 }
 
 /// One `[[axis]]` table checked; the error starts with the field's name.
-fn check_axis(a: &AxisToml, device_axes: usize) -> std::result::Result<AxisMap, String> {
+pub(crate) fn check_axis(a: &AxisToml, device_axes: usize) -> std::result::Result<AxisMap, String> {
     let index = usize::try_from(a.index)
         .ok()
         .filter(|i| *i < device_axes)

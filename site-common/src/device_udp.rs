@@ -53,6 +53,9 @@ pub enum DeviceChoice {
     Sim,
     /// A device process sending readings to this address (`--device udp:127.0.0.1:9100`).
     Udp(SocketAddr),
+    /// A ROS 2 robot under ros2_control, over rmw_zenoh (`--device ros2`, the slave only;
+    /// `--device-config` names its topics and joints).
+    Ros2,
 }
 
 impl std::str::FromStr for DeviceChoice {
@@ -61,13 +64,15 @@ impl std::str::FromStr for DeviceChoice {
     fn from_str(s: &str) -> std::result::Result<Self, String> {
         match s.trim() {
             "sim" => Ok(Self::Sim),
+            "ros2" => Ok(Self::Ros2),
             other => match other.strip_prefix("udp:") {
                 Some(addr) => addr.parse().map(Self::Udp).map_err(|e| {
                     format!("{addr:?}: not an IP:PORT to listen on ({e}), e.g. udp:127.0.0.1:9100")
                 }),
                 None => Err(format!(
-                    "{other:?}: the device is `sim` or `udp:IP:PORT` (a device process on the \
-                     teleop device link, docs/device-link.md)"
+                    "{other:?}: the device is `sim`, `udp:IP:PORT` (a device process on the \
+                     teleop device link, docs/device-link.md) or `ros2` (a ros2_control robot; \
+                     the slave only)"
                 )),
             },
         }
@@ -79,6 +84,7 @@ impl std::fmt::Display for DeviceChoice {
         match self {
             Self::Sim => f.write_str("sim"),
             Self::Udp(addr) => write!(f, "udp:{addr}"),
+            Self::Ros2 => f.write_str("ros2"),
         }
     }
 }

@@ -45,6 +45,8 @@ pub mod qos;
 pub mod ratelog;
 pub mod realtime;
 pub mod ros2_mirror;
+pub mod ros2_robot;
+pub mod ros2_robot_config;
 pub mod router;
 pub mod rxstamp;
 pub mod sequence;

@@ -180,7 +180,7 @@ impl SlaveConfig {
         let device = cli.device.checked(cli.common.axes, cli.common.ts_s)?;
         let scenario = match (&cli.scenario, device.choice) {
             (Some(path), _) => Some(read_scenario(path)?),
-            (None, DeviceChoice::Udp(_)) => None,
+            (None, DeviceChoice::Udp(_) | DeviceChoice::Ros2) => None,
             (None, DeviceChoice::Sim) => {
                 return Err(SiteError::config(
                     "--scenario",

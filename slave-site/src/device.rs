@@ -53,6 +53,10 @@ pub trait SlaveDevice: Send {
     fn link_counts(&self) -> Option<teleop_site::device_udp::DeviceLinkCounts> {
         None
     }
+    /// The ROS 2 robot link's counts (`--device ros2`).
+    fn robot_counts(&self) -> Option<teleop_site::ros2_robot::RobotLinkCounts> {
+        None
+    }
 }
 
 /// The simulated slave. See the module documentation.

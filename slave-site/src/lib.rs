@@ -15,6 +15,7 @@
 
 pub mod cli;
 pub mod device;
+pub mod device_ros2;
 pub mod device_udp;
 pub mod inbox;
 pub mod run;

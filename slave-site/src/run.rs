@@ -30,6 +30,7 @@ use teleop_site::{clock, session, PeerWatch, RtGuard, Scheduling, Shutdown, Tick
 
 use crate::cli::{Cli, SlaveConfig};
 use crate::device::{SimSlave, SlaveDevice};
+use crate::device_ros2::Ros2Slave;
 use crate::device_udp::UdpSlave;
 use crate::inbox::{self, Inbox};
 use crate::safety::{Safety, SafetyConfig};
@@ -177,6 +178,20 @@ impl Site {
                 );
                 self.run_with(device, config, shutdown)
             }
+            (DeviceChoice::Ros2, _) => {
+                let robot = config.device.robot.clone().ok_or_else(|| {
+                    teleop_site::SiteError::config(
+                        "--device-config",
+                        "--device ros2 needs the robot's file",
+                    )
+                })?;
+                let device = Ros2Slave::start(robot, &self.session, config.device.timeout_ns)?;
+                eprintln!(
+                    "slave-site: waiting for the robot's joint states (--device ros2, domain {})",
+                    config.device.robot.as_ref().map_or(0, |r| r.domain_id)
+                );
+                self.run_with(device, config, shutdown)
+            }
             (DeviceChoice::Sim, Some(s)) => {
                 let device = SimSlave::new(
                     s.slave,
@@ -258,6 +273,7 @@ impl Site {
         let safety = lp.safety().clone();
         stats.playout = lp.playout();
         stats.device_link = lp.device().link_counts();
+        stats.robot = lp.device().robot_counts();
         drop(lp);
         let name = common.session.to_string();
         self.finish(&name, ended_by, duration_s, &ticker, &safety, stats)
@@ -324,6 +340,7 @@ impl Site {
             cpu_latency: stats.cpu_latency,
             playout: stats.playout,
             device_link: stats.device_link,
+            robot: stats.robot,
             live,
             ros2,
         };
@@ -348,6 +365,7 @@ struct LoopStats {
     cpu_latency: CpuLatency,
     playout: Option<PlayoutSummary>,
     device_link: Option<DeviceLinkCounts>,
+    robot: Option<teleop_site::ros2_robot::RobotLinkCounts>,
 }
 
 impl LoopStats {
@@ -362,6 +380,7 @@ impl LoopStats {
             cpu_latency: CpuLatency::NotRequested,
             playout: None,
             device_link: None,
+            robot: None,
         }
     }
 }

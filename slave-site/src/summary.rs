@@ -63,6 +63,8 @@ pub struct Summary {
     pub playout: Option<PlayoutSummary>,
     /// The device link's counts (`--device udp`; null with the simulated device).
     pub device_link: Option<teleop_site::device_udp::DeviceLinkCounts>,
+    /// The ROS 2 robot link's counts (`--device ros2`; null with another device).
+    pub robot: Option<teleop_site::ros2_robot::RobotLinkCounts>,
     /// The live view's counts (`--live`; null without).
     pub live: Option<teleop_site::live::LiveCounts>,
     /// The ROS 2 mirror's counts (`--ros2`; null without).

@@ -104,11 +104,13 @@ pub struct DemoArgs {
     /// The slave's device: `sim` (default), or `udp:IP:PORT` — slave-site listens there for a
     /// device process on the teleop device link (docs/device-link.md), e.g.
     /// `deploy/devices/example_device --site 127.0.0.1:9100 --wall-m 0.0002 --wall-stiffness
-    /// 3000 --wall-damping 2`, the demo's wall.
-    #[arg(long, value_name = "sim|udp:IP:PORT", default_value = "sim")]
+    /// 3000 --wall-damping 2`, the demo's wall — or `ros2`: a ros2_control robot over
+    /// rmw_zenoh (needs --slave-device-config: deploy/ros2/robot.toml; README, "ROS 2").
+    #[arg(long, value_name = "sim|udp:IP:PORT|ros2", default_value = "sim")]
     pub slave_device: teleop_site::device_udp::DeviceChoice,
 
-    /// The slave device's TOML (axis map, units, limits; as slave-site `--device-config`).
+    /// The slave device's TOML (axis map, units, limits; as slave-site `--device-config`), or
+    /// with `--slave-device ros2` the robot's file (topics, joints, units).
     #[arg(long, value_name = "FILE")]
     pub slave_device_config: Option<PathBuf>,
 
@@ -203,7 +205,8 @@ fn check_device_configs(args: &DemoArgs) -> Result<()> {
         ),
     ] {
         if config.is_some() && device == teleop_site::device_udp::DeviceChoice::Sim {
-            let why = "maps a device on the UDP link: give its --…-device udp:IP:PORT too";
+            let why = "maps a device on the UDP link or a ROS 2 robot: give its --…-device \
+                       udp:IP:PORT (or, on the slave, ros2) too";
             return Err(SiteError::config(flag, why).into());
         }
     }

@@ -473,6 +473,10 @@ fn master_device(
             );
             Box::new(device)
         }
+        // Refused with the flags (`execute`); here for the match to be whole.
+        DeviceChoice::Ros2 => {
+            return Err(teleop_site::SiteError::config("--device", "ros2 is a slave device").into())
+        }
     })
 }
 
@@ -480,6 +484,14 @@ fn master_device(
 pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
     args.common.validate()?;
     let scenario = load_scenario(args.scenario.as_ref())?;
+    if args.device.device == DeviceChoice::Ros2 {
+        return Err(teleop_site::SiteError::config(
+            "--device",
+            "ros2 is a slave device (a ros2_control robot); the master's device is sim or \
+             udp:IP:PORT",
+        )
+        .into());
+    }
     let device_setup = args.device.checked(args.common.axes, args.common.ts_s)?;
     let cfg = loop_config(args, &scenario, device_setup.choice)?;
     let file = controller_file(args)?;

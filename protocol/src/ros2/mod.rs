@@ -9,6 +9,7 @@
 
 pub mod msg_def;
 pub mod rmw_zenoh;
+pub mod robot;
 pub mod type_hash;
 
 pub use msg_def::{BaseType, Container, Field, FieldType, MsgDef};

@@ -1,0 +1,396 @@
+//! The Zenoh side of a ROS 2 robot as the slave device (issue 11 §2): subscribes its
+//! `sensor_msgs/msg/JointState` (and optionally a `geometry_msgs/msg/WrenchStamped`), publishes
+//! its `std_msgs/msg/Float64MultiArray` effort command, the way rmw_zenoh does
+//! (`teleop_protocol::ros2::rmw_zenoh`: data key expressions with the RIHS01 hash, a 33-byte
+//! attachment on every sample, liveliness tokens for the node, the subscriptions and the
+//! publisher, so `ros2 node list` / `ros2 topic info` on the robot's side see teleop).
+//!
+//! **The loop's side**: Zenoh's callback threads decode each joint state (picking the mapped
+//! joints by name) and store the pick with its arrival time in a [`LatestSlot`]; the loop
+//! [`Ros2RobotLink::newest`] loads it without waiting or allocating, and
+//! [`Ros2RobotLink::command`] encodes the command into a reused buffer and puts it
+//! (`qos::ROS2_ROBOT`: `RealTime`, `Drop`, express; what Zenoh does inside `put` is its own,
+//! as for every publisher of the sites). A sample that cannot be used (malformed, a mapped
+//! joint missing, a non-finite value) is counted and never stored; the first of them, and
+//! every 1000th after, is said on stderr from the callback thread with its reason.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+use sha2::{Digest, Sha256};
+use teleop_protocol::qos;
+use teleop_protocol::ros2::rmw_zenoh::{self, Attachment, EntityKind, NodeInfo, Qos, TopicInfo};
+use teleop_protocol::ros2::robot::{
+    self, JointPick, WrenchSample, EFFORT_CAPACITY, FLOAT64_MULTI_ARRAY, JOINT_STATE, MAX_JOINTS,
+    WRENCH_STAMPED,
+};
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::sample::Sample;
+use zenoh::{Session, Wait};
+
+use crate::clock;
+use crate::error::{Result, SiteError};
+use crate::ros2_robot_config::Ros2RobotConfig;
+use crate::slot::LatestSlot;
+
+/// A stored sample and its arrival, site clock ns.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Arrived<T> {
+    /// The sample.
+    pub sample: T,
+    /// When it arrived.
+    pub received_ns: u64,
+}
+
+/// What the link counted.
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RobotLinkCounts {
+    /// Joint states stored.
+    pub joint_states: u64,
+    /// Joint states that could not be used.
+    pub joint_states_rejected: u64,
+    /// Wrenches stored.
+    pub wrenches: u64,
+    /// Wrenches that could not be used.
+    pub wrenches_rejected: u64,
+    /// Effort commands put.
+    pub commands: u64,
+    /// Puts Zenoh refused.
+    pub commands_failed: u64,
+}
+
+#[derive(Debug, Default)]
+struct Counters {
+    joint_states: AtomicU64,
+    joint_states_rejected: AtomicU64,
+    wrenches: AtomicU64,
+    wrenches_rejected: AtomicU64,
+}
+
+/// The robot link. See the module documentation.
+pub struct Ros2RobotLink {
+    // Declaration order is drop order: entities before their node's token and the session.
+    _joint_sub: Subscriber<()>,
+    _wrench_sub: Option<Subscriber<()>>,
+    publisher: Publisher<'static>,
+    _tokens: Vec<LivelinessToken>,
+    _own_session: Option<Session>,
+    joints: Arc<LatestSlot<Arrived<JointPick>>>,
+    wrench: Arc<LatestSlot<Arrived<WrenchSample>>>,
+    counters: Arc<Counters>,
+    gid: [u8; 16],
+    seq: i64,
+    buf: Vec<u8>,
+    effort: [f64; MAX_JOINTS],
+    command_joints: usize,
+    commands: u64,
+    commands_failed: u64,
+}
+
+impl std::fmt::Debug for Ros2RobotLink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Ros2RobotLink").finish_non_exhaustive()
+    }
+}
+
+fn err(what: impl std::fmt::Display) -> SiteError {
+    SiteError::config("--device-config", what.to_string())
+}
+
+/// The publisher GID rmw_zenoh derives from an entity: 16 bytes of a hash of its token.
+fn gid_of(token: &str) -> [u8; 16] {
+    let d = Sha256::digest(token.as_bytes());
+    let mut g = [0u8; 16];
+    g.copy_from_slice(&d[..16]);
+    g
+}
+
+/// Says the first rejection and every 1000th after (`n` counts them from 1).
+fn say_rejected(n: u64, what: &str, e: &dyn std::fmt::Display) {
+    if n == 1 || n.is_multiple_of(1000) {
+        eprintln!("slave-site: --device ros2: {what} #{n} not used: {e}");
+    }
+}
+
+/// A peer session connecting to the robot's router at `connect`, as rmw_zenoh's own nodes do
+/// (peer mode, multicast scouting off): Zenoh keeps retrying in the background, so the robot
+/// side may come up after the site (a client session would fail at once).
+fn open_robot_session(connect: &[String]) -> Result<Session> {
+    let mut config = zenoh::Config::default();
+    let endpoints = serde_json::to_string(connect).map_err(err)?;
+    for (key, value) in [
+        ("mode", "\"peer\"".to_owned()),
+        ("connect/endpoints", endpoints),
+        ("scouting/multicast/enabled", "false".to_owned()),
+    ] {
+        config
+            .insert_json5(key, &value)
+            .map_err(|e| err(format!("connect: {key} = {value}: {e}")))?;
+    }
+    for (key, value) in crate::qos::TRANSPORT_QUEUE {
+        config
+            .insert_json5(key, value)
+            .map_err(|e| err(format!("{key} = {value}: {e}")))?;
+    }
+    zenoh::open(config).wait().map_err(|e| {
+        SiteError::zenoh(
+            format!("--device ros2: opening a session to {connect:?}"),
+            e,
+        )
+    })
+}
+
+/// The names and keys of the link's entities.
+struct Entities<'a> {
+    config: &'a Ros2RobotConfig,
+    session: &'a Session,
+    zid: String,
+    registry: teleop_protocol::ros2::Registry,
+}
+
+impl Entities<'_> {
+    fn node(&self) -> NodeInfo<'_> {
+        NodeInfo {
+            domain: self.config.domain_id,
+            zid: &self.zid,
+            node_id: 0,
+            namespace: "/",
+            name: &self.config.node,
+        }
+    }
+
+    /// The data key and the liveliness token of entity `id` on `topic` of `full_type`.
+    fn declare(
+        &self,
+        id: u32,
+        kind: EntityKind,
+        topic: &str,
+        full_type: &str,
+    ) -> Result<(String, String)> {
+        let hash = self.registry.type_hash(full_type).map_err(err)?;
+        let key =
+            rmw_zenoh::topic_key(self.config.domain_id, topic, full_type, &hash).map_err(err)?;
+        let info = TopicInfo {
+            name: topic,
+            full_type,
+            type_hash: &hash,
+            qos: Qos {
+                reliable: true,
+                transient_local: false,
+                depth: rmw_zenoh::DEFAULT_DEPTH,
+            },
+        };
+        let token =
+            rmw_zenoh::liveliness_token(&self.node(), id, kind, Some(&info)).map_err(err)?;
+        Ok((key, token))
+    }
+
+    fn token(&self, key: &str) -> Result<LivelinessToken> {
+        self.session
+            .liveliness()
+            .declare_token(key.to_owned())
+            .wait()
+            .map_err(|e| SiteError::zenoh(format!("--device ros2: declaring the token {key}"), e))
+    }
+}
+
+impl Ros2RobotLink {
+    /// Declares the robot's subscriptions and the command publisher on `site_session` (or on
+    /// a session of its own when the file names `connect` endpoints).
+    pub fn start(config: &Ros2RobotConfig, site_session: &Session) -> Result<Self> {
+        let own = if config.connect.is_empty() {
+            None
+        } else {
+            Some(open_robot_session(&config.connect)?)
+        };
+        let session = own.as_ref().unwrap_or(site_session);
+        let e = Entities {
+            config,
+            session,
+            zid: session.zid().to_string(),
+            registry: teleop_protocol::ros2::Registry::standard().map_err(err)?,
+        };
+        let node_token =
+            rmw_zenoh::liveliness_token(&e.node(), 0, EntityKind::Node, None).map_err(err)?;
+        let mut tokens = vec![e.token(&node_token)?];
+        let counters = Arc::new(Counters::default());
+        let joints = Arc::new(LatestSlot::new());
+        let wrench = Arc::new(LatestSlot::new());
+        let (key, token) =
+            e.declare(1, EntityKind::Subscriber, &config.joint_states, JOINT_STATE)?;
+        let joint_sub = subscribe_joints(session, &key, config.axis_joints(), &joints, &counters)?;
+        tokens.push(e.token(&token)?);
+        let wrench_sub = match &config.wrench {
+            None => None,
+            Some(topic) => {
+                let (key, token) = e.declare(2, EntityKind::Subscriber, topic, WRENCH_STAMPED)?;
+                tokens.push(e.token(&token)?);
+                Some(subscribe_wrench(session, &key, &wrench, &counters)?)
+            }
+        };
+        let (key, token) = e.declare(
+            3,
+            EntityKind::Publisher,
+            &config.effort_command,
+            FLOAT64_MULTI_ARRAY,
+        )?;
+        let publisher = crate::qos::apply(session.declare_publisher(key.clone()), qos::ROS2_ROBOT)
+            .wait()
+            .map_err(|e| {
+                SiteError::zenoh(
+                    format!("--device ros2: declaring the publisher of {key}"),
+                    e,
+                )
+            })?;
+        tokens.push(e.token(&token)?);
+        Ok(Self {
+            _joint_sub: joint_sub,
+            _wrench_sub: wrench_sub,
+            publisher,
+            gid: gid_of(&token),
+            _tokens: tokens,
+            _own_session: own,
+            joints,
+            wrench,
+            counters,
+            seq: 0,
+            buf: Vec::with_capacity(EFFORT_CAPACITY),
+            effort: [0.0; MAX_JOINTS],
+            command_joints: config.command_joints.len(),
+            commands: 0,
+            commands_failed: 0,
+        })
+    }
+
+    /// The newest joint state's pick (the loop's call: no wait, no allocation).
+    pub fn newest(&self) -> Option<Arrived<JointPick>> {
+        self.joints.load().map(|(v, _)| v)
+    }
+
+    /// The newest wrench.
+    pub fn newest_wrench(&self) -> Option<Arrived<WrenchSample>> {
+        self.wrench.load().map(|(v, _)| v)
+    }
+
+    /// Publishes the effort command: `effort[joint index] = value` for each pair, zero on the
+    /// controller's other joints.
+    pub fn command(&mut self, efforts: impl Iterator<Item = (usize, f64)>) {
+        self.effort = [0.0; MAX_JOINTS];
+        for (i, v) in efforts {
+            if let Some(e) = self.effort.get_mut(i) {
+                *e = if v.is_finite() { v } else { 0.0 };
+            }
+        }
+        robot::encode_effort(&self.effort[..self.command_joints], &mut self.buf);
+        self.seq += 1;
+        let attachment = Attachment {
+            sequence_number: self.seq,
+            source_timestamp_ns: i64::try_from(clock::unix_ns()).unwrap_or(i64::MAX),
+            gid: self.gid,
+        };
+        let put = self
+            .publisher
+            .put(self.buf.as_slice())
+            .attachment(attachment.encode().to_vec())
+            .wait();
+        if put.is_ok() {
+            self.commands += 1;
+        } else {
+            self.commands_failed += 1;
+        }
+    }
+
+    /// The counts so far.
+    pub fn counts(&self) -> RobotLinkCounts {
+        let c = &self.counters;
+        RobotLinkCounts {
+            joint_states: c.joint_states.load(Ordering::Relaxed),
+            joint_states_rejected: c.joint_states_rejected.load(Ordering::Relaxed),
+            wrenches: c.wrenches.load(Ordering::Relaxed),
+            wrenches_rejected: c.wrenches_rejected.load(Ordering::Relaxed),
+            commands: self.commands,
+            commands_failed: self.commands_failed,
+        }
+    }
+}
+
+impl Drop for Ros2RobotLink {
+    /// A last zero command: a forward command controller holds the last effort it got.
+    fn drop(&mut self) {
+        self.command(std::iter::empty());
+    }
+}
+
+fn subscribe_joints(
+    session: &Session,
+    key: &str,
+    joints: Vec<&str>,
+    slot: &Arc<LatestSlot<Arrived<JointPick>>>,
+    counters: &Arc<Counters>,
+) -> Result<Subscriber<()>> {
+    let joints: Vec<String> = joints.into_iter().map(str::to_owned).collect();
+    let (slot, counters) = (Arc::clone(slot), Arc::clone(counters));
+    session
+        .declare_subscriber(key.to_owned())
+        .callback(move |s: Sample| {
+            let received_ns = clock::now_ns();
+            match robot::pick_joints(&s.payload().to_bytes(), &joints) {
+                Ok(sample) => {
+                    slot.store(Arrived {
+                        sample,
+                        received_ns,
+                    });
+                    counters.joint_states.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(e) => {
+                    let n = counters
+                        .joint_states_rejected
+                        .fetch_add(1, Ordering::Relaxed)
+                        + 1;
+                    say_rejected(n, "joint state", &e);
+                }
+            }
+        })
+        .wait()
+        .map_err(|e| {
+            SiteError::zenoh(
+                format!("--device ros2: declaring the subscriber of {key}"),
+                e,
+            )
+        })
+}
+
+fn subscribe_wrench(
+    session: &Session,
+    key: &str,
+    slot: &Arc<LatestSlot<Arrived<WrenchSample>>>,
+    counters: &Arc<Counters>,
+) -> Result<Subscriber<()>> {
+    let (slot, counters) = (Arc::clone(slot), Arc::clone(counters));
+    session
+        .declare_subscriber(key.to_owned())
+        .callback(move |s: Sample| {
+            let received_ns = clock::now_ns();
+            match robot::wrench(&s.payload().to_bytes()) {
+                Ok(sample) => {
+                    slot.store(Arrived {
+                        sample,
+                        received_ns,
+                    });
+                    counters.wrenches.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(e) => {
+                    let n = counters.wrenches_rejected.fetch_add(1, Ordering::Relaxed) + 1;
+                    say_rejected(n, "wrench", &e);
+                }
+            }
+        })
+        .wait()
+        .map_err(|e| {
+            SiteError::zenoh(
+                format!("--device ros2: declaring the subscriber of {key}"),
+                e,
+            )
+        })
+}
