@@ -123,10 +123,7 @@ impl DeviceMap {
 
     /// Reads `path` for a site of `axes` axes; errors name the file and the field.
     pub fn load(path: &Path, axes: usize) -> Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| SiteError::config(FLAG, format!("cannot read {}: {e}", path.display())))?;
-        Self::from_toml_str(&text, axes)
-            .map_err(|e| SiteError::config(FLAG, format!("{}: {e}", path.display())))
+        load_with(path, |text| Self::from_toml_str(text, axes))
     }
 
     /// Parses and checks a device TOML for a site of `axes` axes; the error names the field
@@ -229,6 +226,17 @@ impl DeviceMap {
             0.0
         }
     }
+}
+
+/// Reads the `--device-config` file `path` and parses it with `parse`; errors name the flag,
+/// the file and (from `parse`) the field.
+pub(crate) fn load_with<T>(
+    path: &Path,
+    parse: impl FnOnce(&str) -> std::result::Result<T, String>,
+) -> Result<T> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| SiteError::config(FLAG, format!("cannot read {}: {e}", path.display())))?;
+    parse(&text).map_err(|e| SiteError::config(FLAG, format!("{}: {e}", path.display())))
 }
 
 fn positive_finite(field: &str, v: f64) -> std::result::Result<f64, String> {

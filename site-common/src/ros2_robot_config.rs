@@ -39,8 +39,8 @@ use serde::Deserialize;
 use teleop_protocol::ros2::rmw_zenoh;
 use teleop_protocol::ros2::robot::MAX_JOINTS;
 
-use crate::device_map::{check_axis, AxisMap, AxisToml};
-use crate::error::{Result, SiteError};
+use crate::device_map::{check_axis, load_with, AxisMap, AxisToml};
+use crate::error::Result;
 
 /// One teleop axis of the robot.
 #[derive(Clone, Debug, PartialEq)]
@@ -102,17 +102,13 @@ struct AxisFileToml {
     workspace_m: Option<[f64; 2]>,
 }
 
-const FLAG: &str = "--device-config";
 /// The highest domain id ROS 2 allows.
 const MAX_DOMAIN: i64 = 232;
 
 impl Ros2RobotConfig {
     /// Reads `path` for a site of `axes` axes; errors name the file and the field.
     pub fn load(path: &Path, axes: usize) -> Result<Self> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| SiteError::config(FLAG, format!("cannot read {}: {e}", path.display())))?;
-        Self::from_toml_str(&text, axes)
-            .map_err(|e| SiteError::config(FLAG, format!("{}: {e}", path.display())))
+        load_with(path, |text| Self::from_toml_str(text, axes))
     }
 
     /// Parses and checks the file's text; the error starts with the field (`axis[0].joint: …`).

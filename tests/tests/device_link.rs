@@ -23,9 +23,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::devices::{assert_succeeded, demo, tracking_m};
+use common::devices::{assert_safe_after_the_device_died, assert_succeeded, demo, tracking_m};
 use common::*;
-use teleop_protocol::{FaultCode, SlaveMode};
 
 /// The demo's wall (`Scenario::free_then_wall`), for the device process.
 const WALL: [&str; 6] = [
@@ -161,34 +160,8 @@ fn goes_safe_once() {
     let t_kill = Instant::now();
     run.join().unwrap();
     assert!(t_kill.elapsed() < Duration::from_secs(30));
-    let s = slave_data(&out, "slave.mcap").expect("the slave's recording");
-    let states: Vec<_> = s.states.iter().map(|l| l.msg).collect();
-    let safe = states
-        .iter()
-        .position(|st| st.mode == SlaveMode::Safe && st.fault == FaultCode::Device && st.seq > 100)
-        .expect("a device fault after the device died");
-    // The last tick that used a new reading: the position changed from the tick before.
-    let last_new = (1..safe)
-        .rev()
-        .find(|&i| states[i].x_s != states[i - 1].x_s)
-        .expect("the slave moved before");
-    let gap_ms = (states[safe].slave_time_ns - states[last_new].slave_time_ns) as f64 / 1e6;
+    let gap_ms = assert_safe_after_the_device_died(&out);
     println!("safe {gap_ms:.2} ms after the last fresh reading");
-    assert!(
-        gap_ms <= 20.0 + 2.0 + 1.0,
-        "safe mode {gap_ms} ms after the last reading"
-    );
-    // The ramp: |f_sa| falls to zero within the ramp (20 ms) and a period, never rising.
-    let f = |i: usize| states[i].f_sa_applied.as_slice()[0].abs();
-    let zero_at = (safe..states.len())
-        .find(|&i| f(i) == 0.0)
-        .expect("the force reaches 0");
-    let ramp_ms = (states[zero_at].slave_time_ns - states[safe].slave_time_ns) as f64 / 1e6;
-    assert!(ramp_ms <= 21.0, "ramp took {ramp_ms} ms");
-    assert!(
-        (safe..zero_at).all(|i| f(i + 1) <= f(i) + 1e-12),
-        "the ramp rose"
-    );
 }
 
 /// The device TOML at the slave: teleop's axis is the device's second of two, reversed. The

@@ -24,9 +24,8 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-use common::devices::{assert_succeeded, demo, tracking_m};
+use common::devices::{assert_safe_after_the_device_died, assert_succeeded, demo, tracking_m};
 use common::*;
-use teleop_protocol::{FaultCode, SlaveMode};
 
 const SIGN: &str = "-1";
 const LEVER_M: f64 = 0.5;
@@ -174,33 +173,6 @@ fn goes_safe_once(python: &std::ffi::OsStr) {
     std::thread::sleep(Duration::from_secs(3));
     sigkill(&mut robot);
     run.join().unwrap();
-    let s = slave_data(&out, "slave.mcap").expect("the slave's recording");
-    let states: Vec<_> = s.states.iter().map(|l| l.msg).collect();
-    // The slave is safe with a device fault until the robot's first joint state (Python takes
-    // a second to start): the fault that counts is the first after it engaged.
-    let engaged = states
-        .iter()
-        .position(|st| st.mode == SlaveMode::Engaged)
-        .expect("the slave engaged on the robot");
-    let safe = engaged
-        + states[engaged..]
-            .iter()
-            .position(|st| st.mode == SlaveMode::Safe && st.fault == FaultCode::Device)
-            .expect("a device fault after the robot died");
-    let last_new = (1..safe)
-        .rev()
-        .find(|&i| states[i].x_s != states[i - 1].x_s)
-        .expect("the slave moved before");
-    let gap_ms = (states[safe].slave_time_ns - states[last_new].slave_time_ns) as f64 / 1e6;
+    let gap_ms = assert_safe_after_the_device_died(&out);
     println!("safe {gap_ms:.2} ms after the last fresh joint state");
-    assert!(
-        gap_ms <= 20.0 + 2.0 + 1.0,
-        "safe mode {gap_ms} ms after the last joint state"
-    );
-    let f = |i: usize| states[i].f_sa_applied.as_slice()[0].abs();
-    let zero_at = (safe..states.len())
-        .find(|&i| f(i) == 0.0)
-        .expect("the force reaches 0");
-    let ramp_ms = (states[zero_at].slave_time_ns - states[safe].slave_time_ns) as f64 / 1e6;
-    assert!(ramp_ms <= 21.0, "ramp took {ramp_ms} ms");
 }

@@ -480,10 +480,8 @@ fn master_device(
     })
 }
 
-/// Runs the master site until the scenario ends or `shutdown` is requested.
-pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
-    args.common.validate()?;
-    let scenario = load_scenario(args.scenario.as_ref())?;
+/// The checked device flags; `--device ros2` is the slave's.
+fn master_device_setup(args: &RunArgs) -> Result<DeviceSetup> {
     if args.device.device == DeviceChoice::Ros2 {
         return Err(teleop_site::SiteError::config(
             "--device",
@@ -492,7 +490,14 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
         )
         .into());
     }
-    let device_setup = args.device.checked(args.common.axes, args.common.ts_s)?;
+    Ok(args.device.checked(args.common.axes, args.common.ts_s)?)
+}
+
+/// Runs the master site until the scenario ends or `shutdown` is requested.
+pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
+    args.common.validate()?;
+    let scenario = load_scenario(args.scenario.as_ref())?;
+    let device_setup = master_device_setup(args)?;
     let cfg = loop_config(args, &scenario, device_setup.choice)?;
     let file = controller_file(args)?;
     let axes = args.common.axes;

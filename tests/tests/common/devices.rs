@@ -1,10 +1,13 @@
-//! Helpers of the device-link scenarios (`device_link.rs`, `master_device_link.rs`): the demo
-//! run into a directory, its success with the stderr when it failed, and the report's tracking.
+//! Helpers of the device scenarios (`device_link.rs`, `master_device_link.rs`,
+//! `ros2_robot.rs`): the demo run into a directory, its success with the stderr when it failed,
+//! the report's tracking, and the slave's way to safe mode when its device died.
 
 use std::path::Path;
 use std::process::{Command, Output};
 
-use super::{json, master_bin};
+use teleop_protocol::{FaultCode, SlaveMode};
+
+use super::{json, master_bin, slave_data};
 
 /// `master-site demo --quiet --duration-s SECS --out OUT EXTRA…`; its exit status is the
 /// caller's to judge.
@@ -30,4 +33,43 @@ pub fn assert_succeeded(o: &Output) {
 pub fn tracking_m(out: &Path) -> f64 {
     let r = json(&out.join("report.json"));
     r["position_tracking_rms_m"].as_f64().unwrap()
+}
+
+/// The slave of the demo in `out`, whose device died while engaged: its first device fault
+/// after it engaged came within the device timeout (20 ms) plus two periods of the last tick
+/// that used a new reading (the position changed), and the force then ramped to zero within
+/// the ramp (20 ms) and a period, never rising. Returns that gap, ms.
+pub fn assert_safe_after_the_device_died(out: &Path) -> f64 {
+    let s = slave_data(out, "slave.mcap").expect("the slave's recording");
+    let states: Vec<_> = s.states.iter().map(|l| l.msg).collect();
+    // Before its device's first reading the slave is safe with a device fault too.
+    let engaged = states
+        .iter()
+        .position(|st| st.mode == SlaveMode::Engaged)
+        .expect("the slave engaged on its device");
+    let safe = engaged
+        + states[engaged..]
+            .iter()
+            .position(|st| st.mode == SlaveMode::Safe && st.fault == FaultCode::Device)
+            .expect("a device fault after the device died");
+    let last_new = (1..safe)
+        .rev()
+        .find(|&i| states[i].x_s != states[i - 1].x_s)
+        .expect("the slave moved before");
+    let gap_ms = (states[safe].slave_time_ns - states[last_new].slave_time_ns) as f64 / 1e6;
+    assert!(
+        gap_ms <= 20.0 + 2.0 + 1.0,
+        "safe mode {gap_ms} ms after the last reading"
+    );
+    let f = |i: usize| states[i].f_sa_applied.as_slice()[0].abs();
+    let zero_at = (safe..states.len())
+        .find(|&i| f(i) == 0.0)
+        .expect("the force reaches 0");
+    let ramp_ms = (states[zero_at].slave_time_ns - states[safe].slave_time_ns) as f64 / 1e6;
+    assert!(ramp_ms <= 21.0, "ramp took {ramp_ms} ms");
+    assert!(
+        (safe..zero_at).all(|i| f(i + 1) <= f(i) + 1e-12),
+        "the ramp rose"
+    );
+    gap_ms
 }
