@@ -41,6 +41,30 @@ pub struct Arrived<T> {
     pub sample: T,
     /// When it arrived.
     pub received_ns: u64,
+    /// Its transit, ns: the attachment's source timestamp (the publisher's CLOCK_REALTIME at
+    /// its put, as rmw_zenoh stamps it) to its arrival on this host's CLOCK_REALTIME; `None`
+    /// without an attachment, or for a stamp ahead of ours.
+    pub transit_ns: Option<u64>,
+}
+
+/// The arrival stamps of a sample, taken first thing in the callback: (site clock,
+/// CLOCK_REALTIME), ns.
+fn stamps() -> (u64, u64) {
+    (clock::now_ns(), clock::unix_ns())
+}
+
+/// `sample`, decoded from Zenoh's `s` that arrived at `(site_ns, unix_ns)`.
+fn arrived<T>(sample: T, s: &Sample, (site_ns, unix_ns): (u64, u64)) -> Arrived<T> {
+    let transit_ns = s
+        .attachment()
+        .and_then(|a| Attachment::decode(&a.to_bytes()).ok())
+        .and_then(|a| u64::try_from(a.source_timestamp_ns).ok())
+        .and_then(|sent| unix_ns.checked_sub(sent));
+    Arrived {
+        sample,
+        received_ns: site_ns,
+        transit_ns,
+    }
 }
 
 /// What the link counted.
@@ -334,13 +358,10 @@ fn subscribe_joints(
     session
         .declare_subscriber(key.to_owned())
         .callback(move |s: Sample| {
-            let received_ns = clock::now_ns();
+            let at = stamps();
             match robot::pick_joints(&s.payload().to_bytes(), &joints) {
                 Ok(sample) => {
-                    slot.store(Arrived {
-                        sample,
-                        received_ns,
-                    });
+                    slot.store(arrived(sample, &s, at));
                     counters.joint_states.fetch_add(1, Ordering::Relaxed);
                 }
                 Err(e) => {
@@ -371,13 +392,10 @@ fn subscribe_wrench(
     session
         .declare_subscriber(key.to_owned())
         .callback(move |s: Sample| {
-            let received_ns = clock::now_ns();
+            let at = stamps();
             match robot::wrench(&s.payload().to_bytes()) {
                 Ok(sample) => {
-                    slot.store(Arrived {
-                        sample,
-                        received_ns,
-                    });
+                    slot.store(arrived(sample, &s, at));
                     counters.wrenches.fetch_add(1, Ordering::Relaxed);
                 }
                 Err(e) => {
