@@ -293,6 +293,17 @@ mod tests {
         assert!(c.connect.is_empty() && c.wrench.is_none());
     }
 
+    /// The example the README points to parses, and says what it says.
+    #[test]
+    fn the_deployed_example_is_a_valid_file() {
+        let c = Ros2RobotConfig::from_toml_str(include_str!("../../deploy/ros2/robot.toml"), 1)
+            .unwrap();
+        assert_eq!(c.axis_joints(), ["elbow_joint"]);
+        assert_eq!(c.command_joints.len(), 3);
+        assert_eq!(c.connect, ["tcp/127.0.0.1:7447"]);
+        assert_eq!(c.axes[0].map.index, 2);
+    }
+
     #[test]
     fn errors_name_the_field() {
         let cases = [
