@@ -34,6 +34,14 @@ impl Dir {
             Self::BToA => "b_to_a",
         }
     }
+
+    /// The other way.
+    pub fn other(self) -> Self {
+        match self {
+            Self::AToB => Self::BToA,
+            Self::BToA => Self::AToB,
+        }
+    }
 }
 
 /// One direction's live parameters and counters.

@@ -118,6 +118,21 @@ impl<T> ReleaseQueue<T> {
         Ok(self.lock()?.closed)
     }
 
+    /// The earliest item's release instant, if any.
+    pub fn head_at(&self) -> Result<Option<Instant>> {
+        Ok(self.lock()?.heap.peek().map(|e| e.at))
+    }
+
+    /// Bytes that fit now (an empty queue takes any one item, as [`Self::push_wait`] does).
+    pub fn room(&self, largest: usize) -> Result<usize> {
+        let inner = self.lock()?;
+        Ok(if inner.bytes == 0 {
+            largest
+        } else {
+            self.limit_bytes.saturating_sub(inner.bytes).min(largest)
+        })
+    }
+
     /// Queues `item` for release at `at`; `Ok(false)` if it does not fit (tail drop) or the
     /// queue is closed.
     pub fn push(&self, at: Instant, item: T, size: usize) -> Result<bool> {
@@ -247,9 +262,18 @@ impl<T> ReleaseQueue<T> {
     /// Under the send lock, hands every item due now to `send` (deadline, item) in deadline
     /// order; stops early when `send` returns `false`. Returns the number handed out.
     pub fn drain_due(&self, send: &mut dyn FnMut(Instant, T) -> Result<bool>) -> Result<usize> {
+        self.drain_due_within(Duration::ZERO, send)
+    }
+
+    /// [`Self::drain_due`], also handing out items due within `early` from now.
+    pub fn drain_due_within(
+        &self,
+        early: Duration,
+        send: &mut dyn FnMut(Instant, T) -> Result<bool>,
+    ) -> Result<usize> {
         let _sending = self.sending.lock().map_err(poisoned)?;
         let mut count = 0;
-        while let Some((at, item)) = self.pop_if_due(Instant::now())? {
+        while let Some((at, item)) = self.pop_if_due(Instant::now() + early)? {
             count += 1;
             if !send(at, item)? {
                 break;

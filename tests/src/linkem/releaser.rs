@@ -74,6 +74,12 @@ pub(crate) fn spawn<T: Send + 'static>(shared: &Arc<Shared>, r: Releasers<T>) ->
     Ok(())
 }
 
+/// The CPU a direction's primary runs on (its backup takes the next), if any is allowed.
+pub(crate) fn primary_cpu(shared: &Shared, dir: Dir) -> Option<usize> {
+    let cpus = shared.cpus();
+    cpus.get(dir as usize % cpus.len().max(1)).copied()
+}
+
 fn run<T>(
     shared: &Shared,
     dir: Dir,
