@@ -1,7 +1,7 @@
 //! The two releasers of a queue: a primary that wakes at each deadline (hybrid sleep), and a
 //! backup on another CPU that wakes [`BACKUP_SLACK`] after it and releases whatever the
 //! primary has not. (UDP's directions; TCP's release in their reading threads, which back each
-//! other up with the same slack: [`super::tcp`].)
+//! other up with the same slack: `tcp.rs`.)
 //!
 //! Why two: on this machine (a 2-vCPU VM, kernel without forced preemption, shared with
 //! compilers) a CPU now and then stops running user threads for milliseconds — the vCPU is
