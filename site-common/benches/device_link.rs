@@ -42,6 +42,9 @@ use teleop_site::Ticker;
 mod c_device;
 #[path = "../../testkit/proc_stat.rs"]
 mod proc_stat;
+mod support;
+
+use support::{median, Sim};
 
 /// The sites' loop priority.
 const PRIORITY: u8 = 10;
@@ -95,21 +98,6 @@ fn thread_cpu_ns(name: &str) -> u64 {
         }
     }
     0
-}
-
-/// A mass–spring–damper stepped per tick: the simulated device's work.
-#[derive(Default)]
-struct Sim {
-    x: f64,
-    v: f64,
-}
-
-impl Sim {
-    fn step(&mut self, f: f64, dt: f64) {
-        let a = (f - 8.4 * self.v - 180.0 * self.x) / 0.2;
-        self.v += a * dt;
-        self.x += self.v * dt;
-    }
 }
 
 /// One case on its own loop thread (promoted after every other thread exists, as the sites
@@ -214,11 +202,6 @@ fn udp_case(bin: &Path, seconds: f64) -> (Case, bool) {
     let _ = device.kill();
     let _ = device.wait();
     out
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn print_case(what: &str, c: &Case) {

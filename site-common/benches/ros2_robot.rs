@@ -32,6 +32,9 @@ use teleop_site::Ticker;
 
 #[path = "../../testkit/proc_stat.rs"]
 mod proc_stat;
+mod support;
+
+use support::{median, Sim};
 
 const PRIORITY: u8 = 10;
 
@@ -45,20 +48,6 @@ struct Case {
     wait_p50_us: f64,
     loop_cpu_pct: f64,
     joint_states: u64,
-}
-
-#[derive(Default)]
-struct Sim {
-    x: f64,
-    v: f64,
-}
-
-impl Sim {
-    fn step(&mut self, f: f64, dt: f64) {
-        let a = (f - 8.4 * self.v - 180.0 * self.x) / 0.2;
-        self.v += a * dt;
-        self.x += self.v * dt;
-    }
 }
 
 fn run_case(mut link: Option<Ros2RobotLink>, seconds: f64) -> (Case, bool) {
@@ -172,11 +161,6 @@ fn robot_case(python: &std::ffi::OsStr, session: &zenoh::Session, seconds: f64) 
     let _ = robot.kill();
     let _ = robot.wait();
     out
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn print_case(what: &str, c: &Case) {

@@ -23,7 +23,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::devices::{assert_safe_after_the_device_died, assert_succeeded, demo, tracking_m};
+use common::devices::{
+    assert_safe_after_the_device_died, assert_succeeded, assert_tracks_as_simulated, demo,
+};
 use common::*;
 
 /// The demo's wall (`Scenario::free_then_wall`), for the device process.
@@ -71,13 +73,12 @@ fn closes_the_loop_once() {
     assert_succeeded(&o);
     let sent = hostile.join().unwrap();
     let _ = interrupt(&mut device, Duration::from_secs(5), "example_device");
-    let sim = test_dir("device-link-sim");
-    assert_succeeded(&demo(&sim, "4", &[]));
-    let (t_udp, t_sim) = (tracking_m(&udp), tracking_m(&sim));
-    println!("tracking rms: device process {t_udp:.5} m, simulated {t_sim:.5} m");
-    assert!(
-        (0.8..=1.25).contains(&(t_udp / t_sim)),
-        "tracking {t_udp} m through the device process against {t_sim} m simulated"
+    assert_tracks_as_simulated(
+        &udp,
+        &test_dir("device-link-sim"),
+        "4",
+        &[],
+        "the device process",
     );
     let summaries = json(&udp.join("run-summaries.json"));
     let link = &summaries["slave"]["device_link"];
@@ -201,13 +202,8 @@ fn maps_both_ways_once() {
     let _ = interrupt(&mut device, Duration::from_secs(5), "example_device");
     assert_succeeded(&o);
     let sim = test_dir("device-link-toml-sim");
-    assert_succeeded(&demo(&sim, "4", &["--scenario", "free"]));
-    let (t_udp, t_sim) = (tracking_m(&udp), tracking_m(&sim));
-    println!("free motion tracking rms: mapped device {t_udp:.5} m, simulated {t_sim:.5} m");
-    assert!(
-        (0.8..=1.25).contains(&(t_udp / t_sim)),
-        "tracking {t_udp} m through the mapped device against {t_sim} m simulated"
-    );
+    let free = ["--scenario", "free"];
+    assert_tracks_as_simulated(&udp, &sim, "4", &free, "the mapped device, free motion");
     // The slave moved as far as the simulated one (n_p scales the master's 40 mm to ~4 mm): the
     // mapped axis is the one driven and read, not an idle one.
     let travel = |out: &Path| {

@@ -24,7 +24,9 @@ use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-use common::devices::{assert_safe_after_the_device_died, assert_succeeded, demo, tracking_m};
+use common::devices::{
+    assert_safe_after_the_device_died, assert_succeeded, assert_tracks_as_simulated, demo,
+};
 use common::*;
 
 const SIGN: &str = "-1";
@@ -103,13 +105,13 @@ fn closes_once(python: &std::ffi::OsStr) {
     );
     let seen = robot_report(robot);
     assert_succeeded(&o);
-    let sim = test_dir("ros2-robot-sim");
-    assert_succeeded(&demo(&sim, "4", &[]));
-    let (t_robot, t_sim) = (tracking_m(&dir), tracking_m(&sim));
-    println!("tracking rms: ROS 2 robot {t_robot:.5} m, simulated {t_sim:.5} m; robot: {seen}");
-    assert!(
-        (0.8..=1.25).contains(&(t_robot / t_sim)),
-        "tracking {t_robot} m through the ROS 2 robot against {t_sim} m simulated; {seen}"
+    println!("the robot saw: {seen}");
+    assert_tracks_as_simulated(
+        &dir,
+        &test_dir("ros2-robot-sim"),
+        "4",
+        &[],
+        "the ROS 2 robot",
     );
     check_what_the_robot_saw(&seen);
     let summaries = json(&dir.join("run-summaries.json"));

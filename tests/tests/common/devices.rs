@@ -35,6 +35,28 @@ pub fn tracking_m(out: &Path) -> f64 {
     r["position_tracking_rms_m"].as_f64().unwrap()
 }
 
+/// Runs the simulated device's demo of `secs` s with `extra` into `sim` and checks that the
+/// demo in `out`, through `what`, tracked within ±25 % of it (the device processes integrate on
+/// their own clocks, and a reading a tick uses is up to a period older; a broken link leaves
+/// the slave still, or unstable, and the tracking error the size of the master's motion).
+/// Returns both, m.
+pub fn assert_tracks_as_simulated(
+    out: &Path,
+    sim: &Path,
+    secs: &str,
+    extra: &[&str],
+    what: &str,
+) -> (f64, f64) {
+    assert_succeeded(&demo(sim, secs, extra));
+    let (t_dev, t_sim) = (tracking_m(out), tracking_m(sim));
+    println!("tracking rms: {what} {t_dev:.5} m, simulated {t_sim:.5} m");
+    assert!(
+        (0.8..=1.25).contains(&(t_dev / t_sim)),
+        "tracking {t_dev} m through {what} against {t_sim} m simulated"
+    );
+    (t_dev, t_sim)
+}
+
 /// The slave of the demo in `out`, whose device died while engaged: its first device fault
 /// after it engaged came within the device timeout (20 ms) plus two periods of the last tick
 /// that used a new reading (the position changed), and the force then ramped to zero within
