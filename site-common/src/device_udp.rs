@@ -427,22 +427,43 @@ mod tests {
     #[test]
     fn a_reading_is_as_old_as_its_arrival_not_its_read() {
         clock::init();
-        let mut link = UdpDeviceLink::start("127.0.0.1:0".parse().unwrap(), 1, 20_000_000).unwrap();
-        let device = UdpSocket::bind("127.0.0.1:0").unwrap();
-        let sent_ns = clock::now_ns();
-        device
-            .send_to(&reading(1), link.local_addr().unwrap())
-            .unwrap();
-        // The loop away for 30 ms: the reading waits in the kernel's queue.
-        std::thread::sleep(Duration::from_millis(30));
-        let read_ns = clock::now_ns();
-        let n = link.poll().expect("the queued reading");
-        assert!(
-            n.received_ns >= sent_ns && n.received_ns + 25_000_000 < read_ns,
-            "stamped {} ms after the send, read {} ms after it",
-            (n.received_ns as f64 - sent_ns as f64) * 1e-6,
-            (read_ns - sent_ns) as f64 * 1e-6
-        );
+        // A loaded host may hold loopback's delivery itself (the receive softirq deferred to
+        // ksoftirqd: measured once under the CI, stamped 30.1 ms after the send): then the
+        // datagram did arrive late, and that run cannot tell the stamp from the read. Such a
+        // run is repeated, up to five; the bound is the same in every run.
+        const HELD_NS: u64 = 5_000_000;
+        let mut runs = Vec::new();
+        for _ in 0..5 {
+            let mut link =
+                UdpDeviceLink::start("127.0.0.1:0".parse().unwrap(), 1, 20_000_000).unwrap();
+            let device = UdpSocket::bind("127.0.0.1:0").unwrap();
+            let sent_ns = clock::now_ns();
+            device
+                .send_to(&reading(1), link.local_addr().unwrap())
+                .unwrap();
+            // The loop away for 30 ms: the reading waits in the kernel's queue.
+            std::thread::sleep(Duration::from_millis(30));
+            let read_ns = clock::now_ns();
+            let n = link.poll().expect("the queued reading");
+            let (stamped_ms, read_ms) = (
+                (n.received_ns as f64 - sent_ns as f64) * 1e-6,
+                (read_ns - sent_ns) as f64 * 1e-6,
+            );
+            assert!(
+                n.received_ns >= sent_ns,
+                "stamped {stamped_ms} ms before the send"
+            );
+            if n.received_ns - sent_ns > HELD_NS {
+                runs.push((stamped_ms, read_ms));
+                continue;
+            }
+            assert!(
+                n.received_ns + 25_000_000 < read_ns,
+                "stamped {stamped_ms} ms after the send, read {read_ms} ms after it"
+            );
+            return;
+        }
+        panic!("the host held every delivery (stamped, read ms after the send): {runs:?}");
     }
 
     #[test]

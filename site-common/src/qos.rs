@@ -55,9 +55,10 @@ pub fn apply<'a, 'b>(
 /// third command was dropped, silently, after the loop had waited up to
 /// `wait_before_drop` (1 ms) inside `put`. Measured before this (2026-12-21): in 4 of 16 runs
 /// of `tests/tests/slave_restart.rs` on a quiet host, one to seven of ~1290 commands never
-/// reached the new slave; after it, none in 38 runs. Sixteen batches (Zenoh's maximum) ride out 16 ms of a stalled transmit task at
-/// 1 kHz; once all sixteen are full the link is stalled anyway, and a newer command follows, so
-/// a droppable message is dropped at once instead of holding the loop.
+/// reached the new slave; after it, none in the 37 of 38 runs that reached that check.
+/// Sixteen batches (Zenoh's maximum) ride out 16 ms of a stalled transmit task at 1 kHz; once
+/// all sixteen are full the link is stalled anyway, and a newer command follows, so a
+/// droppable message is dropped at once instead of holding the loop.
 pub const TRANSPORT_QUEUE: [(&str, &str); 2] = [
     ("transport/link/tx/queue/size/real_time", "16"),
     (
