@@ -67,6 +67,41 @@ impl AxisMap {
             workspace_m: [f64::NEG_INFINITY, f64::INFINITY],
         }
     }
+
+    /// A device position (or its unit of travel) in teleop m.
+    pub fn position_m(&self, raw: f64) -> f64 {
+        self.sign * self.position_scale * raw + self.position_offset_m
+    }
+
+    /// A device velocity in teleop m/s.
+    pub fn velocity_m_per_s(&self, raw: f64) -> f64 {
+        self.sign * self.position_scale * raw
+    }
+
+    /// A device force (or effort) in teleop N.
+    pub fn force_n(&self, raw: f64) -> f64 {
+        self.sign * self.force_scale * raw
+    }
+
+    /// A teleop force as it will be sent, N: clamped to `force_limit_n`, and 0 when not finite.
+    pub fn limit_n(&self, f_n: f64) -> f64 {
+        if f_n.is_finite() {
+            f_n.clamp(-self.force_limit_n, self.force_limit_n)
+        } else {
+            0.0
+        }
+    }
+
+    /// A teleop force, limited ([`Self::limit_n`]), in the device's units.
+    pub fn device_force(&self, f_n: f64) -> f64 {
+        self.sign * self.limit_n(f_n) / self.force_scale
+    }
+
+    /// Whether teleop position `x_m` is inside the workspace.
+    pub fn inside(&self, x_m: f64) -> bool {
+        let [lo, hi] = self.workspace_m;
+        (lo..=hi).contains(&x_m)
+    }
 }
 
 /// One axis of a reading in teleop units.
@@ -185,19 +220,15 @@ impl DeviceMap {
         };
         let at = |v: &[f64; LINK_AXES]| v.get(m.index).copied().unwrap_or(0.0);
         SiteAxis {
-            x_m: m.sign * m.position_scale * at(&r.position_m) + m.position_offset_m,
-            v_m_per_s: m.sign * m.position_scale * at(&r.velocity_m_per_s),
-            f_n: m.sign * m.force_scale * at(&r.force_n),
+            x_m: m.position_m(at(&r.position_m)),
+            v_m_per_s: m.velocity_m_per_s(at(&r.velocity_m_per_s)),
+            f_n: m.force_n(at(&r.force_n)),
         }
     }
 
     /// The first teleop axis of `r` outside its workspace, if any.
     pub fn outside_workspace(&self, r: &DeviceReading) -> Option<usize> {
-        (0..self.axes.len()).find(|&i| {
-            let [lo, hi] = self.axes[i].workspace_m;
-            let x = self.site_axis(i, r).x_m;
-            !(lo..=hi).contains(&x)
-        })
+        (0..self.axes.len()).find(|&i| !self.axes[i].inside(self.site_axis(i, r).x_m))
     }
 
     /// The device's forces for teleop forces `f_n` (one per teleop axis): clamped to each
@@ -206,11 +237,10 @@ impl DeviceMap {
     pub fn device_forces(&self, f_n: &[f64]) -> ([f64; LINK_AXES], bool) {
         let mut out = [0.0; LINK_AXES];
         let mut clamped = false;
-        for (i, (m, f)) in self.axes.iter().zip(f_n).enumerate() {
-            let limited = self.limit_n(i, *f);
-            clamped |= limited != *f && f.is_finite();
+        for (m, f) in self.axes.iter().zip(f_n) {
+            clamped |= m.limit_n(*f) != *f && f.is_finite();
             if let Some(dst) = out.get_mut(m.index) {
-                *dst = m.sign * limited / m.force_scale;
+                *dst = m.device_force(*f);
             }
         }
         (out, clamped)
@@ -219,12 +249,7 @@ impl DeviceMap {
     /// Teleop axis `i`'s force `f_n` as it will be sent, N: clamped to `force_limit_n`, and 0
     /// when not finite (what a site records as commanded).
     pub fn limit_n(&self, i: usize, f_n: f64) -> f64 {
-        let limit = self.axes.get(i).map_or(0.0, |m| m.force_limit_n);
-        if f_n.is_finite() {
-            f_n.clamp(-limit, limit)
-        } else {
-            0.0
-        }
+        self.axes.get(i).map_or(0.0, |m| m.limit_n(f_n))
     }
 }
 

@@ -36,10 +36,9 @@ pub struct Ros2Slave {
     config: Ros2RobotConfig,
     timeout_ns: u64,
     zeros: Axes,
-    /// The previous distinct pick's positions (teleop m) and arrival, for velocities.
+    /// The newest distinct pick's positions (teleop m) and arrival: a pick with another
+    /// arrival is new, and without velocities differenced against this one.
     previous: Option<([f64; MAX_AXES], u64)>,
-    /// The newest pick's arrival (to tell a new one from the same).
-    newest_ns: u64,
     velocity: [f64; MAX_AXES],
 }
 
@@ -62,7 +61,6 @@ impl Ros2Slave {
             timeout_ns,
             zeros,
             previous: None,
-            newest_ns: 0,
             velocity: [0.0; MAX_AXES],
         })
     }
@@ -75,27 +73,24 @@ impl Ros2Slave {
     fn kinematics(&mut self, a: &Arrived<JointPick>) -> ([f64; MAX_AXES], [f64; MAX_AXES]) {
         let mut x = [0.0; MAX_AXES];
         for (i, ax) in self.config.axes.iter().enumerate() {
-            let m = &ax.map;
-            x[i] = m.sign * m.position_scale * a.sample.position[i] + m.position_offset_m;
-        }
-        if let Some(v) = a.sample.velocity {
-            for (i, ax) in self.config.axes.iter().enumerate() {
-                self.velocity[i] = ax.map.sign * ax.map.position_scale * v[i];
+            x[i] = ax.map.position_m(a.sample.position[i]);
+            if let Some(v) = a.sample.velocity {
+                self.velocity[i] = ax.map.velocity_m_per_s(v[i]);
             }
-        } else if a.received_ns != self.newest_ns {
-            if let Some((px, pt)) = self.previous {
-                let dt_s = a.received_ns.saturating_sub(pt) as f64 * 1e-9;
-                if dt_s > 0.0 {
-                    for i in 0..self.config.axes.len() {
-                        self.velocity[i] = (x[i] - px[i]) / dt_s;
-                    }
+        }
+        let new = self.previous.is_none_or(|(_, t)| t != a.received_ns);
+        if !new {
+            return (x, self.velocity);
+        }
+        if let (None, Some((px, pt))) = (a.sample.velocity, self.previous) {
+            let dt_s = a.received_ns.saturating_sub(pt) as f64 * 1e-9;
+            if dt_s > 0.0 {
+                for i in 0..self.config.axes.len() {
+                    self.velocity[i] = (x[i] - px[i]) / dt_s;
                 }
             }
         }
-        if a.received_ns != self.newest_ns {
-            self.previous = Some((x, a.received_ns));
-            self.newest_ns = a.received_ns;
-        }
+        self.previous = Some((x, a.received_ns));
         (x, self.velocity)
     }
 
@@ -115,7 +110,7 @@ impl Ros2Slave {
         }
         for (i, ax) in self.config.axes.iter().enumerate() {
             if let Some(c) = ax.wrench_force {
-                f[i] = ax.map.sign * ax.map.force_scale * w.sample.force[c];
+                f[i] = ax.map.force_n(w.sample.force[c]);
             }
         }
         Ok(f)
@@ -139,11 +134,14 @@ impl SlaveDevice for Ros2Slave {
             ));
         }
         let (x, v) = self.kinematics(&newest);
-        for (i, ax) in self.config.axes.iter().enumerate() {
-            let [lo, hi] = ax.map.workspace_m;
-            if !(lo..=hi).contains(&x[i]) {
-                return Err(fault("a joint of the robot is outside the workspace"));
-            }
+        if self
+            .config
+            .axes
+            .iter()
+            .zip(&x)
+            .any(|(ax, x)| !ax.map.inside(*x))
+        {
+            return Err(fault("a joint of the robot is outside the workspace"));
         }
         let f = self.contact_forces(now_ns)?;
         let (mut x_s, mut v_s, mut f_e) = (self.zeros, self.zeros, self.zeros);
@@ -155,20 +153,16 @@ impl SlaveDevice for Ros2Slave {
     }
 
     fn actuate(&mut self, f_sa: &Axes) -> Result<Axes, DeviceError> {
+        // The force as sent (the file's limit) is what the site records.
         let mut sent = *f_sa;
         for (f, ax) in sent.as_mut_slice().iter_mut().zip(&self.config.axes) {
-            let limit = ax.map.force_limit_n;
-            *f = if f.is_finite() {
-                f.clamp(-limit, limit)
-            } else {
-                0.0
-            };
+            *f = ax.map.limit_n(*f);
         }
         let axes = &self.config.axes;
         self.link.command(
             axes.iter()
-                .zip(sent.as_slice())
-                .map(|(ax, f)| (ax.map.index, ax.map.sign * f / ax.map.force_scale)),
+                .zip(f_sa.as_slice())
+                .map(|(ax, f)| (ax.map.index, ax.map.device_force(*f))),
         );
         Ok(sent)
     }
