@@ -17,7 +17,6 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use sha2::{Digest, Sha256};
 use teleop_protocol::recorder::{RecorderHandle, Tap, SCHEMAS};
 use teleop_protocol::ros2::rmw_zenoh::{self, Attachment, EntityKind, NodeInfo, Qos, TopicInfo};
 use teleop_protocol::{qos, SessionName, Topic};
@@ -67,13 +66,6 @@ impl std::fmt::Debug for Ros2Mirror {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Ros2Mirror").finish_non_exhaustive()
     }
-}
-
-fn gid_of(token: &str) -> [u8; 16] {
-    let d = Sha256::digest(token.as_bytes());
-    let mut g = [0u8; 16];
-    g.copy_from_slice(&d[..16]);
-    g
 }
 
 fn ros2_err(what: impl std::fmt::Display) -> SiteError {
@@ -132,11 +124,6 @@ impl Ros2Mirror {
             let ros_topic = format!("/teleop/{name}/{}", topic.suffix());
             let full_type = SCHEMAS[topic.index()].0;
             let hash = registry.type_hash(full_type).map_err(ros2_err)?;
-            let key = rmw_zenoh::topic_key(domain, &ros_topic, full_type, &hash).map_err(|e| {
-                ros2_err(format!(
-                    "{e}; --ros2 needs a --session of letters, digits and '_'"
-                ))
-            })?;
             let info = TopicInfo {
                 name: &ros_topic,
                 full_type,
@@ -148,9 +135,12 @@ impl Ros2Mirror {
                 },
             };
             let entity = u32::try_from(i + 1).unwrap_or(u32::MAX);
-            let token =
-                rmw_zenoh::liveliness_token(&node, entity, EntityKind::Publisher, Some(&info))
-                    .map_err(ros2_err)?;
+            let (key, token) = rmw_zenoh::entity_keys(&node, entity, EntityKind::Publisher, &info)
+                .map_err(|e| {
+                    ros2_err(format!(
+                        "{e}; --ros2 needs a --session of letters, digits and '_'"
+                    ))
+                })?;
             let publisher =
                 crate::qos::apply(session.declare_publisher(key.clone()), qos::ROS2_MIRROR)
                     .wait()
@@ -160,7 +150,7 @@ impl Ros2Mirror {
             topics[topic.index()] = Some(Mirrored {
                 publisher,
                 _token: declare_token(&token)?,
-                gid: gid_of(&token),
+                gid: rmw_zenoh::gid_of_token(&token),
                 seq: 0,
             });
         }

@@ -11,13 +11,13 @@
 //! [`Ros2RobotLink::command`] encodes the command into a reused buffer and puts it
 //! (`qos::ROS2_ROBOT`: `RealTime`, `Drop`, express; what Zenoh does inside `put` is its own,
 //! as for every publisher of the sites). A sample that cannot be used (malformed, a mapped
-//! joint missing, a non-finite value) is counted and never stored; the first of them, and
-//! every 1000th after, is said on stderr from the callback thread with its reason.
+//! joint missing, a non-finite value) is counted and never stored, and said on stderr from the
+//! callback thread with its reason, at most once a second per topic
+//! ([`crate::ratelog::RateLimitedLog`], as for rejected commands).
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
-use sha2::{Digest, Sha256};
 use teleop_protocol::qos;
 use teleop_protocol::ros2::rmw_zenoh::{self, Attachment, EntityKind, NodeInfo, Qos, TopicInfo};
 use teleop_protocol::ros2::robot::{
@@ -31,6 +31,7 @@ use zenoh::{Session, Wait};
 
 use crate::clock;
 use crate::error::{Result, SiteError};
+use crate::ratelog::RateLimitedLog;
 use crate::ros2_robot_config::Ros2RobotConfig;
 use crate::slot::LatestSlot;
 
@@ -84,13 +85,51 @@ pub struct RobotLinkCounts {
     pub commands_failed: u64,
 }
 
+/// One subscribed topic's counts.
 #[derive(Debug, Default)]
-struct Counters {
-    joint_states: AtomicU64,
-    joint_states_rejected: AtomicU64,
-    wrenches: AtomicU64,
-    wrenches_rejected: AtomicU64,
+struct Tally {
+    stored: AtomicU64,
+    rejected: AtomicU64,
 }
+
+/// The subscribed topics, as indices of [`Counters`]' tallies and log reasons.
+#[derive(Clone, Copy)]
+enum Stream {
+    JointState = 0,
+    Wrench = 1,
+}
+
+impl Stream {
+    fn name(self) -> &'static str {
+        match self {
+            Self::JointState => "joint state",
+            Self::Wrench => "wrench",
+        }
+    }
+}
+
+/// What the callbacks count, and their rate-limited say of a sample not used.
+#[derive(Debug)]
+struct Counters {
+    tallies: [Tally; 2],
+    log: RateLimitedLog<2>,
+}
+
+impl Counters {
+    fn new() -> Self {
+        Self {
+            tallies: Default::default(),
+            log: RateLimitedLog::new(REJECTION_LOG_INTERVAL_NS),
+        }
+    }
+
+    fn tally(&self, s: Stream) -> &Tally {
+        &self.tallies[s as usize]
+    }
+}
+
+/// At most one line a second per stream about samples not used.
+const REJECTION_LOG_INTERVAL_NS: u64 = 1_000_000_000;
 
 /// The robot link. See the module documentation.
 pub struct Ros2RobotLink {
@@ -122,21 +161,6 @@ fn err(what: impl std::fmt::Display) -> SiteError {
     SiteError::config("--device-config", what.to_string())
 }
 
-/// The publisher GID rmw_zenoh derives from an entity: 16 bytes of a hash of its token.
-fn gid_of(token: &str) -> [u8; 16] {
-    let d = Sha256::digest(token.as_bytes());
-    let mut g = [0u8; 16];
-    g.copy_from_slice(&d[..16]);
-    g
-}
-
-/// Says the first rejection and every 1000th after (`n` counts them from 1).
-fn say_rejected(n: u64, what: &str, e: &dyn std::fmt::Display) {
-    if n == 1 || n.is_multiple_of(1000) {
-        eprintln!("slave-site: --device ros2: {what} #{n} not used: {e}");
-    }
-}
-
 /// A peer session connecting to the robot's router at `connect`, as rmw_zenoh's own nodes do
 /// (peer mode, multicast scouting off): Zenoh keeps retrying in the background, so the robot
 /// side may come up after the site (a client session would fail at once).
@@ -144,19 +168,13 @@ fn open_robot_session(connect: &[String]) -> Result<Session> {
     let mut config = zenoh::Config::default();
     let endpoints = serde_json::to_string(connect).map_err(err)?;
     for (key, value) in [
-        ("mode", "\"peer\"".to_owned()),
-        ("connect/endpoints", endpoints),
-        ("scouting/multicast/enabled", "false".to_owned()),
+        ("mode", "\"peer\""),
+        ("connect/endpoints", endpoints.as_str()),
+        ("scouting/multicast/enabled", "false"),
     ] {
-        config
-            .insert_json5(key, &value)
-            .map_err(|e| err(format!("connect: {key} = {value}: {e}")))?;
+        crate::session::insert(&mut config, "--device-config", key, value)?;
     }
-    for (key, value) in crate::qos::TRANSPORT_QUEUE {
-        config
-            .insert_json5(key, value)
-            .map_err(|e| err(format!("{key} = {value}: {e}")))?;
-    }
+    crate::session::insert_transport_queue(&mut config)?;
     zenoh::open(config).wait().map_err(|e| {
         SiteError::zenoh(
             format!("--device ros2: opening a session to {connect:?}"),
@@ -193,8 +211,6 @@ impl Entities<'_> {
         full_type: &str,
     ) -> Result<(String, String)> {
         let hash = self.registry.type_hash(full_type).map_err(err)?;
-        let key =
-            rmw_zenoh::topic_key(self.config.domain_id, topic, full_type, &hash).map_err(err)?;
         let info = TopicInfo {
             name: topic,
             full_type,
@@ -205,9 +221,7 @@ impl Entities<'_> {
                 depth: rmw_zenoh::DEFAULT_DEPTH,
             },
         };
-        let token =
-            rmw_zenoh::liveliness_token(&self.node(), id, kind, Some(&info)).map_err(err)?;
-        Ok((key, token))
+        rmw_zenoh::entity_keys(&self.node(), id, kind, &info).map_err(err)
     }
 
     fn token(&self, key: &str) -> Result<LivelinessToken> {
@@ -238,19 +252,33 @@ impl Ros2RobotLink {
         let node_token =
             rmw_zenoh::liveliness_token(&e.node(), 0, EntityKind::Node, None).map_err(err)?;
         let mut tokens = vec![e.token(&node_token)?];
-        let counters = Arc::new(Counters::default());
+        let counters = Arc::new(Counters::new());
         let joints = Arc::new(LatestSlot::new());
         let wrench = Arc::new(LatestSlot::new());
         let (key, token) =
             e.declare(1, EntityKind::Subscriber, &config.joint_states, JOINT_STATE)?;
-        let joint_sub = subscribe_joints(session, &key, config.axis_joints(), &joints, &counters)?;
+        let picked: Vec<String> = config
+            .axis_joints()
+            .into_iter()
+            .map(str::to_owned)
+            .collect();
+        let joint_sub = subscribe(session, &key, Stream::JointState, &joints, &counters, {
+            move |b: &[u8]| robot::pick_joints(b, &picked)
+        })?;
         tokens.push(e.token(&token)?);
         let wrench_sub = match &config.wrench {
             None => None,
             Some(topic) => {
                 let (key, token) = e.declare(2, EntityKind::Subscriber, topic, WRENCH_STAMPED)?;
                 tokens.push(e.token(&token)?);
-                Some(subscribe_wrench(session, &key, &wrench, &counters)?)
+                Some(subscribe(
+                    session,
+                    &key,
+                    Stream::Wrench,
+                    &wrench,
+                    &counters,
+                    robot::wrench,
+                )?)
             }
         };
         let (key, token) = e.declare(
@@ -272,7 +300,7 @@ impl Ros2RobotLink {
             _joint_sub: joint_sub,
             _wrench_sub: wrench_sub,
             publisher,
-            gid: gid_of(&token),
+            gid: rmw_zenoh::gid_of_token(&token),
             _tokens: tokens,
             _own_session: own,
             joints,
@@ -329,10 +357,10 @@ impl Ros2RobotLink {
     pub fn counts(&self) -> RobotLinkCounts {
         let c = &self.counters;
         RobotLinkCounts {
-            joint_states: c.joint_states.load(Ordering::Relaxed),
-            joint_states_rejected: c.joint_states_rejected.load(Ordering::Relaxed),
-            wrenches: c.wrenches.load(Ordering::Relaxed),
-            wrenches_rejected: c.wrenches_rejected.load(Ordering::Relaxed),
+            joint_states: c.tally(Stream::JointState).stored.load(Ordering::Relaxed),
+            joint_states_rejected: c.tally(Stream::JointState).rejected.load(Ordering::Relaxed),
+            wrenches: c.tally(Stream::Wrench).stored.load(Ordering::Relaxed),
+            wrenches_rejected: c.tally(Stream::Wrench).rejected.load(Ordering::Relaxed),
             commands: self.commands,
             commands_failed: self.commands_failed,
         }
@@ -346,61 +374,40 @@ impl Drop for Ros2RobotLink {
     }
 }
 
-fn subscribe_joints(
+/// Subscribes `key`: each payload `decode`d, stamped and stored in `slot`, or counted and said
+/// (rate-limited) when it cannot be used.
+fn subscribe<T, D>(
     session: &Session,
     key: &str,
-    joints: Vec<&str>,
-    slot: &Arc<LatestSlot<Arrived<JointPick>>>,
+    stream: Stream,
+    slot: &Arc<LatestSlot<Arrived<T>>>,
     counters: &Arc<Counters>,
-) -> Result<Subscriber<()>> {
-    let joints: Vec<String> = joints.into_iter().map(str::to_owned).collect();
+    decode: D,
+) -> Result<Subscriber<()>>
+where
+    T: Copy + Send + Sync + 'static,
+    D: Fn(&[u8]) -> teleop_protocol::Result<T> + Send + Sync + 'static,
+{
     let (slot, counters) = (Arc::clone(slot), Arc::clone(counters));
     session
         .declare_subscriber(key.to_owned())
         .callback(move |s: Sample| {
             let at = stamps();
-            match robot::pick_joints(&s.payload().to_bytes(), &joints) {
+            let tally = counters.tally(stream);
+            match decode(&s.payload().to_bytes()) {
                 Ok(sample) => {
                     slot.store(arrived(sample, &s, at));
-                    counters.joint_states.fetch_add(1, Ordering::Relaxed);
+                    tally.stored.fetch_add(1, Ordering::Relaxed);
                 }
                 Err(e) => {
-                    let n = counters
-                        .joint_states_rejected
-                        .fetch_add(1, Ordering::Relaxed)
-                        + 1;
-                    say_rejected(n, "joint state", &e);
-                }
-            }
-        })
-        .wait()
-        .map_err(|e| {
-            SiteError::zenoh(
-                format!("--device ros2: declaring the subscriber of {key}"),
-                e,
-            )
-        })
-}
-
-fn subscribe_wrench(
-    session: &Session,
-    key: &str,
-    slot: &Arc<LatestSlot<Arrived<WrenchSample>>>,
-    counters: &Arc<Counters>,
-) -> Result<Subscriber<()>> {
-    let (slot, counters) = (Arc::clone(slot), Arc::clone(counters));
-    session
-        .declare_subscriber(key.to_owned())
-        .callback(move |s: Sample| {
-            let at = stamps();
-            match robot::wrench(&s.payload().to_bytes()) {
-                Ok(sample) => {
-                    slot.store(arrived(sample, &s, at));
-                    counters.wrenches.fetch_add(1, Ordering::Relaxed);
-                }
-                Err(e) => {
-                    let n = counters.wrenches_rejected.fetch_add(1, Ordering::Relaxed) + 1;
-                    say_rejected(n, "wrench", &e);
+                    tally.rejected.fetch_add(1, Ordering::Relaxed);
+                    counters.log.warn(
+                        stream as usize,
+                        format_args!(
+                            "slave-site: --device ros2: a {} not used: {e}",
+                            stream.name()
+                        ),
+                    );
                 }
             }
         })

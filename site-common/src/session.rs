@@ -47,10 +47,19 @@ const TLS_FILE_KEYS: [&str; 5] = [
     "connect_certificate",
 ];
 
-fn insert(config: &mut Config, flag: &str, key: &str, value: &str) -> Result<()> {
+/// Sets `key` to `value` (json5) in `config`; an error names `flag`.
+pub(crate) fn insert(config: &mut Config, flag: &str, key: &str, value: &str) -> Result<()> {
     config
         .insert_json5(key, value)
         .map_err(|e| SiteError::config(flag, format!("{key} = {value}: {e}")))
+}
+
+/// Gives `config` the sites' transmission-queue settings ([`crate::qos::TRANSPORT_QUEUE`]).
+pub(crate) fn insert_transport_queue(config: &mut Config) -> Result<()> {
+    for (key, value) in crate::qos::TRANSPORT_QUEUE {
+        insert(config, "--config", key, value)?;
+    }
+    Ok(())
 }
 
 /// Reads the json5 configuration file `path` (the `--config` flag); relative TLS certificate
@@ -119,9 +128,7 @@ pub fn config(args: &CommonArgs) -> Result<Config> {
     };
     set_endpoints(&mut config, "--listen", &args.listen)?;
     set_endpoints(&mut config, "--connect", &args.connect)?;
-    for (key, value) in crate::qos::TRANSPORT_QUEUE {
-        insert(&mut config, "--config", key, value)?;
-    }
+    insert_transport_queue(&mut config)?;
     if args.no_multicast_scouting {
         insert(
             &mut config,

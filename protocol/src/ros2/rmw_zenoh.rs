@@ -75,6 +75,17 @@ pub fn topic_key(domain: u32, topic: &str, full_type: &str, type_hash: &str) -> 
     ))
 }
 
+/// The 16-byte GID teleop gives a publisher in its [`Attachment`]s: the first bytes of the
+/// SHA-256 of its liveliness token (unique per entity and session, stable across its life,
+/// as rmw_zenoh's subscribers need to tell publishers apart).
+pub fn gid_of_token(token: &str) -> [u8; 16] {
+    use sha2::{Digest, Sha256};
+    let d = Sha256::digest(token.as_bytes());
+    let mut g = [0u8; 16];
+    g.copy_from_slice(&d[..16]);
+    g
+}
+
 /// Length of an [`Attachment`] on the wire.
 pub const ATTACHMENT_LEN: usize = 33;
 
@@ -237,6 +248,19 @@ pub fn liveliness_token(
         ));
     }
     Ok(token)
+}
+
+/// The data key expression and the liveliness token of publisher or subscription `entity_id`
+/// of `node` on `topic`: the two names of one entity, in `node`'s domain.
+pub fn entity_keys(
+    node: &NodeInfo<'_>,
+    entity_id: u32,
+    kind: EntityKind,
+    topic: &TopicInfo<'_>,
+) -> Result<(String, String)> {
+    let key = topic_key(node.domain, topic.name, topic.full_type, topic.type_hash)?;
+    let token = liveliness_token(node, entity_id, kind, Some(topic))?;
+    Ok((key, token))
 }
 
 #[cfg(test)]
