@@ -231,7 +231,7 @@ fn io(shared: &Shared, conn: &Conn, dir: Dir) -> Result<()> {
             }
         } else {
             if queue.head_at()?.is_some_and(|at| at <= now) {
-                release(shared, conn, dir)?;
+                release(shared, conn, dir, Duration::ZERO)?;
                 // What arrived while this one was due, without another sleep.
                 src.read_if_ready(shared, conn, dir)?;
                 continue;
@@ -249,10 +249,7 @@ fn io(shared: &Shared, conn: &Conn, dir: Dir) -> Result<()> {
                 // Awake anyway: a chunk due within COALESCE_EARLY goes now rather than costing a
                 // wake-up of its own.
                 if !shared.outage.is_down(Instant::now()) {
-                    conn.queue(dir)
-                        .drain_due_within(COALESCE_EARLY, &mut |due, chunk| {
-                            write_chunk(shared, conn, dir, due, chunk)
-                        })?;
+                    release(shared, conn, dir, COALESCE_EARLY)?;
                 }
             }
             Woke::Due(at) => src.spin_reading(shared, conn, dir, at)?,
@@ -262,11 +259,12 @@ fn io(shared: &Shared, conn: &Conn, dir: Dir) -> Result<()> {
     Ok(())
 }
 
-/// Writes every chunk of `dir` that is due; a `false` from the write (end of stream, a cut)
-/// closed the queue. Returns how many.
-fn release(shared: &Shared, conn: &Conn, dir: Dir) -> Result<usize> {
-    conn.queue(dir)
-        .drain_due(&mut |due, chunk| write_chunk(shared, conn, dir, due, chunk))
+/// Writes every chunk of `dir` due within `early` from now; a `false` from the write (end of
+/// stream, a cut) closed the queue. Returns how many.
+fn release(shared: &Shared, conn: &Conn, dir: Dir, early: Duration) -> Result<usize> {
+    conn.queue(dir).drain_due_within(early, &mut |due, chunk| {
+        write_chunk(shared, conn, dir, due, chunk)
+    })
 }
 
 /// The backup's part for the other direction `dir`: its chunks overdue by the backup slack.
@@ -275,7 +273,7 @@ fn back_up(shared: &Shared, conn: &Conn, dir: Dir, now: Instant) -> Result<()> {
     if q.head_at()?
         .is_some_and(|at| at + releaser::BACKUP_SLACK <= now)
     {
-        let n = release(shared, conn, dir)?;
+        let n = release(shared, conn, dir, Duration::ZERO)?;
         if n > 0 {
             shared.direction(dir).stats.backup_released(n);
         }
