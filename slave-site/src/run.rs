@@ -179,16 +179,17 @@ impl Site {
                 self.run_with(device, config, shutdown)
             }
             (DeviceChoice::Ros2, _) => {
+                // `DeviceArgs::checked` reads the file for `ros2` (or fails naming the flag).
                 let robot = config.device.robot.clone().ok_or_else(|| {
                     teleop_site::SiteError::config(
                         "--device-config",
                         "--device ros2 needs the robot's file",
                     )
                 })?;
+                let domain = robot.domain_id;
                 let device = Ros2Slave::start(robot, &self.session, config.device.timeout_ns)?;
                 eprintln!(
-                    "slave-site: waiting for the robot's joint states (--device ros2, domain {})",
-                    config.device.robot.as_ref().map_or(0, |r| r.domain_id)
+                    "slave-site: waiting for the robot's joint states (--device ros2, domain {domain})"
                 );
                 self.run_with(device, config, shutdown)
             }
