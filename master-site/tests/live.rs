@@ -18,8 +18,7 @@ use std::time::Duration;
 use common::*;
 use teleop_protocol::recorder::SCHEMAS;
 
-#[path = "../../testkit/python.rs"]
-mod python;
+use testkit::python;
 
 const CLIENT: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),

@@ -16,8 +16,7 @@ use teleop_protocol::recorder::SCHEMAS;
 use teleop_protocol::ros2::{rmw_zenoh, teleop_registry};
 use teleop_protocol::Topic;
 
-#[path = "../../testkit/python.rs"]
-mod python;
+use testkit::python;
 
 /// The `teleop_msgs` type of a topic (the recorder's schema table).
 fn type_of(topic: Topic) -> &'static str {

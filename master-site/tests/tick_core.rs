@@ -7,8 +7,8 @@
 // Test helpers fail by panicking, with the reason.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-#[path = "../../testkit/counting_alloc.rs"]
-mod counting_alloc;
+testkit::counting_allocator!();
+use testkit::counting_alloc;
 
 use counting_alloc::allocations;
 use master_site::controller::{self, ControllerKind, PdGains};

@@ -13,8 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-#[path = "../../testkit/c_device.rs"]
-mod c_device;
+use testkit::c_device;
 
 use teleop_protocol::device_link::*;
 

@@ -10,8 +10,8 @@ use std::io::Cursor;
 
 use teleop_protocol::*;
 
-#[path = "../../testkit/counting_alloc.rs"]
-mod counting_alloc;
+testkit::counting_allocator!();
+use testkit::counting_alloc;
 
 use counting_alloc::allocations;
 

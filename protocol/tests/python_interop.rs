@@ -11,8 +11,7 @@ use std::process::Command;
 
 use teleop_protocol::McapReader;
 
-#[path = "../../testkit/python.rs"]
-mod python;
+use testkit::python;
 #[path = "../examples/common/sample.rs"]
 mod sample;
 

@@ -38,10 +38,8 @@ use teleop_site::device_port::DevicePort;
 use teleop_site::histogram::Histogram;
 use teleop_site::Ticker;
 
-#[path = "../../testkit/c_device.rs"]
-mod c_device;
-#[path = "../../testkit/proc_stat.rs"]
-mod proc_stat;
+use testkit::c_device;
+use testkit::proc_stat;
 mod support;
 
 use support::{median, Sim};

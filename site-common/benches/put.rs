@@ -17,8 +17,8 @@ use teleop_site::histogram::Histogram;
 use teleop_site::qos::{subscribe, TopicPublisher};
 use teleop_site::{session, CommonArgs, Ticker};
 
-#[path = "../../testkit/counting_alloc.rs"]
-mod counting_alloc;
+testkit::counting_allocator!();
+use testkit::counting_alloc;
 
 fn main() {
     let seconds = std::env::args()

@@ -30,8 +30,7 @@ use teleop_site::ros2_robot_config::Ros2RobotConfig;
 use teleop_site::zenoh::{self, Wait};
 use teleop_site::Ticker;
 
-#[path = "../../testkit/proc_stat.rs"]
-mod proc_stat;
+use testkit::proc_stat;
 mod support;
 
 use support::{median, Sim};

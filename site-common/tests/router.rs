@@ -18,9 +18,8 @@ use teleop_protocol::{SessionName, SiteName, Topic};
 use teleop_site::qos::{subscribe, TopicPublisher};
 use teleop_site::{session, CommonArgs, PeerWatch};
 
-#[path = "../../testkit/procs.rs"]
-mod procs;
 use procs::{free_port, retry_if_host_stole, wait_exit};
+use testkit::procs;
 
 /// Polls `cond` every 5 ms until it holds or `timeout` passes.
 fn eventually(timeout: Duration, cond: impl FnMut() -> bool) -> bool {

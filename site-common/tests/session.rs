@@ -13,9 +13,8 @@ use teleop_site::qos::{subscribe, TopicPublisher};
 use teleop_site::zenoh::Wait;
 use teleop_site::{session, CommonArgs, LatestSlot, PeerWatch, SiteError};
 
-#[path = "../../testkit/procs.rs"]
-mod procs;
 use procs::free_port;
+use testkit::procs;
 
 fn args(session: &str) -> CommonArgs {
     CommonArgs::new(session.parse().unwrap())

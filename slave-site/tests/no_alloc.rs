@@ -22,8 +22,8 @@ use teleop_site::playout::{PlayoutCounts, PlayoutFeed, Sample};
 use teleop_site::Ticker;
 use teleop_synth::sim::{Device, Environment};
 
-#[path = "../../testkit/counting_alloc.rs"]
-mod counting_alloc;
+testkit::counting_allocator!();
+use testkit::counting_alloc;
 
 use counting_alloc::allocations;
 

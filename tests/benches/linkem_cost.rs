@@ -22,8 +22,7 @@ use std::sync::Arc;
 use std::thread;
 use std::time::{Duration, Instant};
 
-#[path = "../../testkit/procs.rs"]
-mod procs;
+use testkit::procs;
 
 use teleop_tests::linkem::clock::sleep_until;
 use teleop_tests::linkem::probe::{probe_udp, quantile, ProbeSpec, TcpEcho, UdpEcho};

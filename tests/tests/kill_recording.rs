@@ -11,8 +11,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod common;
-#[path = "../../testkit/python.rs"]
-mod python;
+use testkit::python;
 
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -10,8 +10,7 @@ use std::net::TcpStream;
 use std::thread;
 use std::time::{Duration, Instant};
 
-#[path = "../../testkit/procs.rs"]
-mod procs;
+use testkit::procs;
 
 use teleop_tests::linkem::probe::TcpEcho;
 use teleop_tests::linkem::{Command, Linkem, RawConfig};

@@ -13,8 +13,7 @@ use teleop_tests::linkem::probe::{probe_udp, quantile, ProbeSpec, UdpEcho};
 use teleop_tests::linkem::realtime::DEFAULT_PRIORITY;
 use teleop_tests::linkem::{Linkem, RawConfig};
 
-#[path = "../../testkit/procs.rs"]
-mod procs;
+use testkit::procs;
 
 const DELAY_MS: f64 = 20.0;
 /// Bound on the median's offset and on the 99th percentile of the absolute error.

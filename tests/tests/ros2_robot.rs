@@ -17,8 +17,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod common;
-#[path = "../../testkit/python.rs"]
-mod python;
+use testkit::python;
 
 use std::path::Path;
 use std::process::{Child, Command, Stdio};

@@ -19,10 +19,8 @@ pub use procs::{
 };
 pub use sites::{scenario_file, tick_pattern, x_s_as_seen};
 
-#[path = "../../../testkit/procs.rs"]
-mod procs;
-#[path = "../../../testkit/sites.rs"]
-mod sites;
+use testkit::procs;
+use testkit::sites;
 
 /// The master-site binary cargo built for this test.
 pub fn master_bin() -> PathBuf {
@@ -92,7 +90,7 @@ pub fn site_stall_ms(dir: &Path) -> f64 {
 
 /// Runs a pair of sites with `run(dir)` in a fresh directory per attempt, repeating a run in
 /// which the host held a site longer than [`SITE_STALL_LIMIT_MS`] (the shared VM, not the
-/// system under test; see `testkit/procs.rs`), up to `procs::STALL_ATTEMPTS` runs. Returns the value and
+/// system under test; see `testkit/src/procs.rs`), up to `procs::STALL_ATTEMPTS` runs. Returns the value and
 /// directory of the run `procs::repeat_unstalled` picks (the first unstalled, else the least
 /// stalled), for the test to judge as it is.
 pub fn run_unstalled<T>(name: &str, mut run: impl FnMut(&Path) -> T) -> (T, PathBuf) {

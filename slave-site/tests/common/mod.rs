@@ -25,8 +25,7 @@ use teleop_site::{clock, session, CommonArgs, PeerWatch};
 
 pub use procs::{free_port, retry_if_host_stole, slave_missed_not_running};
 
-#[path = "../../../testkit/procs.rs"]
-mod procs;
+use testkit::procs;
 
 pub const FREE_SCENARIO: &str = r#"
 duration_s = 10.0

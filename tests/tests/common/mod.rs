@@ -33,12 +33,9 @@ pub use procs::{
 };
 pub use sites::{scenario_file, tick_pattern, x_s_as_seen};
 
-#[path = "../../../testkit/c_device.rs"]
-pub mod c_device;
-#[path = "../../../testkit/procs.rs"]
-mod procs;
-#[path = "../../../testkit/sites.rs"]
-mod sites;
+pub use testkit::c_device;
+use testkit::procs;
+use testkit::sites;
 
 /// The linkem binary cargo built for this package.
 pub fn linkem_bin() -> PathBuf {

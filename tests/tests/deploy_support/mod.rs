@@ -25,8 +25,7 @@ pub use procs::{
     summaries_stall_ms, wait_exit, wait_listening, StealMeter, SITE_STALL_LIMIT_MS,
 };
 
-#[path = "../../../testkit/procs.rs"]
-mod procs;
+use testkit::procs;
 
 /// The workspace root.
 pub fn repo() -> PathBuf {

@@ -1,27 +1,17 @@
 //! Cross-process test helpers shared by the workspace's test crates: binaries beside the
 //! test's own, free loopback ports, unique session names, fresh directories, child processes
-//! waited on with deadlines, polling, JSON summaries. Included by path, e.g. from
-//! `<crate>/tests/common/mod.rs`:
-//!
-//! ```ignore
-//! #[path = "../../../testkit/procs.rs"]
-//! mod procs;
-//! ```
+//! waited on with deadlines, polling, JSON summaries.
 //!
 //! Nothing here names `env!` values: those expand in the including crate, so callers pass
 //! their own paths (`CARGO_BIN_EXE_…`, `CARGO_TARGET_TMPDIR`) in. Sending signals stays with
 //! each crate too (they use different signal crates).
 
-#![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-
 use std::path::{Path, PathBuf};
 use std::process::{Child, ExitStatus};
 use std::time::{Duration, Instant};
 
-#[path = "host_steal.rs"]
-mod host_steal;
-#[allow(unused_imports)]
-pub use host_steal::{repeat_pause, retry_if_host_stole, StealMeter, NO_REPEATS_VAR};
+use crate::host_steal;
+pub use crate::host_steal::{repeat_pause, retry_if_host_stole, StealMeter, NO_REPEATS_VAR};
 
 /// The binary `name` in the directory of `beside` (another package's binary next to one cargo
 /// built for this test: `cargo test --workspace` builds them all before any test runs); fails

@@ -2,18 +2,15 @@
 //! of `/proc/stat`'s `cpu` line — time a vCPU was ready to run and the host ran something
 //! else. No process inside the VM can cause it, so a test that failed while the host stole is
 //! a test the machine spoiled, not the system under test (see `procs.rs`'s repeat
-//! rules). Included by `procs.rs`.
+//! rules).
 
 use std::panic::{catch_unwind, resume_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use super::STALL_ATTEMPTS;
+use crate::procs::STALL_ATTEMPTS;
 
-#[path = "proc_stat.rs"]
-mod proc_stat;
-#[allow(unused_imports)]
-pub use proc_stat::{parse_cpu_line, read_cpu_line, share_between};
+pub use crate::proc_stat::{parse_cpu_line, read_cpu_line, share_between};
 
 /// Share of all CPU time (every vCPU, idle included, as `.ci/run` reports it) that the host may
 /// steal over a run before the run counts as spoiled. A quiet host steals 0.1–0.5 % (this VM,
@@ -191,6 +188,7 @@ pub const RETRY_BUDGET: Duration = Duration::from_secs(30 * 60);
 /// The repeats' shared account: one line of milliseconds per repeat in the file named by
 /// [`RETRY_LOG_VAR`] (appended whole, so parallel tests and binaries add up); no file, no
 /// shared limit (a developer's `cargo test`).
+#[derive(Debug)]
 pub struct RetryBudget {
     log: Option<PathBuf>,
 }

@@ -1,8 +1,5 @@
 //! `/proc/stat`'s `cpu` line: the steal and total CPU time of every vCPU since boot — what
-//! `host_steal.rs`'s repeat rule and the benches that print the host's share read. Standalone
-//! (no other testkit file needed), e.g. `#[path = "../../testkit/proc_stat.rs"] mod proc_stat;`.
-
-#![allow(dead_code)]
+//! `host_steal.rs`'s repeat rule and the benches that print the host's share read.
 
 /// Steal and total ticks (USER_HZ) of every vCPU since boot, from `/proc/stat`'s text.
 pub fn parse_cpu_line(stat: &str) -> Option<(u64, u64)> {

@@ -2,22 +2,23 @@
 //! system allocator and counts the allocations (and reallocations) of the calling thread only,
 //! so other threads (Zenoh's, the test harness's) do not disturb the count.
 //!
-//! One file, included by path where a test or bench needs it (a global allocator must be
-//! declared in the binary itself, so a library crate could not hold it for them):
+//! A test or bench that counts declares it as its binary's allocator with
+//! [`crate::counting_allocator!`] (declared here instead, every binary linking testkit would
+//! count):
 //!
 //! ```ignore
-//! #[path = "../../testkit/counting_alloc.rs"]
-//! mod counting_alloc;
-//! use counting_alloc::allocations;
+//! testkit::counting_allocator!();
+//! use testkit::counting_alloc::allocations;
 //! ```
 
 // A global allocator is an `unsafe impl`; it only forwards to the system allocator.
-#![allow(unsafe_code, dead_code)]
+#![allow(unsafe_code)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
 /// The allocator: the system's, counting.
+#[derive(Debug)]
 pub struct Counting;
 
 thread_local! {
@@ -39,8 +40,16 @@ unsafe impl GlobalAlloc for Counting {
     }
 }
 
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+/// Declares [`Counting`] the global allocator of the binary it is written in (a test or
+/// bench file: only a binary's own crate should choose its allocator).
+#[macro_export]
+macro_rules! counting_allocator {
+    () => {
+        #[global_allocator]
+        static COUNTING_ALLOCATOR: $crate::counting_alloc::Counting =
+            $crate::counting_alloc::Counting;
+    };
+}
 
 /// Allocations made by this thread so far.
 pub fn count() -> u64 {

@@ -1,13 +1,6 @@
-//! Helpers for tests that run the sites (`master-site`, `slave-site`) as processes: the
-//! demo scenario file, the files of one site run, and the timing a run had, for the simulator. For test crates that depend on
-//! master-site; included by path, e.g. from `<crate>/tests/common/mod.rs`:
-//!
-//! ```ignore
-//! #[path = "../../../testkit/sites.rs"]
-//! mod sites;
-//! ```
-
-#![allow(dead_code, clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+//! Helpers for tests that run the sites (`master-site`, `slave-site`) as processes: the demo
+//! scenario file, the files of one site run, and the timing a run had, for the simulator
+//! (feature `sites`: it needs master-site's report readers and synth's simulator).
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};

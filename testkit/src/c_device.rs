@@ -1,7 +1,5 @@
 //! `deploy/devices/example_device.c`, the C reference device, compiled with `cc -std=c99 -O2
-//! -Wall -Wextra -Werror` for the tests and benches that run it as a real process. Included
-//! with `#[path]` (the including crate sits one directory below the workspace root).
-#![allow(clippy::expect_used, clippy::panic)]
+//! -Wall -Wextra -Werror` for the tests and benches that run it as a real process.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
