@@ -8,25 +8,27 @@
 //! CPU is utime + stime of linkem's threads (named `tcp a_to_b …`, `tcp b_to_a …`, `tcp accept`,
 //! `tcp conn …`) from `/proc/self/task`, over the window after a warm-up, in % of one core; the
 //! round trip error is RTT − 40 ms as the client's thread sees it (it includes the echo and the
-//! client's own wake-ups, so it bounds linkem's error from above). Beside it, per margin, the
-//! added delay's |error| one way over UDP as `tests/linkem_timing.rs` measures it (kernel
-//! receive stamps at the echo, minus the direct path's median; 1500 datagrams 2 ms apart at
-//! 20 ms): linkem's own accuracy, without the client's wake-ups.
+//! client's own wake-ups, so it bounds linkem's error from above). The same run's one-way
+//! errors each way are linkem's own accuracy over TCP: |one-way time − direct path's median −
+//! 20 ms| where a → b is the client's send to the echo's kernel receive stamp and b → a the
+//! echo's stamp to the client's kernel receive stamp (`rxstamp::recv_stream`; the direct path
+//! is 300 frames straight to the echo before each run). Beside it, per margin, the added
+//! delay's |error| one way over UDP as `tests/linkem_timing.rs` measures it (kernel receive
+//! stamps at the echo, minus the direct path's median; 1500 datagrams 2 ms apart at 20 ms).
 //!
 //! Run: `cargo bench -p teleop-tests --bench linkem_cost`.
 
-use std::io::{Read, Write};
-use std::net::TcpStream;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::io::Write;
+use std::net::{SocketAddr, TcpStream};
 use std::thread;
 use std::time::{Duration, Instant};
 
 use testkit::procs;
 
 use teleop_tests::linkem::clock::sleep_until;
-use teleop_tests::linkem::probe::{probe_udp, quantile, ProbeSpec, TcpEcho, UdpEcho};
+use teleop_tests::linkem::probe::{probe_udp, quantile, Framer, ProbeSpec, TcpEcho, UdpEcho};
 use teleop_tests::linkem::realtime::{promote_current_thread, DEFAULT_PRIORITY};
+use teleop_tests::linkem::rxstamp;
 use teleop_tests::linkem::{Linkem, RawConfig};
 
 const ROUNDS: usize = 3;
@@ -34,6 +36,8 @@ const MARGINS_US: [u64; 3] = [200, 50, 0];
 const WARMUP: Duration = Duration::from_millis(500);
 const WINDOW: Duration = Duration::from_secs(3);
 const DELAY_MS: f64 = 20.0;
+/// A frame of the bench's traffic: the master's command is about this size.
+const FRAME: usize = 16;
 
 /// CPU ticks (utime + stime) of this process's threads, by linkem direction.
 #[derive(Default, Clone, Copy)]
@@ -79,6 +83,12 @@ struct Run {
     err_p99_ms: f64,
     udp_p50_ms: f64,
     udp_p99_ms: f64,
+    /// |one-way error| a → b over TCP (send to the echo's kernel stamp), p50 and p99, ms.
+    there_p50_ms: f64,
+    there_p99_ms: f64,
+    /// |one-way error| b → a (the echo's stamp to the client's kernel stamp), ms.
+    back_p50_ms: f64,
+    back_p99_ms: f64,
 }
 
 fn udp_spec(count: usize, interval: Duration) -> ProbeSpec {
@@ -112,66 +122,129 @@ fn udp_accuracy(spin_us: u64) -> anyhow::Result<(f64, f64)> {
     Ok((quantile(&errors, 0.5), quantile(&errors, 0.99)))
 }
 
+/// What one TCP session through an echo saw: per sequence number the send instant, the
+/// echo's kernel-stamped arrival, and the echo's back at the client (kernel stamp, and when
+/// the client's thread read it).
+struct Trace {
+    sent: Vec<Instant>,
+    there: Vec<Option<Instant>>,
+    back: Vec<Option<Instant>>,
+    back_read: Vec<Option<Instant>>,
+}
+
+fn by_seq(n: usize, log: &[(u64, Instant)]) -> Vec<Option<Instant>> {
+    let mut v = vec![None; n];
+    for &(seq, at) in log {
+        if let Some(slot @ None) = usize::try_from(seq).ok().and_then(|i| v.get_mut(i)) {
+            *slot = Some(at);
+        }
+    }
+    v
+}
+
+/// Sends a `FRAME`-byte frame every millisecond for `length` to `addr` (linkem or the echo
+/// itself) and reads the echoes, all three threads at linkem's priority.
+fn drive(addr: SocketAddr, echo: &TcpEcho, length: Duration) -> anyhow::Result<Trace> {
+    let count = length.as_millis() as usize;
+    let stream = TcpStream::connect(addr)?;
+    stream.set_nodelay(true)?;
+    rxstamp::enable(&stream)?;
+    let reader = stream.try_clone()?;
+    let start = Instant::now();
+    let sender = {
+        let mut writer = stream;
+        thread::Builder::new().name("bench sender".into()).spawn(
+            move || -> std::io::Result<Vec<Instant>> {
+                let _ = promote_current_thread(DEFAULT_PRIORITY);
+                let mut sent = Vec::with_capacity(count);
+                for seq in 0..count as u64 {
+                    sleep_until(start + Duration::from_millis(seq));
+                    let mut msg = [0u8; FRAME];
+                    msg[..8].copy_from_slice(&seq.to_le_bytes());
+                    sent.push(Instant::now());
+                    writer.write_all(&msg)?;
+                }
+                Ok(sent)
+            },
+        )?
+    };
+    let _ = promote_current_thread(DEFAULT_PRIORITY);
+    reader.set_read_timeout(Some(Duration::from_secs(2)))?;
+    let (mut framer, mut back, mut back_read) = (Framer::new(FRAME), Vec::new(), Vec::new());
+    let mut buf = [0u8; 4096];
+    while back.len() < count {
+        let (n, at) = rxstamp::recv_stream(&reader, &mut buf)?;
+        anyhow::ensure!(n > 0, "the echo closed the connection");
+        let read_at = Instant::now();
+        let before = back.len();
+        framer.push(&buf[..n], at, &mut back);
+        back_read.extend(back[before..].iter().map(|&(seq, _)| (seq, read_at)));
+    }
+    let sent = sender
+        .join()
+        .map_err(|_| anyhow::anyhow!("sender panicked"))??;
+    Ok(Trace {
+        there: by_seq(count, &echo.take_arrivals()),
+        back: by_seq(count, &back),
+        back_read: by_seq(count, &back_read),
+        sent,
+    })
+}
+
+/// One way's times in ms (there: send → echo; back: echo → client), from `skip` on.
+fn one_way_ms(trace: &Trace, skip: usize) -> (Vec<f64>, Vec<f64>) {
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    let (mut there, mut back) = (Vec::new(), Vec::new());
+    for i in skip..trace.sent.len() {
+        if let (Some(t), Some(b)) = (trace.there[i], trace.back[i]) {
+            there.push(ms(t.saturating_duration_since(trace.sent[i])));
+            back.push(ms(b.saturating_duration_since(t)));
+        }
+    }
+    (there, back)
+}
+
+/// CPU of linkem's threads over [`WINDOW`] after [`WARMUP`], sampled beside the session.
+fn sample_cpu() -> thread::JoinHandle<(Ticks, Ticks, f64)> {
+    thread::spawn(|| {
+        thread::sleep(WARMUP);
+        let (t0, opened) = (linkem_ticks(), Instant::now());
+        thread::sleep(WINDOW);
+        (t0, linkem_ticks(), opened.elapsed().as_secs_f64())
+    })
+}
+
 fn one_run(spin_us: u64) -> anyhow::Result<Run> {
-    let echo = TcpEcho::start()?;
+    let echo = TcpEcho::start_framed(FRAME, DEFAULT_PRIORITY)?;
+    // The direct path's one-way times: what the kernel and the threads cost without linkem.
+    let direct = drive(echo.addr(), &echo, Duration::from_millis(300))?;
+    let (there, back) = one_way_ms(&direct, 0);
+    let (base_there, base_back) = (quantile(&there, 0.5), quantile(&back, 0.5));
     let text = format!(
         "listen = \"tcp/127.0.0.1:0\"\ntarget = \"tcp/{}\"\nspin_us = {spin_us}\n\
          [a_to_b]\ndelay_ms = {DELAY_MS}\n[b_to_a]\ndelay_ms = {DELAY_MS}\n",
         echo.addr()
     );
     let link = Linkem::start(&RawConfig::from_toml("cost", &text)?.validate()?)?;
-    let stream = TcpStream::connect(link.listen().addr)?;
-    stream.set_nodelay(true)?;
-    let mut reader = stream.try_clone()?;
-    let stop = Arc::new(AtomicBool::new(false));
-    let start = Instant::now();
-    let sent_at: Arc<Vec<std::sync::atomic::AtomicU64>> = Arc::new(
-        (0..20_000)
-            .map(|_| std::sync::atomic::AtomicU64::new(0))
-            .collect(),
-    );
-    let sender = {
-        let (stop, sent_at) = (Arc::clone(&stop), Arc::clone(&sent_at));
-        let mut writer = stream;
-        thread::Builder::new()
-            .name("bench sender".into())
-            .spawn(move || {
-                let _ = promote_current_thread(DEFAULT_PRIORITY);
-                let mut seq: u32 = 0;
-                while !stop.load(Ordering::Relaxed) && (seq as usize) < sent_at.len() {
-                    sleep_until(start + Duration::from_millis(u64::from(seq)));
-                    let mut msg = [0u8; 16];
-                    msg[..4].copy_from_slice(&seq.to_le_bytes());
-                    sent_at[seq as usize]
-                        .store(start.elapsed().as_nanos() as u64, Ordering::Relaxed);
-                    if writer.write_all(&msg).is_err() {
-                        break;
-                    }
-                    seq += 1;
-                }
-            })?
+    let cpu = sample_cpu();
+    let trace = drive(
+        link.listen().addr,
+        &echo,
+        WARMUP + WINDOW + Duration::from_millis(100),
+    )?;
+    let (t0, t1, wall) = cpu
+        .join()
+        .map_err(|_| anyhow::anyhow!("sampler panicked"))?;
+    let skip = WARMUP.as_millis() as usize;
+    let rtt_errors: Vec<f64> = (skip..trace.sent.len())
+        .filter_map(|i| trace.back_read[i].map(|r| r.saturating_duration_since(trace.sent[i])))
+        .map(|rtt| (rtt.as_secs_f64() * 1e3 - 2.0 * DELAY_MS).abs())
+        .collect();
+    let (there, back) = one_way_ms(&trace, skip);
+    let err = |v: &[f64], base: f64| -> Vec<f64> {
+        v.iter().map(|t| (t - base - DELAY_MS).abs()).collect()
     };
-    let _ = promote_current_thread(DEFAULT_PRIORITY);
-    let mut errors = Vec::new();
-    let (mut t0, mut opened) = (linkem_ticks(), None);
-    let mut buf = [0u8; 16];
-    reader.set_read_timeout(Some(Duration::from_secs(2)))?;
-    while start.elapsed() < WARMUP + WINDOW + Duration::from_millis(100) {
-        reader.read_exact(&mut buf)?;
-        let now = start.elapsed().as_nanos() as u64;
-        let seq = u32::from_le_bytes(buf[..4].try_into()?) as usize;
-        let rtt_ms = (now - sent_at[seq].load(Ordering::Relaxed)) as f64 / 1e6;
-        if start.elapsed() >= WARMUP {
-            if opened.is_none() {
-                (t0, opened) = (linkem_ticks(), Some(Instant::now()));
-            }
-            errors.push((rtt_ms - 2.0 * DELAY_MS).abs());
-        }
-    }
-    let t1 = linkem_ticks();
-    let wall = opened.map_or(1.0, |o| o.elapsed().as_secs_f64());
-    stop.store(true, Ordering::Relaxed);
-    let _ = sender.join();
+    let (there, back) = (err(&there, base_there), err(&back, base_back));
     let hz = 100.0; // USER_HZ on Linux
     let pct = |ticks: u64| 100.0 * ticks as f64 / hz / wall;
     let (a, b, o) = (
@@ -179,6 +252,7 @@ fn one_run(spin_us: u64) -> anyhow::Result<Run> {
         t1.b_to_a - t0.b_to_a,
         t1.other - t0.other,
     );
+    let _ = link.shutdown(); // its counters are not what this measures
     let (udp_p50_ms, udp_p99_ms) = udp_accuracy(spin_us)?;
     Ok(Run {
         udp_p50_ms,
@@ -186,8 +260,12 @@ fn one_run(spin_us: u64) -> anyhow::Result<Run> {
         cpu_a: pct(a),
         cpu_b: pct(b),
         cpu_total: pct(a + b + o),
-        err_p50_ms: quantile(&errors, 0.5),
-        err_p99_ms: quantile(&errors, 0.99),
+        err_p50_ms: quantile(&rtt_errors, 0.5),
+        err_p99_ms: quantile(&rtt_errors, 0.99),
+        there_p50_ms: quantile(&there, 0.5),
+        there_p99_ms: quantile(&there, 0.99),
+        back_p50_ms: quantile(&back, 0.5),
+        back_p99_ms: quantile(&back, 0.99),
     })
 }
 
@@ -201,13 +279,17 @@ fn main() -> anyhow::Result<()> {
         for (i, &spin) in MARGINS_US.iter().enumerate() {
             let r = one_run(spin)?;
             eprintln!(
-                "round {} spin {spin:>3} µs: CPU {:.1} % ({:.1} + {:.1}), |RTT error| p50 {:.3} ms p99 {:.3} ms, UDP one way p50 {:.3} p99 {:.3} ms",
+                "round {} spin {spin:>3} µs: CPU {:.1} % ({:.1} + {:.1}), |RTT error| p50 {:.3} p99 {:.3} ms, TCP one way a→b p50 {:.3} p99 {:.3}, b→a p50 {:.3} p99 {:.3} ms, UDP one way p50 {:.3} p99 {:.3} ms",
                 round + 1,
                 r.cpu_total,
                 r.cpu_a,
                 r.cpu_b,
                 r.err_p50_ms,
                 r.err_p99_ms,
+                r.there_p50_ms,
+                r.there_p99_ms,
+                r.back_p50_ms,
+                r.back_p99_ms,
                 r.udp_p50_ms,
                 r.udp_p99_ms
             );
@@ -216,18 +298,22 @@ fn main() -> anyhow::Result<()> {
     }
     println!(
         "| spin_us | CPU total, % of a core | a_to_b | b_to_a | round-trip error p50 | p99 \
-         | UDP one-way error p50 | p99 |"
+         | TCP one-way a→b p50 | p99 | b→a p50 | p99 | UDP one-way p50 | p99 |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (i, spin) in MARGINS_US.iter().enumerate() {
         let med = |f: fn(&Run) -> f64| quantile(&runs[i].iter().map(f).collect::<Vec<_>>(), 0.5);
         println!(
-            "| {spin} | {:.1} | {:.1} | {:.1} | {:.3} ms | {:.3} ms | {:.3} ms | {:.3} ms |",
+            "| {spin} | {:.1} | {:.1} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
             med(|r| r.cpu_total),
             med(|r| r.cpu_a),
             med(|r| r.cpu_b),
             med(|r| r.err_p50_ms),
             med(|r| r.err_p99_ms),
+            med(|r| r.there_p50_ms),
+            med(|r| r.there_p99_ms),
+            med(|r| r.back_p50_ms),
+            med(|r| r.back_p99_ms),
             med(|r| r.udp_p50_ms),
             med(|r| r.udp_p99_ms)
         );

@@ -10,7 +10,7 @@
 //! (`rt_priority`, see [`super::realtime`]): on a loaded machine an ordinary measuring thread
 //! would add its own milliseconds of wake-up latency to what it measures.
 
-use std::io::{self, Read, Write};
+use std::io::{self, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -121,16 +121,45 @@ impl Drop for UdpEcho {
 }
 
 /// A TCP echo server on `127.0.0.1` (one thread per connection), stopped when dropped.
+///
+/// Started with [`TcpEcho::start_framed`] it also logs when each fixed-size frame (its first 8
+/// bytes the little-endian sequence number) reached it, by the kernel's receive stamp of the
+/// read that completed the frame: the one-way time into the echo over TCP, as [`UdpEcho`]
+/// logs it over UDP.
 #[derive(Debug)]
 pub struct TcpEcho {
     addr: SocketAddr,
+    arrivals: Arc<Mutex<Arrivals>>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
+}
+
+/// How an echo connection logs: frame size (0: not at all) and its threads' priority.
+#[derive(Debug, Clone, Copy)]
+struct EchoLog {
+    frame_bytes: usize,
+    rt_priority: u8,
 }
 
 impl TcpEcho {
     /// Starts the server on a free loopback port.
     pub fn start() -> Result<Self> {
+        Self::spawn(EchoLog {
+            frame_bytes: 0,
+            rt_priority: 0,
+        })
+    }
+
+    /// Starts a server that logs each `frame_bytes`-byte frame's arrival (`frame_bytes` ≥ 8),
+    /// its connection threads at SCHED_FIFO `rt_priority` (0: normal).
+    pub fn start_framed(frame_bytes: usize, rt_priority: u8) -> Result<Self> {
+        Self::spawn(EchoLog {
+            frame_bytes: frame_bytes.max(8),
+            rt_priority,
+        })
+    }
+
+    fn spawn(log: EchoLog) -> Result<Self> {
         let listener =
             TcpListener::bind("127.0.0.1:0").map_err(|e| LinkemError::io("bind echo", e))?;
         listener
@@ -140,15 +169,19 @@ impl TcpEcho {
             .local_addr()
             .map_err(|e| LinkemError::io("echo address", e))?;
         let stop = Arc::new(AtomicBool::new(false));
-        let flag = Arc::clone(&stop);
+        let arrivals = Arc::new(Mutex::new(Vec::new()));
+        let (flag, logged) = (Arc::clone(&stop), Arc::clone(&arrivals));
         let thread = thread::Builder::new()
             .name("tcp echo".into())
             .spawn(move || {
                 while !flag.load(Ordering::Relaxed) {
                     match listener.accept() {
                         Ok((stream, _)) => {
-                            let f = Arc::clone(&flag);
-                            thread::spawn(move || echo_stream(stream, &f));
+                            let (f, l) = (Arc::clone(&flag), Arc::clone(&logged));
+                            thread::spawn(move || {
+                                promote(log.rt_priority);
+                                echo_stream(stream, &f, log, &l);
+                            });
                         }
                         Err(_) => thread::sleep(Duration::from_millis(1)),
                     }
@@ -157,6 +190,7 @@ impl TcpEcho {
             .map_err(|e| LinkemError::io("spawn echo", e))?;
         Ok(Self {
             addr,
+            arrivals,
             stop,
             thread: Some(thread),
         })
@@ -166,18 +200,36 @@ impl TcpEcho {
     pub fn addr(&self) -> SocketAddr {
         self.addr
     }
+
+    /// Takes the frame arrivals logged so far (none unless started framed).
+    pub fn take_arrivals(&self) -> Arrivals {
+        self.arrivals
+            .lock()
+            .map(|mut a| std::mem::take(&mut *a))
+            .unwrap_or_default()
+    }
 }
 
-fn echo_stream(mut stream: TcpStream, stop: &AtomicBool) {
+fn echo_stream(mut stream: TcpStream, stop: &AtomicBool, log: EchoLog, logged: &Mutex<Arrivals>) {
     if stream.set_nonblocking(false).is_err() || stream.set_read_timeout(Some(POLL)).is_err() {
         return;
     }
     let _ = stream.set_nodelay(true); // Nagle only adds latency to the probe
+    if log.frame_bytes > 0 && rxstamp::enable(&stream).is_err() {
+        return;
+    }
     let mut buf = vec![0u8; 65_536];
+    let mut frames = Framer::new(log.frame_bytes);
     while !stop.load(Ordering::Relaxed) {
-        match stream.read(&mut buf) {
-            Ok(0) => return,
-            Ok(n) => {
+        match rxstamp::recv_stream(&stream, &mut buf) {
+            Ok((0, _)) => return,
+            Ok((n, at)) => {
+                // Logged before the echo goes out, as the UDP echo does.
+                if log.frame_bytes > 0 {
+                    if let Ok(mut l) = logged.lock() {
+                        frames.push(&buf[..n], at, &mut l);
+                    }
+                }
                 if stream.write_all(&buf[..n]).is_err() {
                     return;
                 }
@@ -188,6 +240,46 @@ fn echo_stream(mut stream: TcpStream, stop: &AtomicBool) {
                     io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
                 ) => {}
             Err(_) => return,
+        }
+    }
+}
+
+/// Cuts a byte stream into fixed-size frames and logs each frame's sequence number with the
+/// arrival of the read that completed it.
+#[derive(Debug)]
+pub struct Framer {
+    frame_bytes: usize,
+    head: Vec<u8>,
+    filled: usize,
+}
+
+impl Framer {
+    /// A framer for `frame_bytes`-byte frames (0: logs nothing).
+    pub fn new(frame_bytes: usize) -> Self {
+        Self {
+            frame_bytes,
+            head: Vec::with_capacity(8),
+            filled: 0,
+        }
+    }
+
+    /// Takes `bytes` that arrived at `at`, logging every frame they complete.
+    pub fn push(&mut self, bytes: &[u8], at: Instant, log: &mut Arrivals) {
+        if self.frame_bytes == 0 {
+            return;
+        }
+        for &b in bytes {
+            if self.head.len() < 8 {
+                self.head.push(b);
+            }
+            self.filled += 1;
+            if self.filled == self.frame_bytes {
+                if let (Some(seq), true) = (sequence_number(&self.head), log.len() < MAX_ARRIVALS) {
+                    log.push((seq, at));
+                }
+                self.head.clear();
+                self.filled = 0;
+            }
         }
     }
 }
@@ -369,4 +461,38 @@ pub fn quantile(values: &[f64], q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     let rank = (q.clamp(0.0, 1.0) * v.len() as f64).ceil() as usize;
     v[rank.clamp(1, v.len()) - 1]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(seq: u64) -> Vec<u8> {
+        let mut f = seq.to_le_bytes().to_vec();
+        f.extend_from_slice(&[0xAA; 8]);
+        f
+    }
+
+    #[test]
+    fn frames_split_across_reads_are_logged_at_the_read_that_completes_them() {
+        let (t0, t1, t2) = (
+            Instant::now(),
+            Instant::now() + Duration::from_millis(1),
+            Instant::now() + Duration::from_millis(2),
+        );
+        let stream: Vec<u8> = [frame(7), frame(8), frame(9)].concat();
+        let mut framer = Framer::new(16);
+        let mut log = Vec::new();
+        framer.push(&stream[..5], t0, &mut log); // half of 7's sequence number
+        framer.push(&stream[5..20], t1, &mut log); // completes 7, starts 8
+        framer.push(&stream[20..], t2, &mut log); // completes 8 and 9
+        assert_eq!(log, vec![(7, t1), (8, t2), (9, t2)]);
+    }
+
+    #[test]
+    fn an_unframed_echo_logs_nothing() {
+        let mut log = Vec::new();
+        Framer::new(0).push(&frame(1), Instant::now(), &mut log);
+        assert!(log.is_empty());
+    }
 }
