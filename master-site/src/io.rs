@@ -1,29 +1,28 @@
 //! The master's Zenoh side: publishers of commands, master states and events; the subscriber
-//! of slave states, whose callback validates each state and stores it in a
-//! [`LatestSlot`](teleop_site::LatestSlot) with its receipt time (and records it); the
-//! liveliness token and the watch on the slave's. Everything the loop touches per tick is a
-//! slot load, an atomic read or a publisher put. The callback allocates nothing: a rejection's
-//! detail is an inline [`Reason`], and the sequence rule is the slave's
-//! ([`teleop_site::sequence`]), kept behind a mutex only Zenoh's threads take.
+//! of slave states — site-common's one receive path ([`teleop_site::receive`]) with the
+//! master's checks, whose callback validates each state, records it and queues it with its
+//! receipt time for the loop; the liveliness token and the watch on the slave's. Everything
+//! the loop touches per tick is a lock-free queue, an atomic read or a publisher put. The
+//! callback allocates nothing: a rejection's detail is an inline
+//! [`Reason`](teleop_protocol::Reason), and the sequence rule is the slave's
+//! ([`teleop_site::sequence`]).
 
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use anyhow::{Context, Result};
 use teleop_protocol::recorder::RecorderHandle;
 use teleop_protocol::{
-    CdrMessage, EventKind, FaultCode, ProtocolError, Reason, SessionName, SiteName, SlaveState,
-    Topic,
+    CdrMessage, FaultCode, ProtocolError, SessionName, SiteName, SlaveState, Topic,
 };
 use teleop_site::events::{reason, EventSink};
-use teleop_site::playout::{PlayoutFeed, Sample};
-use teleop_site::qos::{subscribe, TopicPublisher};
-use teleop_site::sequence::SequenceGate;
+use teleop_site::qos::TopicPublisher;
+use teleop_site::receive::{self, Inbox, Receiver, RejectReason, Rejected, Validate};
 use teleop_site::zenoh::pubsub::Subscriber;
 use teleop_site::zenoh::Session;
-use teleop_site::{clock, LatestSlot, PeerWatch};
+use teleop_site::PeerWatch;
 
-/// A slave state with the master-clock time it was received.
+/// A slave state with the master-clock time it was received: the tick core's input (the
+/// receive path's sample without its arrival number, which only orders rejections).
 #[derive(Clone, Copy, Debug)]
 pub struct Received {
     /// The state.
@@ -48,7 +47,8 @@ pub enum StateReject {
 }
 
 impl StateReject {
-    const ALL: [StateReject; 5] = [
+    /// Every reason, in the order of the summary.
+    pub const ALL: [StateReject; 5] = [
         Self::Invalid,
         Self::NonFinite,
         Self::WrongSession,
@@ -77,60 +77,66 @@ impl StateReject {
     }
 }
 
-/// Counts of what the state subscriber saw.
-#[derive(Debug, Default)]
-pub struct StateCounters {
-    /// States accepted.
-    pub accepted: AtomicU64,
-    /// States rejected, by [`StateReject`].
-    pub rejected: [AtomicU64; 5],
-}
+impl RejectReason for StateReject {
+    const ALL: &'static [StateReject] = &StateReject::ALL;
 
-impl StateCounters {
-    /// Rejections by reason name.
-    pub fn rejected_by_reason(&self) -> Vec<(&'static str, u64)> {
-        StateReject::ALL
-            .iter()
-            .map(|r| (r.name(), self.rejected[*r as usize].load(Ordering::Relaxed)))
-            .collect()
+    fn name(self) -> &'static str {
+        StateReject::name(self)
+    }
+
+    fn fault(self) -> FaultCode {
+        StateReject::fault(self)
+    }
+
+    fn index(self) -> usize {
+        self as usize
     }
 }
 
-/// Everything the state callback needs.
-struct StateSink {
+/// What the state subscriber shares with the loop (site-common's one receive path).
+pub type StateInbox = Inbox<SlaveState, StateReject>;
+
+/// The master's checks of a slave state (the sequence rule is the receive path's).
+#[derive(Clone, Copy, Debug)]
+struct StateValidator {
     session: SessionName,
     axes: usize,
-    slot: Arc<LatestSlot<Received>>,
-    feed: Option<PlayoutFeed<Received>>,
-    counters: Arc<StateCounters>,
-    recorder: Option<RecorderHandle>,
-    events: EventSink,
-    sequence: Mutex<SequenceGate>,
 }
 
-impl StateSink {
-    /// The state in `bytes` received at `now_ns`, or why not (with an inline detail).
+impl Validate for StateValidator {
+    type Msg = SlaveState;
+    type Reason = StateReject;
+    const STALE_SEQUENCE: StateReject = StateReject::StaleSequence;
+    const NOUN: &'static str = "state";
+    // The recording holds the states the loop could use: the report's round trips and
+    // tracking read them.
+    const RECORD_REJECTED: bool = false;
+
     // The error is inline by design (a 200-byte reason): rejecting a flood of bad states
     // allocates nothing, as the slave's validator does.
     #[allow(clippy::result_large_err)]
     fn check(
         &self,
         bytes: &[u8],
-        now_ns: u64,
-    ) -> std::result::Result<SlaveState, (StateReject, Reason)> {
+    ) -> std::result::Result<SlaveState, Rejected<SlaveState, StateReject>> {
+        let reject = |reason, message, detail| Rejected {
+            reason,
+            message,
+            detail,
+        };
         let state = SlaveState::decode(bytes).map_err(|e| {
             let why = match e {
                 ProtocolError::NonFinite { .. } => StateReject::NonFinite,
                 _ => StateReject::Invalid,
             };
-            (why, reason(format_args!("{e}")))
+            reject(why, None, reason(format_args!("{e}")))
         })?;
         if state.session != self.session {
             let why = reason(format_args!(
                 "session {} (expected {})",
                 state.session, self.session
             ));
-            return Err((StateReject::WrongSession, why));
+            return Err(reject(StateReject::WrongSession, Some(state), why));
         }
         if state.x_s.len() != self.axes {
             let why = reason(format_args!(
@@ -138,51 +144,17 @@ impl StateSink {
                 state.x_s.len(),
                 self.axes
             ));
-            return Err((StateReject::AxisCount, why));
+            return Err(reject(StateReject::AxisCount, Some(state), why));
         }
-        let mut gate = self
-            .sequence
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        if let Err(last) = gate.check(state.seq, now_ns) {
-            let why = reason(format_args!("sequence {} after {last}", state.seq));
-            return Err((StateReject::StaleSequence, why));
-        }
-        gate.accept(state.seq, now_ns);
         Ok(state)
     }
 
-    fn on_payload(&self, bytes: &[u8]) {
-        let recv_ns = clock::now_ns();
-        match self.check(bytes, recv_ns) {
-            Ok(state) => {
-                let received = Received { state, recv_ns };
-                self.slot.store(received);
-                if let Some(feed) = &self.feed {
-                    feed.push(Sample {
-                        seq: state.seq,
-                        sent_ns: state.slave_time_ns,
-                        arrival_ns: recv_ns,
-                        value: received,
-                    });
-                }
-                self.counters.accepted.fetch_add(1, Ordering::Relaxed);
-                if let Some(r) = &self.recorder {
-                    r.push(recv_ns, state);
-                }
-            }
-            Err((why, detail)) => {
-                self.counters.rejected[why as usize].fetch_add(1, Ordering::Relaxed);
-                // Recorded every time; printed at most once a second per reason (the event
-                // logger's rate limit for warnings).
-                self.events.emit(
-                    recv_ns,
-                    EventKind::Warning,
-                    why.fault(),
-                    format_args!("rejected state: {}: {detail}", why.name()),
-                );
-            }
-        }
+    fn seq(msg: &SlaveState) -> u64 {
+        msg.seq
+    }
+
+    fn sent_ns(msg: &SlaveState) -> u64 {
+        msg.slave_time_ns
     }
 }
 
@@ -193,12 +165,9 @@ pub struct MasterIo {
     pub cmd: TopicPublisher,
     /// Master states, for observers.
     pub master: TopicPublisher,
-    /// The newest valid slave state.
-    pub state_slot: Arc<LatestSlot<Received>>,
-    /// With `--playout-ms`: every valid slave state, for the loop's playout buffer.
-    pub state_feed: Option<PlayoutFeed<Received>>,
-    /// What the state subscriber counted.
-    pub state_counters: Arc<StateCounters>,
+    /// Every valid slave state for the loop's playout buffer (latest-value without
+    /// `--playout-ms`), the newest rejection and the counts.
+    pub states: Arc<StateInbox>,
     /// The slave's presence.
     pub peer: PeerWatch,
     _state_sub: Subscriber<()>,
@@ -211,42 +180,37 @@ impl MasterIo {
     pub const PEER: &'static str = "slave";
 
     /// Declares everything on `zsession` for `session` with `axes` axes; received states are
-    /// also pushed to `recorder`, and with `playout` to [`MasterIo::state_feed`]. A state's
-    /// sequence number must rise until the slave has been silent for `sequence_reset_ns` (the
-    /// stale-state limit; [`teleop_site::sequence`]).
+    /// also pushed to `recorder` and queued on [`MasterIo::states`]. A state's sequence number
+    /// must rise until the slave has been silent for `sequence_reset_ns` (the stale-state
+    /// limit; [`teleop_site::sequence`]).
     pub fn declare(
         zsession: &Session,
         session: &SessionName,
         axes: usize,
         recorder: Option<RecorderHandle>,
         events: EventSink,
-        playout: bool,
         sequence_reset_ns: u64,
     ) -> Result<Self> {
         let site = SiteName::new(Self::SITE)?;
         let peer_name = SiteName::new(Self::PEER)?;
-        let slot = Arc::new(LatestSlot::new());
-        let counters = Arc::new(StateCounters::default());
-        // Room for what the loop drains each tick: a stalled loop's worth and more.
-        let feed = playout.then(|| PlayoutFeed::new(4096));
-        let sink = StateSink {
+        let states = Arc::new(StateInbox::default());
+        let validator = StateValidator {
             session: *session,
             axes,
-            slot: Arc::clone(&slot),
-            feed: feed.clone(),
-            counters: Arc::clone(&counters),
+        };
+        let receiver = Receiver::new(
+            validator,
+            sequence_reset_ns,
+            Arc::clone(&states),
             recorder,
             events,
-            sequence: Mutex::new(SequenceGate::new(sequence_reset_ns)),
-        };
-        let state_sub = subscribe(zsession, session, Topic::State, move |b| sink.on_payload(b))
+        );
+        let state_sub = receive::subscribe(zsession, session, Topic::State, receiver)
             .context("subscribing to slave states")?;
         Ok(Self {
             cmd: TopicPublisher::declare(zsession, session, Topic::Cmd)?,
             master: TopicPublisher::declare(zsession, session, Topic::Master)?,
-            state_slot: slot,
-            state_feed: feed,
-            state_counters: counters,
+            states,
             peer: PeerWatch::start(zsession, session, &site, &peer_name)?,
             _state_sub: state_sub,
         })

@@ -43,6 +43,9 @@ use crate::controller::ControllerBank;
 use crate::device::{MasterDevice, MasterSample};
 use crate::divergence::Divergence;
 use crate::io::{MasterIo, Received};
+
+/// A slave state as the receive path queues it.
+type StateSample = teleop_site::receive::Received<teleop_protocol::SlaveState>;
 use crate::rtt::RttRing;
 use crate::safety::{Health, Transition};
 use crate::stats::{Histogram, Quantiles};
@@ -159,8 +162,8 @@ pub struct MasterLoop<'a> {
     rtt: Histogram,
     period: Histogram,
     period_error: Histogram,
-    last_version: u64,
-    playout: Option<Playout<Received>>,
+    /// The playout buffer (`--playout-ms`), or latest-value without it: one delivery path.
+    playout: Playout<StateSample>,
     current: Option<Received>,
     last_wake_ns: u64,
     summary: LoopSummary,
@@ -203,9 +206,9 @@ impl<'a> MasterLoop<'a> {
                 bank.axes()
             );
         }
-        let playout = cfg
-            .playout_margin_ns
-            .map(|m| Playout::for_period(m, cfg.period().as_nanos() as u64));
+        let playout = cfg.playout_margin_ns.map_or_else(Playout::latest, |m| {
+            Playout::for_period(m, cfg.period().as_nanos() as u64)
+        });
         Ok(Self {
             core: MasterCore::new(cfg.core, bank)?,
             cfg,
@@ -221,7 +224,6 @@ impl<'a> MasterLoop<'a> {
             rtt: Histogram::new(),
             period: Histogram::new(),
             period_error: Histogram::new(),
-            last_version: 0,
             playout,
             current: None,
             last_wake_ns: 0,
@@ -304,35 +306,20 @@ impl<'a> MasterLoop<'a> {
         }
     }
 
-    /// The slave state this tick uses, and the round trip a new one closed (ms).
-    /// With `--playout-ms`, the state is the newest the playout buffer released (held
-    /// between releases); the round trip is still closed at each state's arrival.
+    /// The slave state this tick uses, and the round trip the newest arrival closed (ms):
+    /// the newest state that arrived (with `--playout-ms`, the newest the playout buffer
+    /// released), held until a newer one; the round trip is closed at each state's arrival.
     fn take_state(&mut self, now_ns: u64) -> (Option<Received>, Option<f64>) {
         let mut rtt_ms = None;
-        let received = match (&mut self.playout, &self.io.state_feed) {
-            (Some(buffer), Some(feed)) => {
-                let (ring, rtt) = (&mut self.ring, &mut self.rtt);
-                buffer.drain(feed, |s| {
-                    let closed = close_round_trip(ring, rtt, &s.value);
-                    rtt_ms = closed.or(rtt_ms);
-                });
-                if let Some(s) = buffer.release(now_ns) {
-                    self.current = Some(s.value);
-                }
-                self.current
-            }
-            _ => {
-                let newest = self.io.state_slot.load();
-                if let Some((r, version)) = newest {
-                    if version != self.last_version {
-                        self.last_version = version;
-                        rtt_ms = close_round_trip(&mut self.ring, &mut self.rtt, &r);
-                    }
-                }
-                newest.map(|(r, _)| r)
-            }
-        };
-        (received, rtt_ms)
+        let (ring, rtt) = (&mut self.ring, &mut self.rtt);
+        self.playout.drain(&self.io.states.feed, |s| {
+            let closed = close_round_trip(ring, rtt, &core_input(&s.value));
+            rtt_ms = closed.or(rtt_ms);
+        });
+        if let Some(s) = self.playout.release(now_ns) {
+            self.current = Some(core_input(&s.value));
+        }
+        (self.current, rtt_ms)
     }
 
     fn share_status(&self, rtt_ms: Option<f64>) {
@@ -343,7 +330,7 @@ impl<'a> MasterLoop<'a> {
             self.f_ma[0],
             rtt_ms,
             self.io
-                .state_counters
+                .states
                 .accepted
                 .load(std::sync::atomic::Ordering::Relaxed),
             self.summary.deadline_misses,
@@ -531,7 +518,7 @@ impl<'a> MasterLoop<'a> {
     }
 
     fn finish(mut self, ticker: &Ticker) -> LoopSummary {
-        let c = &self.io.state_counters;
+        let c = &self.io.states;
         self.summary.states_received = c.accepted.load(std::sync::atomic::Ordering::Relaxed);
         self.summary.states_rejected = c
             .rejected_by_reason()
@@ -560,7 +547,7 @@ impl<'a> MasterLoop<'a> {
         self.summary.device_link = self.device.link_counts();
         self.summary.peer_disappearances = self.io.peer.disappearances();
         self.summary.scenario_time_s = self.device.scenario_time_s();
-        self.summary.playout = self.playout.as_ref().map(Playout::summary);
+        self.summary.playout = (!self.playout.is_latest()).then(|| self.playout.summary());
         self.summary.floor = self
             .floor
             .take()
@@ -642,6 +629,14 @@ pub fn master_state(
 }
 
 /// A state arrived: the round trip it closes (the first echo of a command), recorded, in ms.
+/// A sample of the receive path as the tick core takes it.
+fn core_input(r: &StateSample) -> Received {
+    Received {
+        state: r.msg,
+        recv_ns: r.received_ns,
+    }
+}
+
 fn close_round_trip(ring: &mut RttRing, rtt: &mut Histogram, r: &Received) -> Option<f64> {
     let rtt_ns = ring.echoed(r.state.applied_cmd_seq, r.recv_ns)?;
     rtt.record(rtt_ns);

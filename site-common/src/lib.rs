@@ -44,6 +44,7 @@ pub mod playout;
 pub mod qos;
 pub mod ratelog;
 pub mod realtime;
+pub mod receive;
 pub mod ros2_mirror;
 pub mod ros2_robot;
 pub mod ros2_robot_config;

@@ -176,6 +176,8 @@ impl Floor {
 #[derive(Debug)]
 pub struct Playout<T> {
     margin_ns: i64,
+    /// [`Playout::latest`]: every sample is due on arrival, no floor is kept.
+    latest: bool,
     ring: Vec<Option<Sample<T>>>,
     /// Index of the oldest pending sample, and how many are pending.
     head: usize,
@@ -191,6 +193,7 @@ impl<T: Copy> Playout<T> {
     pub fn new(margin_ns: u64, capacity: usize) -> Self {
         Self {
             margin_ns: i64::try_from(margin_ns).unwrap_or(i64::MAX),
+            latest: false,
             ring: vec![None; capacity.max(1)],
             head: 0,
             len: 0,
@@ -205,6 +208,21 @@ impl<T: Copy> Playout<T> {
     pub fn for_period(margin_ns: u64, ts_ns: u64) -> Self {
         let per_margin = margin_ns / ts_ns.max(1);
         Self::new(margin_ns, (2 * per_margin as usize).saturating_add(256))
+    }
+
+    /// No buffer: each tick takes the newest sample that arrived since the last (the loop's
+    /// delivery without `--playout-ms`). One path with and without the buffer
+    /// ([`crate::receive`]); the older samples of a tick count as superseded.
+    pub fn latest() -> Self {
+        Self {
+            latest: true,
+            ..Self::new(0, 256)
+        }
+    }
+
+    /// Whether it is [`Playout::latest`].
+    pub fn is_latest(&self) -> bool {
+        self.latest
     }
 
     /// Pending samples.
@@ -240,12 +258,8 @@ impl<T: Copy> Playout<T> {
             self.reset();
         }
         self.last_seq = Some(s.seq);
-        let transit = s.transit_ns();
-        self.floor.observe(s.arrival_ns, transit, self.margin_ns);
-        if let Some(floor) = self.floor.get(s.arrival_ns) {
-            if transit > floor.saturating_add(self.margin_ns) {
-                self.counts.late += 1;
-            }
+        if !self.latest {
+            self.observe(&s);
         }
         let cap = self.ring.len();
         if self.len == cap {
@@ -259,9 +273,25 @@ impl<T: Copy> Playout<T> {
         }
     }
 
+    /// The floor and the late count follow a sample that arrived.
+    fn observe(&mut self, s: &Sample<T>) {
+        let transit = s.transit_ns();
+        self.floor.observe(s.arrival_ns, transit, self.margin_ns);
+        if let Some(floor) = self.floor.get(s.arrival_ns) {
+            if transit > floor.saturating_add(self.margin_ns) {
+                self.counts.late += 1;
+            }
+        }
+    }
+
     /// The newest sample due at `now_ns` (site clock), if one became due since the last call.
     pub fn release(&mut self, now_ns: u64) -> Option<Sample<T>> {
-        let floor = self.floor.get(now_ns)?;
+        // Latest-value: everything that arrived is due, whatever the floor.
+        let floor = if self.latest {
+            i64::MIN
+        } else {
+            self.floor.get(now_ns)?
+        };
         let mut out = None;
         while let Some(s) = self.front() {
             if !self.is_due(&s, floor, now_ns) {
@@ -280,6 +310,9 @@ impl<T: Copy> Playout<T> {
     }
 
     fn is_due(&self, s: &Sample<T>, floor: i64, now_ns: u64) -> bool {
+        if self.latest {
+            return true;
+        }
         let due = i128::from(s.sent_ns) + i128::from(floor) + i128::from(self.margin_ns);
         i128::from(now_ns) >= due
     }

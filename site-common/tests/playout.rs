@@ -234,3 +234,38 @@ fn margins_parse_or_say_what_is_wrong() {
         assert!(e.contains("margin in ms"), "{bad}: {e}");
     }
 }
+
+/// Without `--playout-ms` the sites deliver through [`Playout::latest`] (one receive path,
+/// `teleop_site::receive`): on links that jitter, move to a longer route and back, and drop
+/// from 30 to 5 ms (where a floor-keeping buffer would hold the early samples), it hands the
+/// loop exactly what taking the newest arrival each tick does, and never holds a sample back.
+#[test]
+fn the_latest_value_buffer_is_the_newest_arrival_each_tick() {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let links = [
+        link(4000, |_| 15 * MS + rng.gen_range(0..=10 * MS)),
+        link(6000, |k| match k {
+            0..=1999 => 10 * MS,
+            2000..=3999 => 30 * MS,
+            _ => 5 * MS,
+        }),
+    ];
+    for samples in &links {
+        let mut b = Playout::latest();
+        let with = seen_delays(samples, Some(&mut b), 300_000, 0);
+        let without = seen_delays(samples, None, 300_000, 0);
+        assert_eq!(with, without);
+        let c = b.counts();
+        assert_eq!((c.late, c.overflowed, c.resets), (0, 0, 0), "{c:?}");
+        // Every sample that arrived by the last tick was handed over or superseded by a newer
+        // one at the same tick; none is left pending.
+        let end = samples.last().unwrap().arrival_ns;
+        let mut last_tick = 300_000;
+        while last_tick + MS < end {
+            last_tick += MS;
+        }
+        let arrived = samples.iter().filter(|s| s.arrival_ns <= last_tick).count();
+        assert_eq!(c.released + c.superseded, arrived as u64, "{c:?}");
+        assert_eq!(b.pending(), 0);
+    }
+}

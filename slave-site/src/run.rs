@@ -21,7 +21,7 @@ use teleop_site::events::{EventLogger, EventSink};
 use teleop_site::histogram::Histogram;
 use teleop_site::live::LiveServer;
 use teleop_site::live_plot::LivePlot;
-use teleop_site::playout::{PlayoutFeed, PlayoutSummary};
+use teleop_site::playout::PlayoutSummary;
 use teleop_site::qos::TopicPublisher;
 use teleop_site::ros2_mirror::Ros2Mirror;
 use teleop_site::zenoh::pubsub::Subscriber;
@@ -132,11 +132,7 @@ impl Site {
             Some(TopicPublisher::declare(&session, &name, Topic::Events)?),
         )?;
         let state_pub = TopicPublisher::declare(&session, &name, Topic::State)?;
-        // The feed holds what the loop drains each tick: a stalled loop's worth and more.
-        let inbox = Arc::new(Inbox {
-            playout: common.playout_ms.0.map(|_| PlayoutFeed::new(4096)),
-            ..Inbox::default()
-        });
+        let inbox = Arc::new(Inbox::default());
         let validator = CommandValidator::new(Limits {
             session: name,
             axes: common.axes,

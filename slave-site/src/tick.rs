@@ -55,8 +55,8 @@ pub struct SlaveLoop<'a, D: SlaveDevice> {
     inbox: &'a Inbox,
     events: &'a EventSink,
     peer: Option<&'a PeerWatch>,
-    cmd_version: u64,
-    playout: Option<Playout<Received>>,
+    /// The playout buffer (`--playout-ms`), or latest-value without it: one delivery path.
+    playout: Playout<Received>,
     rejection_version: u64,
     peer_losses: u64,
     seq: u64,
@@ -81,10 +81,9 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
             inbox,
             events,
             peer,
-            cmd_version: 0,
-            playout: params
-                .playout_margin_ns
-                .map(|m| Playout::for_period(m, (params.ts_s * 1e9).round() as u64)),
+            playout: params.playout_margin_ns.map_or_else(Playout::latest, |m| {
+                Playout::for_period(m, (params.ts_s * 1e9).round() as u64)
+            }),
             rejection_version: 0,
             peer_losses: peer.map_or(0, PeerWatch::disappearances),
             seq: 0,
@@ -99,7 +98,7 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
 
     /// The playout buffer's margin and counts (None without `--playout-ms`).
     pub fn playout(&self) -> Option<PlayoutSummary> {
-        self.playout.as_ref().map(Playout::summary)
+        (!self.playout.is_latest()).then(|| self.playout.summary())
     }
 
     /// The device (for the summary).
@@ -162,7 +161,7 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
             .load()
             .filter(|(_, v)| *v != self.rejection_version);
         let rejection_first = match (&cmd, &rej) {
-            (Some((c, _)), Some((r, _))) => r.arrival < c.arrival,
+            (Some(c), Some((r, _))) => r.arrival < c.arrival,
             _ => true,
         };
         if rejection_first {
@@ -176,20 +175,10 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
     }
 
     /// The command to take at `now`: the newest one received, or with `--playout-ms` the
-    /// newest one the playout buffer releases; None when there is nothing new. Its version
-    /// (to tell a new one) is the store count of the slot, or the arrival number.
-    fn next_command(&mut self, now: u64) -> Option<(Received, u64)> {
-        match (&mut self.playout, &self.inbox.playout) {
-            (Some(buffer), Some(feed)) => {
-                buffer.drain(feed, |_| {});
-                buffer.release(now).map(|s| (s.value, s.value.arrival))
-            }
-            _ => self
-                .inbox
-                .latest
-                .load()
-                .filter(|(_, v)| *v != self.cmd_version),
-        }
+    /// newest one the playout buffer releases; None when there is nothing new.
+    fn next_command(&mut self, now: u64) -> Option<Received> {
+        self.playout.drain(&self.inbox.feed, |_| {});
+        self.playout.release(now).map(|s| s.value)
     }
 
     fn check_peer(&mut self, now: u64) {
@@ -218,9 +207,8 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
         }
     }
 
-    fn take_command(&mut self, now: u64, cmd: Option<(Received, u64)>) {
-        let Some((rc, version)) = cmd else { return };
-        self.cmd_version = version;
+    fn take_command(&mut self, now: u64, cmd: Option<Received>) {
+        let Some(rc) = cmd else { return };
         let age_ns = now.saturating_sub(rc.received_ns);
         if age_ns > self.params.max_age_ns {
             self.inbox.count(Rejection::TooOld);
@@ -230,7 +218,7 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
                 Rejection::TooOld.fault(),
                 format_args!(
                     "rejected command (seq {}): too_old: {:.3} ms since receipt",
-                    rc.cmd.seq,
+                    rc.msg.seq,
                     age_ns as f64 / 1e6
                 ),
             );
@@ -239,8 +227,8 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
             }
             return;
         }
-        if let Some(t) = self.safety.on_command(&rc.cmd, rc.received_ns, now) {
-            self.note(now, t, format_args!("command seq {}", rc.cmd.seq));
+        if let Some(t) = self.safety.on_command(&rc.msg, rc.received_ns, now) {
+            self.note(now, t, format_args!("command seq {}", rc.msg.seq));
         }
     }
 

@@ -1,5 +1,6 @@
 //! Validation of incoming commands: the checks of DESIGN.md "Safety", as a plain struct with no
-//! I/O (the subscriber callback runs it on each payload; unit-testable alone).
+//! I/O — the slave's [`Validate`] for site-common's one receive path ([`teleop_site::receive`]),
+//! whose callback runs it on each payload and then applies the sequence rule.
 //!
 //! In order, a payload is rejected when it
 //! 1. does not decode as a `SlaveCommand` (bad CDR, bad names, bad enums): `decode`;
@@ -7,7 +8,8 @@
 //! 3. has another number of axes than the site's `--axes`: `axis_count`;
 //! 4. holds NaN or infinity: `non_finite`;
 //! 5. asks for more than the force limit on an axis: `force_limit`;
-//! 6. has a sequence number not above the last accepted one: `stale_sequence`.
+//! 6. has a sequence number not above the last accepted one: `stale_sequence` (the receive
+//!    path's rule, after these checks).
 //!
 //! The loop adds a seventh check when it takes the newest command: older than the age limit,
 //! measured from the local receipt time (`too_old`; the two hosts' clocks are never compared).
@@ -18,9 +20,9 @@
 //! idle), the last accepted number is forgotten: a restarted master may begin again from 1.
 //! Its commands still cannot move the slave until it engages again (see `safety`).
 
-use teleop_protocol::{CdrMessage, FaultCode, Reason, SessionName, SlaveCommand};
+use teleop_protocol::{CdrMessage, FaultCode, SessionName, SlaveCommand};
 use teleop_site::events::reason as detail;
-use teleop_site::sequence::SequenceGate;
+use teleop_site::receive::{RejectReason, Validate};
 
 /// Why a command was rejected.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -66,11 +68,6 @@ impl Rejection {
         }
     }
 
-    /// Position in [`Rejection::ALL`].
-    pub const fn index(self) -> usize {
-        self as usize
-    }
-
     /// The fault code an event and the slave state carry for it.
     pub const fn fault(self) -> FaultCode {
         match self {
@@ -84,16 +81,24 @@ impl Rejection {
     }
 }
 
-/// A rejected command: why, the decoded command if it decoded, and a one-line detail.
-#[derive(Clone, Copy, Debug)]
-pub struct Rejected {
-    /// Why.
-    pub reason: Rejection,
-    /// The command, when the payload decoded.
-    pub command: Option<SlaveCommand>,
-    /// Human-readable detail (inline: building it allocates nothing).
-    pub detail: Reason,
+impl RejectReason for Rejection {
+    const ALL: &'static [Rejection] = &Rejection::ALL;
+
+    fn name(self) -> &'static str {
+        Rejection::name(self)
+    }
+
+    fn fault(self) -> FaultCode {
+        Rejection::fault(self)
+    }
+
+    fn index(self) -> usize {
+        self as usize
+    }
 }
+
+/// A rejected command: why, the decoded command if it decoded, and a one-line detail.
+pub type Rejected = teleop_site::receive::Rejected<SlaveCommand, Rejection>;
 
 /// What a command is checked against.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -108,36 +113,38 @@ pub struct Limits {
     pub sequence_reset_ns: u64,
 }
 
-/// The stateful validator (it remembers the last accepted sequence number).
+/// The command checks (the sequence rule is the receive path's, see the module documentation).
 #[derive(Clone, Debug)]
 pub struct CommandValidator {
     limits: Limits,
-    sequence: SequenceGate,
 }
 
 impl CommandValidator {
-    /// A validator with no sequence number accepted yet.
+    /// A validator for `limits`.
     pub fn new(limits: Limits) -> Self {
-        Self {
-            limits,
-            sequence: SequenceGate::new(limits.sequence_reset_ns),
-        }
+        Self { limits }
     }
 
     /// The limits.
     pub fn limits(&self) -> &Limits {
         &self.limits
     }
+}
 
-    /// Checks `bytes`, received at `received_ns` (site clock); on success the command becomes
-    /// the sequence baseline.
+impl Validate for CommandValidator {
+    type Msg = SlaveCommand;
+    type Reason = Rejection;
+    const STALE_SEQUENCE: Rejection = Rejection::StaleSequence;
+    const NOUN: &'static str = "command";
+    const RECORD_REJECTED: bool = true;
+
     // `Rejected` is inline by design (the command and a 200-byte reason): rejecting a flood of
     // bad input allocates nothing.
     #[allow(clippy::result_large_err)]
-    pub fn check(&mut self, bytes: &[u8], received_ns: u64) -> Result<SlaveCommand, Rejected> {
-        let reject = |reason, command, detail| Rejected {
+    fn check(&self, bytes: &[u8]) -> Result<SlaveCommand, Rejected> {
+        let reject = |reason, message, detail| Rejected {
             reason,
-            command,
+            message,
             detail,
         };
         let cmd = SlaveCommand::decode_allow_non_finite(bytes)
@@ -186,22 +193,25 @@ impl CommandValidator {
                 detail(format_args!("|f_sa[{axis}]| = {} N > {limit} N", f.abs())),
             ));
         }
-        if let Err(last) = self.sequence.check(cmd.seq, received_ns) {
-            return Err(reject(
-                Rejection::StaleSequence,
-                c,
-                detail(format_args!("seq {} after {last}", cmd.seq)),
-            ));
-        }
-        self.sequence.accept(cmd.seq, received_ns);
         Ok(cmd)
+    }
+
+    fn seq(msg: &SlaveCommand) -> u64 {
+        msg.seq
+    }
+
+    fn sent_ns(msg: &SlaveCommand) -> u64 {
+        msg.send_time_ns
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::sync::Arc;
     use teleop_protocol::{Axes, CommandMode};
+    use teleop_site::events::EventSink;
+    use teleop_site::receive::{Inbox, Receiver};
 
     fn limits() -> Limits {
         Limits {
@@ -222,53 +232,94 @@ mod tests {
         }
     }
 
-    fn reason(v: &mut CommandValidator, c: &SlaveCommand, t: u64) -> Option<Rejection> {
+    fn receiver(l: Limits) -> Receiver<CommandValidator> {
+        let events = EventSink::new(l.session, "slave".parse().unwrap(), None);
+        Receiver::new(
+            CommandValidator::new(l),
+            l.sequence_reset_ns,
+            Arc::new(Inbox::default()),
+            None,
+            events,
+        )
+    }
+
+    fn reason(v: &Receiver<CommandValidator>, c: &SlaveCommand, t: u64) -> Option<Rejection> {
         v.check(&c.encode(), t).err().map(|r| r.reason)
     }
 
     #[test]
     fn each_check_rejects_with_its_reason() {
-        let mut v = CommandValidator::new(limits());
-        assert_eq!(reason(&mut v, &cmd(1, [1.0, -1.0]), 0), None);
+        let v = receiver(limits());
+        assert_eq!(reason(&v, &cmd(1, [1.0, -1.0]), 0), None);
         assert_eq!(
             v.check(b"garbage", 1).unwrap_err().reason,
             Rejection::Decode
         );
         let mut other = cmd(2, [0.0, 0.0]);
         other.session = "s2".parse().unwrap();
-        assert_eq!(reason(&mut v, &other, 1), Some(Rejection::WrongSession));
+        assert_eq!(reason(&v, &other, 1), Some(Rejection::WrongSession));
         let one_axis = SlaveCommand {
             f_sa: Axes::from_slice(&[0.0]).unwrap(),
             ..cmd(2, [0.0, 0.0])
         };
-        assert_eq!(reason(&mut v, &one_axis, 1), Some(Rejection::AxisCount));
+        assert_eq!(reason(&v, &one_axis, 1), Some(Rejection::AxisCount));
         assert_eq!(
-            reason(&mut v, &cmd(2, [f64::NAN, 0.0]), 1),
+            reason(&v, &cmd(2, [f64::NAN, 0.0]), 1),
             Some(Rejection::NonFinite)
         );
         assert_eq!(
-            reason(&mut v, &cmd(2, [0.0, -10.5]), 1),
+            reason(&v, &cmd(2, [0.0, -10.5]), 1),
             Some(Rejection::ForceLimit)
         );
         assert_eq!(
-            reason(&mut v, &cmd(1, [0.0, 0.0]), 1),
+            reason(&v, &cmd(1, [0.0, 0.0]), 1),
             Some(Rejection::StaleSequence)
         );
         // Rejections did not move the baseline: 2 is still new.
-        assert_eq!(reason(&mut v, &cmd(2, [10.0, -10.0]), 1), None);
+        assert_eq!(reason(&v, &cmd(2, [10.0, -10.0]), 1), None);
         let r = v.check(&cmd(2, [0.0, 0.0]).encode(), 2).unwrap_err();
         assert_eq!(r.detail.as_str(), "seq 2 after 2");
     }
 
     #[test]
     fn the_sequence_baseline_is_forgotten_after_a_watchdog_of_silence() {
-        let mut v = CommandValidator::new(limits());
-        assert_eq!(reason(&mut v, &cmd(500, [0.0, 0.0]), 0), None);
+        let v = receiver(limits());
+        assert_eq!(reason(&v, &cmd(500, [0.0, 0.0]), 0), None);
         assert_eq!(
-            reason(&mut v, &cmd(1, [0.0, 0.0]), 49_999_999),
+            reason(&v, &cmd(1, [0.0, 0.0]), 49_999_999),
             Some(Rejection::StaleSequence)
         );
-        assert_eq!(reason(&mut v, &cmd(1, [0.0, 0.0]), 50_000_000), None);
-        assert_eq!(reason(&mut v, &cmd(2, [0.0, 0.0]), 50_000_001), None);
+        assert_eq!(reason(&v, &cmd(1, [0.0, 0.0]), 50_000_000), None);
+        assert_eq!(reason(&v, &cmd(2, [0.0, 0.0]), 50_000_001), None);
+    }
+
+    #[test]
+    fn a_payload_counts_once_by_its_reason_and_a_valid_one_reaches_the_feed() {
+        let inbox = Arc::new(Inbox::default());
+        let l = limits();
+        let events = EventSink::new(l.session, "slave".parse().unwrap(), None);
+        let rx = Receiver::new(
+            CommandValidator::new(l),
+            l.sequence_reset_ns,
+            Arc::clone(&inbox),
+            None,
+            events,
+        );
+        rx.on_payload(&cmd(1, [1.0, 0.0]).encode(), 10);
+        rx.on_payload(&cmd(2, [0.0, 99.0]).encode(), 20);
+        rx.on_payload(&cmd(1, [0.0, 0.0]).encode(), 30);
+        assert_eq!(inbox.rejected_of(Rejection::ForceLimit), 1);
+        assert_eq!(inbox.rejected_of(Rejection::StaleSequence), 1);
+        assert_eq!(inbox.rejected_total(), 2);
+        let note = inbox.rejection.load().unwrap().0;
+        assert_eq!((note.reason, note.arrival), (Rejection::StaleSequence, 3));
+        let mut loop_side = teleop_site::playout::Playout::latest();
+        loop_side.drain(&inbox.feed, |_| {});
+        let got = loop_side.release(40).unwrap().value;
+        assert_eq!((got.msg.seq, got.received_ns, got.arrival), (1, 10, 1));
+        assert!(
+            loop_side.release(50).is_none(),
+            "one sample, handed over once"
+        );
     }
 }

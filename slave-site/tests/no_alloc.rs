@@ -18,7 +18,7 @@ use teleop_protocol::{
     SlaveMode,
 };
 use teleop_site::events::EventSink;
-use teleop_site::playout::{PlayoutCounts, PlayoutFeed, Sample};
+use teleop_site::playout::{PlayoutCounts, Sample};
 use teleop_site::Ticker;
 use teleop_synth::sim::{Device, Environment};
 
@@ -65,7 +65,7 @@ fn run_script(
             seq += 1;
             let f = 10.0 + (k % 7) as f64;
             let received = Received {
-                cmd: SlaveCommand {
+                msg: SlaveCommand {
                     session,
                     seq,
                     // The master's clock, 7 s ahead; 3 ms of transit.
@@ -76,15 +76,12 @@ fn run_script(
                 received_ns: now - 100_000,
                 arrival: seq,
             };
-            inbox.latest.store(received);
-            if let Some(feed) = &inbox.playout {
-                feed.push(Sample {
-                    seq,
-                    sent_ns: received.cmd.send_time_ns,
-                    arrival_ns: received.received_ns,
-                    value: received,
-                });
-            }
+            inbox.feed.push(Sample {
+                seq,
+                sent_ns: received.msg.send_time_ns,
+                arrival_ns: received.received_ns,
+                value: received,
+            });
         }
         if k == 600 {
             inbox.rejection.store(RejectionNote {
@@ -128,10 +125,7 @@ fn check(playout_margin_ns: Option<u64>) -> Option<PlayoutCounts> {
     )
     .unwrap();
     let events = EventSink::new(session, "slave".parse().unwrap(), Some(recorder.handle()));
-    let inbox = Inbox {
-        playout: playout_margin_ns.map(|_| PlayoutFeed::new(64)),
-        ..Inbox::default()
-    };
+    let inbox = Inbox::default();
     let wall = Environment::Wall {
         position_m: 0.001,
         stiffness_n_per_m: 3000.0,

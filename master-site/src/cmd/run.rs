@@ -536,7 +536,6 @@ pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
         axes,
         handle.clone(),
         events.clone(),
-        args.common.playout_ms.0.is_some(),
         cfg.core.safety.stale_ns,
     )?;
     let mut device = master_device(&device_setup, &scenario, args.common.ts_s)?;
