@@ -1,6 +1,7 @@
 //! What the playout buffer costs the loop per tick: one sample pushed by "the callback", then
 //! the loop's drain and release, on a 20 ± 5 ms order-preserving jittered stream at 1 kHz
-//! (11 ms margin), against the latest-value slot's store and load it replaces. CPU time of
+//! (11 ms margin), and the same through `Playout::latest` (the sites' one receive path without
+//! `--playout-ms`), against the latest-value slot's store and load they replaced. CPU time of
 //! this thread; median of 7 runs of 200,000 ticks. A plain binary (`harness = false`).
 //!
 //! `cargo bench -p teleop-site --bench playout`
@@ -31,9 +32,13 @@ fn thread_cpu_ns() -> u64 {
     teleop_site::clock::thread_cpu_time().as_nanos() as u64
 }
 
-fn playout_ns_per_tick(arr: &[u64]) -> (f64, u64) {
+fn playout_ns_per_tick(arr: &[u64], latest: bool) -> (f64, u64) {
     let feed = PlayoutFeed::new(4096);
-    let mut b = Playout::for_period(11 * MS, MS);
+    let mut b = if latest {
+        Playout::latest()
+    } else {
+        Playout::for_period(11 * MS, MS)
+    };
     let mut held = 0u64;
     let t0 = thread_cpu_ns();
     for (k, &a) in arr.iter().enumerate() {
@@ -76,16 +81,20 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn main() {
     let arr = arrivals();
     let wall = Instant::now();
-    let (mut p, mut s) = (Vec::new(), Vec::new());
+    let (mut p, mut l, mut s) = (Vec::new(), Vec::new(), Vec::new());
     for _ in 0..7 {
-        p.push(playout_ns_per_tick(&arr).0);
+        p.push(playout_ns_per_tick(&arr, false).0);
+        l.push(playout_ns_per_tick(&arr, true).0);
         s.push(slot_ns_per_tick(&arr).0);
     }
-    let (p, s) = (median(p), median(s));
+    let (p, l, s) = (median(p), median(l), median(s));
     println!(
         "per tick (CPU, median of 7 × {TICKS}): playout push+drain+release {p:.1} ns; \
-         latest-value slot store+load {s:.1} ns; ratio {:.2} ({:.1} s wall)",
+         the same through Playout::latest (the sites' path without --playout-ms) {l:.1} ns; \
+         latest-value slot store+load {s:.1} ns (the path before); ratios {:.2} and {:.2} \
+         ({:.1} s wall)",
         p / s,
+        l / s,
         wall.elapsed().as_secs_f64()
     );
 }
