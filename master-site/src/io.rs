@@ -14,6 +14,7 @@ use teleop_protocol::recorder::RecorderHandle;
 use teleop_protocol::{
     CdrMessage, FaultCode, ProtocolError, SessionName, SiteName, SlaveState, Topic,
 };
+use teleop_site::clock::PeerNs;
 use teleop_site::events::{reason, EventSink};
 use teleop_site::qos::TopicPublisher;
 use teleop_site::receive::{self, Inbox, Receiver, RejectReason, Rejected, Validate};
@@ -153,8 +154,8 @@ impl Validate for StateValidator {
         msg.seq
     }
 
-    fn sent_ns(msg: &SlaveState) -> u64 {
-        msg.slave_time_ns
+    fn sent_ns(msg: &SlaveState) -> PeerNs {
+        PeerNs(msg.slave_time_ns)
     }
 }
 

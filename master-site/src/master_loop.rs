@@ -316,7 +316,7 @@ impl<'a> MasterLoop<'a> {
             let closed = close_round_trip(ring, rtt, &core_input(&s.value));
             rtt_ms = closed.or(rtt_ms);
         });
-        if let Some(s) = self.playout.release(now_ns) {
+        if let Some(s) = self.playout.release(teleop_site::clock::LocalNs(now_ns)) {
             self.current = Some(core_input(&s.value));
         }
         (self.current, rtt_ms)

@@ -9,6 +9,7 @@
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
+use teleop_site::clock::{LocalNs, PeerNs};
 use teleop_site::playout::{Playout, PlayoutFeed, Sample};
 use teleop_site::LatestSlot;
 
@@ -45,12 +46,12 @@ fn playout_ns_per_tick(arr: &[u64], latest: bool) -> (f64, u64) {
         let k = k as u64 + 1;
         feed.push(Sample {
             seq: k,
-            sent_ns: k * MS,
-            arrival_ns: a,
+            sent_ns: PeerNs(k * MS),
+            arrival_ns: LocalNs(a),
             value: [k as f64; 6],
         });
         b.drain(&feed, |_| {});
-        if let Some(s) = b.release(k * MS + 500_000) {
+        if let Some(s) = b.release(LocalNs(k * MS + 500_000)) {
             held = held.wrapping_add(s.seq);
         }
     }

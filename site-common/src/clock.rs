@@ -9,6 +9,42 @@
 use std::sync::OnceLock;
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
+/// A time on this site's clock ([`now_ns`]), ns.
+///
+/// The sites compare only times of one clock: the master's round trip and the slave's command
+/// age are local differences. A message's send stamp is the peer's clock ([`PeerNs`]); the
+/// one place the two domains meet is a playout buffer's delay floor, a [`PeerOffset`]
+/// ([`crate::playout`]). The types keep a peer stamp from being subtracted from a local time
+/// by accident.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct LocalNs(pub u64);
+
+/// A time on the peer site's clock (a message's send stamp), ns. Comparable only with other
+/// peer times, or through a [`PeerOffset`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct PeerNs(pub u64);
+
+/// Local minus peer time of one event seen on both clocks — a sample's *transit*: the one-way
+/// delay plus the clocks' unknown offset — or a floor of such transits, ns. The only
+/// conversion between [`PeerNs`] and [`LocalNs`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct PeerOffset(pub i64);
+
+impl PeerOffset {
+    /// The transit of a sample sent at `sent` (peer clock) that arrived at `arrival` (ours),
+    /// saturated to the range of `i64`.
+    pub fn transit(sent: PeerNs, arrival: LocalNs) -> Self {
+        let d = i128::from(arrival.0) - i128::from(sent.0);
+        Self(d.clamp(i128::from(i64::MIN), i128::from(i64::MAX)) as i64)
+    }
+
+    /// `t` on the local clock, plus `extra_ns`: an instant that may lie before the local
+    /// clock's zero or past its range, so wide.
+    pub fn to_local(self, t: PeerNs, extra_ns: i64) -> i128 {
+        i128::from(t.0) + i128::from(self.0) + i128::from(extra_ns)
+    }
+}
+
 /// The anchor: the monotonic instant and the wall time read together at the first call.
 fn anchor() -> &'static (Instant, u64) {
     static ANCHOR: OnceLock<(Instant, u64)> = OnceLock::new();
@@ -64,5 +100,18 @@ mod tests {
         let wall = unix_ns();
         // Same anchor: within a second of the wall clock while the test runs.
         assert!(wall.abs_diff(b) < 1_000_000_000, "{wall} vs {b}");
+    }
+
+    #[test]
+    fn a_peer_time_reaches_the_local_clock_only_through_its_offset() {
+        // Sent at 5 000 s on the peer's clock, arrived at 20 ms on ours: transit −4999.98 s.
+        let (sent, arrival) = (PeerNs(5_000_000_000_000), LocalNs(20_000_000));
+        let transit = PeerOffset::transit(sent, arrival);
+        assert_eq!(transit, PeerOffset(20_000_000 - 5_000_000_000_000));
+        assert_eq!(transit.to_local(sent, 0), 20_000_000);
+        assert_eq!(transit.to_local(PeerNs(5_000_001_000_000), 3), 21_000_003);
+        // Saturates instead of wrapping.
+        let far = PeerOffset::transit(PeerNs(0), LocalNs(u64::MAX));
+        assert_eq!(far, PeerOffset(i64::MAX));
     }
 }

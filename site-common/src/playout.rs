@@ -33,6 +33,8 @@ use std::sync::Arc;
 
 use crossbeam_queue::ArrayQueue;
 
+use crate::clock::{LocalNs, PeerNs, PeerOffset};
+
 /// Span of the delay floor's windowed minimum, ns (2 s: long enough to contain a packet at the
 /// bottom of any jitter distribution, short enough to follow clock drift of 100 ppm to 0.2 ms).
 pub const FLOOR_WINDOW_NS: u64 = 2_000_000_000;
@@ -50,10 +52,10 @@ pub const MAX_MARGIN_MS: f64 = 500.0;
 pub struct Sample<T> {
     /// The sender's sequence number.
     pub seq: u64,
-    /// Send time on the sender's clock, ns.
-    pub sent_ns: u64,
-    /// Arrival time on this site's clock, ns.
-    pub arrival_ns: u64,
+    /// Send time on the sender's clock.
+    pub sent_ns: PeerNs,
+    /// Arrival time on this site's clock.
+    pub arrival_ns: LocalNs,
     /// The payload.
     pub value: T,
 }
@@ -61,8 +63,7 @@ pub struct Sample<T> {
 impl<T> Sample<T> {
     /// Arrival minus send time (one-way delay plus the clocks' offset), ns.
     fn transit_ns(&self) -> i64 {
-        (i128::from(self.arrival_ns) - i128::from(self.sent_ns))
-            .clamp(i128::from(i64::MIN), i128::from(i64::MAX)) as i64
+        PeerOffset::transit(self.sent_ns, self.arrival_ns).0
     }
 }
 
@@ -276,16 +277,17 @@ impl<T: Copy> Playout<T> {
     /// The floor and the late count follow a sample that arrived.
     fn observe(&mut self, s: &Sample<T>) {
         let transit = s.transit_ns();
-        self.floor.observe(s.arrival_ns, transit, self.margin_ns);
-        if let Some(floor) = self.floor.get(s.arrival_ns) {
+        self.floor.observe(s.arrival_ns.0, transit, self.margin_ns);
+        if let Some(floor) = self.floor.get(s.arrival_ns.0) {
             if transit > floor.saturating_add(self.margin_ns) {
                 self.counts.late += 1;
             }
         }
     }
 
-    /// The newest sample due at `now_ns` (site clock), if one became due since the last call.
-    pub fn release(&mut self, now_ns: u64) -> Option<Sample<T>> {
+    /// The newest sample due at `now` (site clock), if one became due since the last call.
+    pub fn release(&mut self, now: LocalNs) -> Option<Sample<T>> {
+        let now_ns = now.0;
         // Latest-value: everything that arrived is due, whatever the floor.
         let floor = if self.latest {
             i64::MIN
@@ -313,8 +315,8 @@ impl<T: Copy> Playout<T> {
         if self.latest {
             return true;
         }
-        let due = i128::from(s.sent_ns) + i128::from(floor) + i128::from(self.margin_ns);
-        i128::from(now_ns) >= due
+        // The one crossing of the two clocks: send time + floor is the send on our clock.
+        i128::from(now_ns) >= PeerOffset(floor).to_local(s.sent_ns, self.margin_ns)
     }
 
     fn front(&self) -> Option<Sample<T>> {

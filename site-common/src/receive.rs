@@ -17,6 +17,7 @@ use std::sync::{Arc, Mutex};
 use teleop_protocol::recorder::RecorderHandle;
 use teleop_protocol::{EventKind, FaultCode, Message, Reason, SessionName, Topic};
 
+use crate::clock::{LocalNs, PeerNs};
 use crate::events::EventSink;
 use crate::playout::{PlayoutFeed, Sample};
 use crate::sequence::SequenceGate;
@@ -82,8 +83,8 @@ pub trait Validate: Send + 'static {
     ) -> std::result::Result<Self::Msg, Rejected<Self::Msg, Self::Reason>>;
     /// Its sequence number.
     fn seq(msg: &Self::Msg) -> u64;
-    /// Its send time on the sender's clock, ns.
-    fn sent_ns(msg: &Self::Msg) -> u64;
+    /// Its send time on the sender's clock: where a peer time enters the site.
+    fn sent_ns(msg: &Self::Msg) -> PeerNs;
 }
 
 /// A valid message as the loop takes it.
@@ -207,7 +208,7 @@ impl<V: Validate> Receiver<V> {
                 self.inbox.feed.push(Sample {
                     seq: V::seq(&msg),
                     sent_ns: V::sent_ns(&msg),
-                    arrival_ns: now_ns,
+                    arrival_ns: LocalNs(now_ns),
                     value: Received {
                         msg,
                         received_ns: now_ns,

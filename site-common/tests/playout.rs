@@ -9,6 +9,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use rand::{Rng, SeedableRng};
+use teleop_site::clock::{LocalNs, PeerNs};
 use teleop_site::playout::{parse_margin_ms, Playout, PlayoutFeed, Sample, FLOOR_WINDOW_NS};
 
 const MS: u64 = 1_000_000;
@@ -27,8 +28,8 @@ fn link(n: u64, mut delay_ns: impl FnMut(u64) -> u64) -> Vec<Sample<u64>> {
             last = arrival;
             Sample {
                 seq: k,
-                sent_ns: sent_rx + OFFSET_NS,
-                arrival_ns: arrival,
+                sent_ns: PeerNs(sent_rx + OFFSET_NS),
+                arrival_ns: LocalNs(arrival),
                 value: k,
             }
         })
@@ -44,11 +45,11 @@ fn seen_delays(
     phase_ns: u64,
     from_ns: u64,
 ) -> Vec<i64> {
-    let end = samples.last().unwrap().arrival_ns;
+    let end = samples.last().unwrap().arrival_ns.0;
     let (mut next, mut held, mut out) = (0, None::<u64>, Vec::new());
     let mut t = phase_ns;
     while t < end {
-        while next < samples.len() && samples[next].arrival_ns <= t {
+        while next < samples.len() && samples[next].arrival_ns.0 <= t {
             match buffer.as_deref_mut() {
                 Some(b) => b.insert(samples[next]),
                 None => held = Some(samples[next].value),
@@ -56,7 +57,7 @@ fn seen_delays(
             next += 1;
         }
         if let Some(b) = buffer.as_deref_mut() {
-            if let Some(s) = b.release(t) {
+            if let Some(s) = b.release(LocalNs(t)) {
                 held = Some(s.value);
             }
         }
@@ -159,25 +160,25 @@ fn a_restarted_sender_starts_a_new_epoch() {
     for k in 1..=50 {
         b.insert(Sample {
             seq: k,
-            sent_ns: k * MS,
-            arrival_ns: k * MS + 3 * MS,
+            sent_ns: PeerNs(k * MS),
+            arrival_ns: LocalNs(k * MS + 3 * MS),
             value: k,
         });
     }
-    assert!(b.release(60 * MS).is_some());
+    assert!(b.release(LocalNs(60 * MS)).is_some());
     // Numbering from 1 again, on a clock 1000 s behind: released 2 ms after its own floor.
     let restart = |k: u64| Sample {
         seq: k,
-        sent_ns: k * MS,
-        arrival_ns: 1_000_000 * MS + k * MS,
+        sent_ns: PeerNs(k * MS),
+        arrival_ns: LocalNs(1_000_000 * MS + k * MS),
         value: 1000 + k,
     };
     b.insert(restart(1));
     assert_eq!(b.counts().resets, 1);
-    assert_eq!(b.release(1_000_000 * MS + MS), None, "not due yet");
+    assert_eq!(b.release(LocalNs(1_000_000 * MS + MS)), None, "not due yet");
     // (Due at the floor plus 2 ms, and the floor's slow rise of 50 ppm: well within 0.1 ms.)
     assert_eq!(
-        b.release(1_000_000 * MS + 3 * MS + 100_000)
+        b.release(LocalNs(1_000_000 * MS + 3 * MS + 100_000))
             .map(|s| s.value),
         Some(1001)
     );
@@ -189,14 +190,14 @@ fn a_full_ring_drops_its_oldest() {
     for k in 1..=10 {
         b.insert(Sample {
             seq: k,
-            sent_ns: k,
-            arrival_ns: k,
+            sent_ns: PeerNs(k),
+            arrival_ns: LocalNs(k),
             value: k,
         });
     }
     assert_eq!(b.pending(), 8);
     assert_eq!(b.counts().overflowed, 2);
-    let s = b.release(200 * MS).unwrap();
+    let s = b.release(LocalNs(200 * MS)).unwrap();
     assert_eq!(s.value, 10);
     assert_eq!(b.counts().superseded, 7);
 }
@@ -209,8 +210,8 @@ fn the_feed_carries_samples_from_another_thread_in_order() {
         for k in 1..=1000u64 {
             tx.push(Sample {
                 seq: k,
-                sent_ns: k * MS,
-                arrival_ns: k * MS,
+                sent_ns: PeerNs(k * MS),
+                arrival_ns: LocalNs(k * MS),
                 value: k,
             });
         }
@@ -221,7 +222,7 @@ fn the_feed_carries_samples_from_another_thread_in_order() {
     let mut seqs = Vec::new();
     b.drain(&feed, |s| seqs.push(s.seq));
     assert_eq!(seqs, (1..=1000).collect::<Vec<_>>());
-    assert_eq!(b.release(1000 * MS).map(|s| s.value), Some(1000));
+    assert_eq!(b.release(LocalNs(1000 * MS)).map(|s| s.value), Some(1000));
 }
 
 #[test]
@@ -259,12 +260,15 @@ fn the_latest_value_buffer_is_the_newest_arrival_each_tick() {
         assert_eq!((c.late, c.overflowed, c.resets), (0, 0, 0), "{c:?}");
         // Every sample that arrived by the last tick was handed over or superseded by a newer
         // one at the same tick; none is left pending.
-        let end = samples.last().unwrap().arrival_ns;
+        let end = samples.last().unwrap().arrival_ns.0;
         let mut last_tick = 300_000;
         while last_tick + MS < end {
             last_tick += MS;
         }
-        let arrived = samples.iter().filter(|s| s.arrival_ns <= last_tick).count();
+        let arrived = samples
+            .iter()
+            .filter(|s| s.arrival_ns.0 <= last_tick)
+            .count();
         assert_eq!(c.released + c.superseded, arrived as u64, "{c:?}");
         assert_eq!(b.pending(), 0);
     }

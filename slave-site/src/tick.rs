@@ -178,7 +178,9 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
     /// newest one the playout buffer releases; None when there is nothing new.
     fn next_command(&mut self, now: u64) -> Option<Received> {
         self.playout.drain(&self.inbox.feed, |_| {});
-        self.playout.release(now).map(|s| s.value)
+        self.playout
+            .release(teleop_site::clock::LocalNs(now))
+            .map(|s| s.value)
     }
 
     fn check_peer(&mut self, now: u64) {

@@ -21,6 +21,7 @@
 //! Its commands still cannot move the slave until it engages again (see `safety`).
 
 use teleop_protocol::{CdrMessage, FaultCode, SessionName, SlaveCommand};
+use teleop_site::clock::PeerNs;
 use teleop_site::events::reason as detail;
 use teleop_site::receive::{RejectReason, Validate};
 
@@ -200,8 +201,8 @@ impl Validate for CommandValidator {
         msg.seq
     }
 
-    fn sent_ns(msg: &SlaveCommand) -> u64 {
-        msg.send_time_ns
+    fn sent_ns(msg: &SlaveCommand) -> PeerNs {
+        PeerNs(msg.send_time_ns)
     }
 }
 
@@ -210,6 +211,7 @@ mod tests {
     use super::*;
     use std::sync::Arc;
     use teleop_protocol::{Axes, CommandMode};
+    use teleop_site::clock::LocalNs;
     use teleop_site::events::EventSink;
     use teleop_site::receive::{Inbox, Receiver};
 
@@ -315,10 +317,10 @@ mod tests {
         assert_eq!((note.reason, note.arrival), (Rejection::StaleSequence, 3));
         let mut loop_side = teleop_site::playout::Playout::latest();
         loop_side.drain(&inbox.feed, |_| {});
-        let got = loop_side.release(40).unwrap().value;
+        let got = loop_side.release(LocalNs(40)).unwrap().value;
         assert_eq!((got.msg.seq, got.received_ns, got.arrival), (1, 10, 1));
         assert!(
-            loop_side.release(50).is_none(),
+            loop_side.release(LocalNs(50)).is_none(),
             "one sample, handed over once"
         );
     }

@@ -17,6 +17,7 @@ use teleop_protocol::{
     Axes, CommandMode, Recorder, RecorderConfig, RecordingMetadata, SessionName, SlaveCommand,
     SlaveMode,
 };
+use teleop_site::clock::{LocalNs, PeerNs};
 use teleop_site::events::EventSink;
 use teleop_site::playout::{PlayoutCounts, Sample};
 use teleop_site::Ticker;
@@ -78,8 +79,8 @@ fn run_script(
             };
             inbox.feed.push(Sample {
                 seq,
-                sent_ns: received.msg.send_time_ns,
-                arrival_ns: received.received_ns,
+                sent_ns: PeerNs(received.msg.send_time_ns),
+                arrival_ns: LocalNs(received.received_ns),
                 value: received,
             });
         }
