@@ -2,7 +2,18 @@
 //!
 //! Every fallible function in the crate returns [`Result`]. Variants say *what* failed and
 //! carry enough context (which matrix, which shape, which γ) for a user to act on the message.
+//!
+//! **Mirror, not wrapper.** The numerics (`teleop-numerics`) fail with their own
+//! [`NumericsError`]; `SynthError` repeats its variants one for one, with the same names and
+//! messages, plus [`SynthError::Parse`] for the files only this crate reads, and converts with
+//! `From` (`?`) variant to variant. A `Numerics(#[from] NumericsError)` wrapper would keep the
+//! messages too, but a caller matching `SynthError::Infeasible { .. }` or
+//! `SynthError::Assumption(_)` on a design's result (the analysis and design tests do) would
+//! then silently stop matching: the error would arrive as `SynthError::Numerics(..)`. The
+//! conversion's `match` has no wildcard, so a variant added to `NumericsError` fails to compile
+//! here until it is mirrored.
 
+use teleop_numerics::NumericsError;
 use thiserror::Error;
 
 /// Errors of the synthesis library.
@@ -69,6 +80,31 @@ pub enum SynthError {
     /// A file or document could not be parsed; the message names the field.
     #[error("{0}")]
     Parse(String),
+}
+
+impl From<NumericsError> for SynthError {
+    fn from(e: NumericsError) -> Self {
+        match e {
+            NumericsError::Dimension(s) => Self::Dimension(s),
+            NumericsError::NonFinite(s) => Self::NonFinite(s),
+            NumericsError::InvalidArgument(s) => Self::InvalidArgument(s),
+            NumericsError::NoConvergence {
+                algorithm,
+                iterations,
+            } => Self::NoConvergence {
+                algorithm,
+                iterations,
+            },
+            NumericsError::ImaginaryAxis { what, min_abs_real } => {
+                Self::ImaginaryAxis { what, min_abs_real }
+            }
+            NumericsError::Singular(s) => Self::Singular(s),
+            NumericsError::Unstable(s) => Self::Unstable(s),
+            NumericsError::Assumption(s) => Self::Assumption(s),
+            NumericsError::Infeasible { gamma, reason } => Self::Infeasible { gamma, reason },
+            NumericsError::Interconnection(s) => Self::Interconnection(s),
+        }
+    }
 }
 
 /// Result alias of the crate.

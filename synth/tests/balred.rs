@@ -17,7 +17,7 @@ use teleop_synth::norms::freqresp::ResponseEvaluator;
 use teleop_synth::norms::h2::h2_norm;
 use teleop_synth::norms::hinf::hinf_norm;
 use teleop_synth::reduce::balred::balanced_truncation;
-use teleop_synth::{Ss, SynthError};
+use teleop_synth::{NumericsError, Ss};
 
 /// `G − G_r` as one system (same D, so its feedthrough is zero).
 fn error_system(g: &Ss, gr: &Ss) -> Ss {
@@ -295,11 +295,11 @@ fn balred_rejects_bad_orders() {
     let (sys, _, _) = system_with_unstable_part(&mut rng, 5);
     assert!(matches!(
         balanced_truncation(&sys, 3),
-        Err(SynthError::InvalidArgument(_))
+        Err(NumericsError::InvalidArgument(_))
     ));
     assert!(matches!(
         balanced_truncation(&sys, 10),
-        Err(SynthError::InvalidArgument(_))
+        Err(NumericsError::InvalidArgument(_))
     ));
     let bt = balanced_truncation(&sys, 4).unwrap();
     assert_eq!(bt.system.nstates(), 4);
@@ -400,9 +400,15 @@ fn h2_errors() {
     let a = DMatrix::from_element(1, 1, -1.0);
     let one = DMatrix::from_element(1, 1, 1.0);
     let sys = Ss::new(a, one.clone(), one.clone(), one.clone()).unwrap();
-    assert!(matches!(h2_norm(&sys), Err(SynthError::InvalidArgument(_))));
+    assert!(matches!(
+        h2_norm(&sys),
+        Err(NumericsError::InvalidArgument(_))
+    ));
     let unstable = Ss::new(one.clone(), one.clone(), one, DMatrix::zeros(1, 1)).unwrap();
-    assert!(matches!(h2_norm(&unstable), Err(SynthError::Unstable(_))));
+    assert!(matches!(
+        h2_norm(&unstable),
+        Err(NumericsError::Unstable(_))
+    ));
 }
 
 // ---------------------------------------------------------------- property tests

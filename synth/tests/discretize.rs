@@ -16,7 +16,7 @@ use teleop_synth::discretize::tustin::tustin;
 use teleop_synth::discretize::zoh::{expm, zoh};
 use teleop_synth::linalg::eig::eigenvalues;
 use teleop_synth::norms::freqresp::{freqresp, logspace};
-use teleop_synth::{DSs, DiscreteState, Ss, SynthError};
+use teleop_synth::{DSs, DiscreteState, NumericsError, Ss};
 
 const PI: f64 = std::f64::consts::PI;
 
@@ -102,19 +102,19 @@ fn tustin_errors() {
     .unwrap();
     assert!(matches!(
         tustin(&sys, ts, None),
-        Err(SynthError::Singular(_))
+        Err(NumericsError::Singular(_))
     ));
     let ok = random_stable(1, 3, 1, 1, 0.5);
     for bad_ts in [0.0, -1.0, f64::NAN] {
         assert!(matches!(
             tustin(&ok, bad_ts, None),
-            Err(SynthError::InvalidArgument(_))
+            Err(NumericsError::InvalidArgument(_))
         ));
     }
     for w0 in [0.0, -5.0, PI / ts, f64::INFINITY] {
         assert!(matches!(
             tustin(&ok, ts, Some(w0)),
-            Err(SynthError::InvalidArgument(_))
+            Err(NumericsError::InvalidArgument(_))
         ));
     }
     let gain = Ss::gain(DMatrix::from_element(2, 1, 3.0), teleop_synth::Continuous).unwrap();
@@ -196,11 +196,11 @@ fn expm_matches_nalgebra_and_closed_forms() {
     assert!((rot - expected).norm() < 1e-13);
     assert!(matches!(
         expm(&DMatrix::from_element(2, 2, f64::NAN)),
-        Err(SynthError::NonFinite(_))
+        Err(NumericsError::NonFinite(_))
     ));
     assert!(matches!(
         expm(&DMatrix::zeros(2, 3)),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
     assert_eq!(expm(&DMatrix::zeros(0, 0)).unwrap().nrows(), 0);
 }
@@ -272,7 +272,7 @@ fn zoh_errors_and_static_gain() {
     let sys = random_stable(2, 3, 1, 1, 0.5);
     assert!(matches!(
         zoh(&sys, 0.0),
-        Err(SynthError::InvalidArgument(_))
+        Err(NumericsError::InvalidArgument(_))
     ));
     let gain = Ss::gain(DMatrix::from_element(1, 2, -1.5), teleop_synth::Continuous).unwrap();
     let gd = zoh(&gain, 0.1).unwrap();

@@ -17,7 +17,7 @@ use teleop_synth::discretize::tustin::tustin;
 use teleop_synth::linalg::eig::eigenvalues;
 use teleop_synth::norms::freqresp::{freqresp, freqresp_grid, logspace, sigma_grid, sigma_max};
 use teleop_synth::norms::hinf::{hinf_norm, hinf_norm_discrete, DEFAULT_REL_TOL};
-use teleop_synth::{DSs, Ss, StateSpace, SynthError, TimeDomain};
+use teleop_synth::{DSs, NumericsError, Ss, StateSpace, SynthError, TimeDomain};
 
 /// A random stable system: entries uniform in [−1, 1] (D's scaled by `d_scale`), A shifted so
 /// that its rightmost pole has real part −`margin`.
@@ -134,10 +134,13 @@ fn frequency_at_a_pole_is_singular_not_nan() {
         DMatrix::zeros(1, 1),
     )
     .unwrap();
-    assert!(matches!(freqresp(&osc, 1.0), Err(SynthError::Singular(_))));
+    assert!(matches!(
+        freqresp(&osc, 1.0),
+        Err(NumericsError::Singular(_))
+    ));
     assert!(matches!(
         sigma_max(&osc, -1.0),
-        Err(SynthError::Singular(_))
+        Err(NumericsError::Singular(_))
     ));
     assert!(freqresp(&osc, 0.5).unwrap()[(0, 0)].re.is_finite());
     let integrator = Ss::new(
@@ -149,7 +152,7 @@ fn frequency_at_a_pole_is_singular_not_nan() {
     .unwrap();
     assert!(matches!(
         freqresp(&integrator, 0.0),
-        Err(SynthError::Singular(_))
+        Err(NumericsError::Singular(_))
     ));
     let accumulator = DSs::new_discrete(
         DMatrix::from_element(1, 1, 1.0),
@@ -161,11 +164,11 @@ fn frequency_at_a_pole_is_singular_not_nan() {
     .unwrap();
     assert!(matches!(
         freqresp(&accumulator, 0.0),
-        Err(SynthError::Singular(_))
+        Err(NumericsError::Singular(_))
     ));
     assert!(matches!(
         freqresp(&osc, f64::NAN),
-        Err(SynthError::NonFinite(_))
+        Err(NumericsError::NonFinite(_))
     ));
 }
 
@@ -414,11 +417,11 @@ fn hinf_norm_rejects_unstable_systems_and_bad_tolerances() {
     };
     assert!(matches!(
         hinf_norm(&mk(0.5), DEFAULT_REL_TOL),
-        Err(SynthError::Unstable(_))
+        Err(NumericsError::Unstable(_))
     ));
     assert!(matches!(
         hinf_norm(&mk(0.0), DEFAULT_REL_TOL),
-        Err(SynthError::Unstable(_))
+        Err(NumericsError::Unstable(_))
     ));
     let osc = Ss::new(
         DMatrix::from_row_slice(2, 2, &[0.0, 2.0, -2.0, 0.0]),
@@ -429,12 +432,12 @@ fn hinf_norm_rejects_unstable_systems_and_bad_tolerances() {
     .unwrap();
     assert!(matches!(
         hinf_norm(&osc, DEFAULT_REL_TOL),
-        Err(SynthError::Unstable(_))
+        Err(NumericsError::Unstable(_))
     ));
     for tol in [0.0, -1e-8, 1.0, f64::NAN] {
         assert!(matches!(
             hinf_norm(&mk(-1.0), tol),
-            Err(SynthError::InvalidArgument(_))
+            Err(NumericsError::InvalidArgument(_))
         ));
     }
     let unstable_d = DSs::new_discrete(
@@ -447,7 +450,7 @@ fn hinf_norm_rejects_unstable_systems_and_bad_tolerances() {
     .unwrap();
     assert!(matches!(
         hinf_norm_discrete(&unstable_d, DEFAULT_REL_TOL),
-        Err(SynthError::Unstable(_))
+        Err(NumericsError::Unstable(_))
     ));
 }
 

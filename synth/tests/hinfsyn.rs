@@ -22,7 +22,7 @@ use teleop_synth::hinf::{beta_opt, hinfsyn, BetaOptions, HinfOptions, Partitione
 use teleop_synth::linalg::eig::eigenvalues;
 use teleop_synth::lti::lft::lft_lower;
 use teleop_synth::norms::hinf::hinf_norm;
-use teleop_synth::{Ss, SynthError};
+use teleop_synth::{NumericsError, Ss};
 
 /// γ agreement with SLICOT (reference README).
 const GAMMA_RTOL: f64 = 1e-4;
@@ -174,7 +174,7 @@ fn rank_deficient_d12_is_an_assumption_error_naming_d12() {
     d.view_mut((0, m1), (p1, ncon)).fill(0.0);
     let bad = Ss::new(plant.a().clone(), plant.b().clone(), plant.c().clone(), d).unwrap();
     match hinfsyn(&bad, nmeas, ncon, &HinfOptions::default()) {
-        Err(SynthError::Assumption(msg)) => assert!(msg.contains("D12"), "{msg}"),
+        Err(NumericsError::Assumption(msg)) => assert!(msg.contains("D12"), "{msg}"),
         other => panic!("expected an Assumption error naming D12, got {other:?}"),
     }
 }
@@ -187,7 +187,7 @@ fn rank_deficient_d21_is_an_assumption_error_naming_d21() {
     d.view_mut((p1, 0), (nmeas, m1)).fill(0.0);
     let bad = Ss::new(plant.a().clone(), plant.b().clone(), plant.c().clone(), d).unwrap();
     match hinfsyn(&bad, nmeas, ncon, &HinfOptions::default()) {
-        Err(SynthError::Assumption(msg)) => assert!(msg.contains("D21"), "{msg}"),
+        Err(NumericsError::Assumption(msg)) => assert!(msg.contains("D21"), "{msg}"),
         other => panic!("expected an Assumption error naming D21, got {other:?}"),
     }
 }
@@ -213,7 +213,7 @@ fn uncontrollable_unstable_mode_is_an_assumption_error_naming_stabilizability() 
     let (plant, nmeas, ncon, _) = first_fixture();
     let bad = with_uncontrollable_unstable_mode(&plant);
     match hinfsyn(&bad, nmeas, ncon, &HinfOptions::default()) {
-        Err(SynthError::Assumption(msg)) => assert!(msg.contains("stabilizable"), "{msg}"),
+        Err(NumericsError::Assumption(msg)) => assert!(msg.contains("stabilizable"), "{msg}"),
         other => panic!("expected an Assumption error naming stabilizability, got {other:?}"),
     }
 }
@@ -226,7 +226,7 @@ fn gamma_max_below_the_optimum_is_infeasible() {
         ..HinfOptions::default()
     };
     match hinfsyn(&plant, nmeas, ncon, &opts) {
-        Err(SynthError::Infeasible { gamma, reason }) => {
+        Err(NumericsError::Infeasible { gamma, reason }) => {
             assert!(gamma <= 0.9 * gamma_opt, "{gamma}");
             assert!(!reason.is_empty());
         }
@@ -315,7 +315,7 @@ fn beta_rejects_bad_phi() {
     for phi in [vec![], vec![p1], vec![0, 0]] {
         assert!(matches!(
             beta_opt(&plant, nmeas, ncon, &phi, &BetaOptions::default()),
-            Err(SynthError::InvalidArgument(_))
+            Err(NumericsError::InvalidArgument(_))
         ));
     }
 }
@@ -366,7 +366,7 @@ fn random_plant_verifies(
             };
             let again = hinfsyn(&plant, nmeas, ncon, &below);
             prop_assert!(
-                matches!(again, Err(SynthError::Infeasible { .. })),
+                matches!(again, Err(NumericsError::Infeasible { .. })),
                 "γ = {} (upper end {}, back-offs {:?}) but below it: {:?}",
                 sol.gamma,
                 sol.diagnostics.gamma_upper,
@@ -376,10 +376,10 @@ fn random_plant_verifies(
         }
         // A random draw may violate an assumption (an imaginary-axis zero, an
         // unstabilizable mode); that must be reported as such, nothing else.
-        Err(SynthError::Assumption(_)) => {}
+        Err(NumericsError::Assumption(_)) => {}
         // Beyond the well-posed range no controller at the numerical optimum need verify; the
         // synthesis says so (measured: 3 of 2400 draws, γ 4.8e5–2.1e6, 8 back-offs failed).
-        Err(SynthError::Infeasible { gamma, .. }) if gamma >= ILL_POSED_GAMMA => {
+        Err(NumericsError::Infeasible { gamma, .. }) if gamma >= ILL_POSED_GAMMA => {
             return Err(TestCaseError::reject("an ill-posed draw"));
         }
         Err(e) => prop_assert!(false, "unexpected error {e}"),

@@ -17,7 +17,7 @@ use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 use teleop_synth::linalg::eig::{eigenvalues, quasi_triangular_eigenvalues, real_schur, RealSchur};
 use teleop_synth::linalg::hqr::{hessenberg, hqr_schur};
-use teleop_synth::SynthError;
+use teleop_synth::NumericsError;
 
 const EPS: f64 = f64::EPSILON;
 /// LAPACK's test threshold for its scaled ratios (`nep.in`: THRESH = 20).
@@ -210,10 +210,13 @@ fn hessenberg_is_an_orthogonal_similarity() {
 #[test]
 fn hessenberg_rejects_bad_input() {
     let rect = DMatrix::<f64>::zeros(2, 3);
-    assert!(matches!(hessenberg(&rect), Err(SynthError::Dimension(_))));
+    assert!(matches!(
+        hessenberg(&rect),
+        Err(NumericsError::Dimension(_))
+    ));
     let mut nan = DMatrix::<f64>::identity(3, 3);
     nan[(2, 0)] = f64::NAN;
-    assert!(matches!(hessenberg(&nan), Err(SynthError::NonFinite(_))));
+    assert!(matches!(hessenberg(&nan), Err(NumericsError::NonFinite(_))));
 }
 
 // ---------------------------------------------------------------- random matrices
@@ -293,12 +296,15 @@ fn orders_zero_one_two() {
 #[test]
 fn rejects_bad_input() {
     let rect = DMatrix::<f64>::zeros(3, 2);
-    assert!(matches!(real_schur(&rect), Err(SynthError::Dimension(_))));
+    assert!(matches!(
+        real_schur(&rect),
+        Err(NumericsError::Dimension(_))
+    ));
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
         let mut a = DMatrix::<f64>::identity(4, 4);
         a[(1, 2)] = bad;
-        assert!(matches!(real_schur(&a), Err(SynthError::NonFinite(_))));
-        assert!(matches!(hqr_schur(&a), Err(SynthError::NonFinite(_))));
+        assert!(matches!(real_schur(&a), Err(NumericsError::NonFinite(_))));
+        assert!(matches!(hqr_schur(&a), Err(NumericsError::NonFinite(_))));
     }
 }
 

@@ -18,7 +18,7 @@ use teleop_synth::linalg::hammarling::lyap_chol;
 use teleop_synth::linalg::lyapunov::{dlyap, lyap};
 use teleop_synth::linalg::schur_reorder::{anti_stable_first, ordered_schur, stable_first};
 use teleop_synth::linalg::sylvester::sylvester;
-use teleop_synth::SynthError;
+use teleop_synth::NumericsError;
 
 /// Tolerance of the fixtures' README: residual and X to 1e-9 relative.
 const FIXTURE_RTOL: f64 = 1e-9;
@@ -265,10 +265,10 @@ fn stable_and_anti_stable_first_split_the_spectrum() {
 #[test]
 fn ordered_schur_rejects_bad_input() {
     let a = DMatrix::<f64>::zeros(2, 3);
-    assert!(matches!(stable_first(&a), Err(SynthError::Dimension(_))));
+    assert!(matches!(stable_first(&a), Err(NumericsError::Dimension(_))));
     let mut b = DMatrix::<f64>::identity(3, 3);
     b[(1, 2)] = f64::NAN;
-    assert!(matches!(stable_first(&b), Err(SynthError::NonFinite(_))));
+    assert!(matches!(stable_first(&b), Err(NumericsError::NonFinite(_))));
 }
 
 // ---------------------------------------------------------------- Sylvester, Lyapunov
@@ -280,11 +280,11 @@ fn sylvester_singular_when_spectra_touch() {
     let c = DMatrix::from_element(2, 2, 1.0);
     assert!(matches!(
         sylvester(&a, &b, &c),
-        Err(SynthError::Singular(_))
+        Err(NumericsError::Singular(_))
     ));
     assert!(matches!(
         sylvester(&a, &b, &DMatrix::zeros(3, 2)),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
 }
 
@@ -294,21 +294,21 @@ fn lyap_singular_and_dimension_errors() {
     let a = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, -1.0]);
     assert!(matches!(
         lyap(&a, &DMatrix::identity(2, 2)),
-        Err(SynthError::Singular(_))
+        Err(NumericsError::Singular(_))
     ));
     assert!(matches!(
         lyap(&DMatrix::zeros(2, 3), &DMatrix::identity(2, 2)),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
     assert!(matches!(
         lyap(&DMatrix::identity(2, 2), &DMatrix::identity(3, 3)),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
     // Eigenvalues 2 and 1/2: λ₁λ₂ = 1.
     let d = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, 0.0, 0.5]);
     assert!(matches!(
         dlyap(&d, &DMatrix::identity(2, 2)),
-        Err(SynthError::Singular(_))
+        Err(NumericsError::Singular(_))
     ));
 }
 
@@ -322,7 +322,7 @@ fn lyap_chol_scalar_and_unstable() {
     let unstable = DMatrix::from_row_slice(2, 2, &[-1.0, 2.0, 0.0, 0.0]);
     assert!(matches!(
         lyap_chol(&unstable, &DMatrix::identity(2, 2)),
-        Err(SynthError::Unstable(_))
+        Err(NumericsError::Unstable(_))
     ));
     // A B with fewer columns than states, and B = 0.
     let a3 = DMatrix::from_row_slice(3, 3, &[-1.0, 4.0, 0.5, -4.0, -1.0, 0.0, 0.0, 0.0, -2.0]);
@@ -343,7 +343,7 @@ fn riccati_imaginary_axis() {
     let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -1.0, 0.0]);
     let z = DMatrix::<f64>::zeros(2, 2);
     match riccati_hamiltonian(&a, &z, &z) {
-        Err(SynthError::ImaginaryAxis { min_abs_real, .. }) => assert!(min_abs_real < 1e-10),
+        Err(NumericsError::ImaginaryAxis { min_abs_real, .. }) => assert!(min_abs_real < 1e-10),
         other => panic!("expected ImaginaryAxis, got {other:?}"),
     }
     // Indefinite G: A = 0, G = −1, Q = 1 gives H = [[0, 1], [−1, 0]], eigenvalues ±i (simple).
@@ -351,7 +351,7 @@ fn riccati_imaginary_axis() {
     let one = DMatrix::from_element(1, 1, 1.0);
     assert!(matches!(
         riccati_hamiltonian(&zero, &(-&one), &one),
-        Err(SynthError::ImaginaryAxis { .. })
+        Err(NumericsError::ImaginaryAxis { .. })
     ));
     // The H∞ X-equation below its γ (G = B₂B₂ᵀ − B₁B₁ᵀ/γ² dominated by the B₁ term) has
     // imaginary-axis eigenvalues too.
@@ -364,7 +364,7 @@ fn riccati_imaginary_axis() {
     let g = &b2 * b2.transpose() * 1e-6 - &b1 * b1.transpose();
     assert!(matches!(
         riccati_hamiltonian(&a, &g, &(c1.transpose() * &c1)),
-        Err(SynthError::ImaginaryAxis { .. })
+        Err(NumericsError::ImaginaryAxis { .. })
     ));
 }
 
@@ -376,7 +376,7 @@ fn riccati_singular_u11() {
     let zero = DMatrix::from_element(1, 1, 0.0);
     assert!(matches!(
         riccati_hamiltonian(&one, &zero, &one),
-        Err(SynthError::Singular(_))
+        Err(NumericsError::Singular(_))
     ));
     // A = −1, G = 0, Q = 0: H = diag(−1, 1), stable eigenvector [1; 0], X = 0.
     let sol = riccati_hamiltonian(&(-&one), &zero, &zero).unwrap();
@@ -389,33 +389,33 @@ fn riccati_bad_input() {
     let g = DMatrix::<f64>::zeros(2, 2);
     assert!(matches!(
         riccati_hamiltonian(&a, &g, &g),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
     let a = DMatrix::<f64>::identity(2, 2);
     assert!(matches!(
         riccati_hamiltonian(&a, &DMatrix::zeros(3, 3), &g),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
     let nonsym = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 0.0, 1.0]);
     assert!(matches!(
         riccati_hamiltonian(&a, &g, &nonsym),
-        Err(SynthError::InvalidArgument(_))
+        Err(NumericsError::InvalidArgument(_))
     ));
     let mut nan = g.clone();
     nan[(0, 0)] = f64::NAN;
     assert!(matches!(
         riccati_hamiltonian(&a, &nan, &g),
-        Err(SynthError::NonFinite(_))
+        Err(NumericsError::NonFinite(_))
     ));
     let b = DMatrix::<f64>::identity(2, 1);
     let r_indef = DMatrix::from_element(1, 1, -1.0);
     assert!(matches!(
         care(&a, &b, &DMatrix::identity(2, 2), &r_indef),
-        Err(SynthError::InvalidArgument(_))
+        Err(NumericsError::InvalidArgument(_))
     ));
     assert!(matches!(
         care(&a, &b, &DMatrix::identity(2, 2), &DMatrix::identity(2, 2)),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
 }
 

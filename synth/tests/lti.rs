@@ -22,7 +22,7 @@ use teleop_synth::lti::structure::{
 };
 use teleop_synth::lti::tf2ss::{tf2ss, tfm2ss};
 use teleop_synth::{
-    Continuous, DSs, Ss, StateSpace, SynthError, TimeDomain, TransferFunction, TransferMatrix,
+    Continuous, DSs, NumericsError, Ss, StateSpace, TimeDomain, TransferFunction, TransferMatrix,
 };
 
 type CMat = DMatrix<Complex64>;
@@ -252,7 +252,7 @@ fn feedback_of_an_ill_posed_loop_is_singular() {
     let g = tf2ss(&tf(&[1.0, 2.0], &[1.0, 3.0])).unwrap(); // D = 1
     assert!(matches!(
         feedback(&g, &one, 1.0),
-        Err(SynthError::Singular(_))
+        Err(NumericsError::Singular(_))
     ));
     // Negative feedback of the same loop is well posed: G/(1 + G).
     let fb = feedback(&g, &one, -1.0).unwrap();
@@ -268,7 +268,7 @@ fn dimension_errors_name_the_mismatch() {
         panic!("series (1×2)→(1×1) is valid: {e}");
     }
     match series(&g12, &g12) {
-        Err(SynthError::Dimension(msg)) => assert!(
+        Err(NumericsError::Dimension(msg)) => assert!(
             msg.contains("1 outputs") && msg.contains("2 inputs"),
             "{msg}"
         ),
@@ -276,24 +276,27 @@ fn dimension_errors_name_the_mismatch() {
     }
     assert!(matches!(
         parallel(&g11, &g12),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
-    assert!(matches!(vstack(&g11, &g12), Err(SynthError::Dimension(_))));
+    assert!(matches!(
+        vstack(&g11, &g12),
+        Err(NumericsError::Dimension(_))
+    ));
     assert!(matches!(
         hstack(&g11, &vstack(&g11, &g11).unwrap()),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
     assert!(matches!(
         feedback(&g12, &g12, -1.0),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
     assert!(matches!(
         scale_inputs(&g11, &DMatrix::zeros(2, 2)),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
     assert!(matches!(
         scale_outputs(&g11, &DMatrix::zeros(2, 2)),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
 }
 
@@ -360,16 +363,16 @@ fn lft_errors() {
     let one = ss(&[], &[], &[], &[&[1.0]]);
     assert!(matches!(
         lft_lower(&p, &one, 1, 1),
-        Err(SynthError::Singular(_))
+        Err(NumericsError::Singular(_))
     ));
     let k2 = ss(&[], &[], &[], &[&[0.5, 0.5]]);
     assert!(matches!(
         lft_lower(&p, &k2, 1, 1),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
     assert!(matches!(
         lft_lower(&p, &one, 3, 1),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
     // A well-posed static example: z = w + u, y = w + 0.5u, u = y ⇒ y = 2w, z = 3w.
     let p = ss(&[], &[], &[], &[&[1.0, 1.0], &[1.0, 0.5]]);
@@ -379,9 +382,9 @@ fn lft_errors() {
 
 // ---------------------------------------------------------------- connect
 
-fn interconnection_msg<T: std::fmt::Debug>(r: Result<T, SynthError>) -> String {
+fn interconnection_msg<T: std::fmt::Debug>(r: Result<T, NumericsError>) -> String {
     match r {
-        Err(SynthError::Interconnection(msg)) => msg,
+        Err(NumericsError::Interconnection(msg)) => msg,
         other => panic!("expected an interconnection error, got {other:?}"),
     }
 }
@@ -760,7 +763,7 @@ fn stabilizability_and_detectability() {
     .unwrap());
     assert!(matches!(
         is_detectable(&a, &DMatrix::zeros(1, 2), None),
-        Err(SynthError::Dimension(_))
+        Err(NumericsError::Dimension(_))
     ));
 }
 
@@ -816,12 +819,12 @@ fn imaginary_axis_zeros_are_found() {
     let (a, b, c, d) = parts(&tf2ss(&tf(&[1.0], &[1.0, 1.0])).unwrap());
     assert!(matches!(
         imaginary_axis_zeros(&a, &b, &c, &d, None),
-        Err(SynthError::Assumption(_))
+        Err(NumericsError::Assumption(_))
     ));
     let (a, b, c, d) = parts(&append(&notch, &other).unwrap());
     assert!(matches!(
         imaginary_axis_zeros(&a, &b, &c, &d, None),
-        Err(SynthError::Assumption(_))
+        Err(NumericsError::Assumption(_))
     ));
 }
 

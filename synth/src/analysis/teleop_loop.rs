@@ -306,7 +306,7 @@ impl OpenLoop {
         let (no, ne) = (OUTPUTS.len(), EXOGENOUS.len());
         let rows: Vec<usize> = (no..no + self.ny()).collect();
         let cols: Vec<usize> = (ne..ne + self.nu()).collect();
-        self.plant.select(&rows, &cols)
+        Ok(self.plant.select(&rows, &cols)?)
     }
 
     /// Check that `k` fits this open loop (inputs y, outputs u).
@@ -353,7 +353,7 @@ pub fn close_loop<T: TimeDomain>(
             k.noutputs()
         )));
     }
-    lft_lower(&linked, k, remote_y.len(), remote_u.len())
+    Ok(lft_lower(&linked, k, remote_y.len(), remote_u.len())?)
 }
 
 /// The open loop seen through the link: inputs `[f_ha, f_ea, u…]` (the commands as the
@@ -417,7 +417,7 @@ pub fn link<T: TimeDomain>(
     ext_in.extend((0..nu).map(u_name));
     let mut ext_out: Vec<String> = OUTPUTS.iter().map(|s| s.to_string()).collect();
     ext_out.extend((0..ny).map(y_name));
-    net.build(&refs(&ext_in), &refs(&ext_out))
+    Ok(net.build(&refs(&ext_in), &refs(&ext_out))?)
 }
 
 /// The names as `&str`.
@@ -427,7 +427,7 @@ fn refs(v: &[String]) -> Vec<&str> {
 
 /// The unity gain in domain `domain` (an undelayed link).
 fn unity<T: TimeDomain>(domain: T) -> Result<StateSpace<T>> {
-    StateSpace::gain(DMatrix::from_element(1, 1, 1.0), domain)
+    Ok(StateSpace::gain(DMatrix::from_element(1, 1, 1.0), domain)?)
 }
 
 /// The continuous closed loop `[f_ha, f_ea] → OUTPUTS` of `sys` with controller `k` (signal
@@ -476,7 +476,13 @@ pub fn sample_delay(d: usize, ts_s: f64) -> Result<DSs> {
     b[(0, 0)] = 1.0;
     let mut c = DMatrix::zeros(1, d);
     c[(0, d - 1)] = 1.0;
-    StateSpace::with_domain(a, b, c, DMatrix::zeros(1, 1), domain)
+    Ok(StateSpace::with_domain(
+        a,
+        b,
+        c,
+        DMatrix::zeros(1, 1),
+        domain,
+    )?)
 }
 
 /// The sampled-data loop at the controller's sample time: the open loop discretized by ZOH

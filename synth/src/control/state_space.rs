@@ -42,7 +42,7 @@ impl Controller for StateSpaceController {
         self.sys.noutputs()
     }
     fn step(&mut self, y: &[f64], u: &mut [f64]) -> Result<()> {
-        self.state.step(&self.sys, y, u)
+        Ok(self.state.step(&self.sys, y, u)?)
     }
     fn reset(&mut self) {
         self.state.reset();

@@ -66,7 +66,7 @@ fn check_arguments(delay_s: f64, order: usize) -> Result<bool> {
 /// and so is a delay so short that the coefficients overflow.
 pub fn pade(delay_s: f64, order: usize) -> Result<TransferFunction> {
     if check_arguments(delay_s, order)? {
-        return TransferFunction::gain(1.0);
+        return Ok(TransferFunction::gain(1.0)?);
     }
     let n = order;
     // den[j] is the coefficient of s^(n−j); k = n − j.
@@ -87,7 +87,7 @@ pub fn pade(delay_s: f64, order: usize) -> Result<TransferFunction> {
         .enumerate()
         .map(|(j, &v)| if (n - j) % 2 == 1 { -v } else { v })
         .collect();
-    TransferFunction::new(&num, &den)
+    Ok(TransferFunction::new(&num, &den)?)
 }
 
 /// A balanced, tridiagonal state-space realization of [`pade`]`(delay_s, order)` (see the
@@ -95,7 +95,7 @@ pub fn pade(delay_s: f64, order: usize) -> Result<TransferFunction> {
 /// delay gives the static gain 1 (no states).
 pub fn pade_ss(delay_s: f64, order: usize) -> Result<Ss> {
     if check_arguments(delay_s, order)? {
-        return Ss::gain(DMatrix::from_element(1, 1, 1.0), Continuous);
+        return Ok(Ss::gain(DMatrix::from_element(1, 1, 1.0), Continuous)?);
     }
     let n = order;
     let (beta, h) = unit_delay_schwarz_parameters(n)?;
@@ -111,7 +111,7 @@ pub fn pade_ss(delay_s: f64, order: usize) -> Result<Ss> {
     b[(0, 0)] = beta / scale;
     let mut c = DMatrix::zeros(1, n);
     c[(0, 0)] = -d * beta / scale;
-    Ss::new(a, b, c, DMatrix::from_element(1, 1, d))
+    Ok(Ss::new(a, b, c, DMatrix::from_element(1, 1, d))?)
 }
 
 /// β and the subdiagonal h₁…h_{n−1} of the Schwarz form for a unit delay.

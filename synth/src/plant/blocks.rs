@@ -32,7 +32,7 @@ fn contact_free(m: f64, b: f64, k: f64) -> Result<Ss> {
     let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -k / m, -b / m]);
     let bm = DMatrix::from_row_slice(2, 1, &[0.0, 1.0 / m]);
     let c = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
-    Ss::new(a, bm, c, DMatrix::zeros(1, 1))
+    Ok(Ss::new(a, bm, c, DMatrix::zeros(1, 1))?)
 }
 
 /// A device touching impedance `z`: inputs `[f_act, f_active]`, outputs `[x, f_contact]`, with
@@ -57,7 +57,7 @@ pub fn device_in_contact(dev: &Device, z: &Impedance) -> Result<Ss> {
         ],
     );
     let d = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, -r, 1.0 - r]);
-    Ss::new(free.a().clone(), bm, c, d)
+    Ok(Ss::new(free.a().clone(), bm, c, d)?)
 }
 
 /// A weight as a block; `field` names it in errors.
@@ -74,7 +74,7 @@ pub fn weight(w: &Weight, field: &str) -> Result<Ss> {
     }
     let t = (nb / nc).sqrt();
     let (a, b, c, d) = sys.into_parts();
-    Ss::new(a, b / t, c * t, d)
+    Ok(Ss::new(a, b / t, c * t, d)?)
 }
 
 /// The Padé model of a one-way delay, or `None` when the direction has no delay.

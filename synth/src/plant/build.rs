@@ -112,7 +112,12 @@ impl TeleopPlant {
             c.row_mut(i).scale_mut(beta);
             d.row_mut(i).scale_mut(beta);
         }
-        Ss::new(self.plant.a().clone(), self.plant.b().clone(), c, d)
+        Ok(Ss::new(
+            self.plant.a().clone(),
+            self.plant.b().clone(),
+            c,
+            d,
+        )?)
     }
 
     /// Index of a named input among `[w; u]`.
