@@ -16,7 +16,7 @@ use crate::error::{NumericsError, Result};
 use crate::lti::structure::{imaginary_axis_zeros, is_detectable, is_stabilizable};
 
 /// Check (A1), (A3) and (A4); `tol` is passed to the structural tests (`None`: their defaults).
-pub fn check(p: &PartitionedPlant, tol: Option<f64>) -> Result<()> {
+pub(crate) fn check(p: &PartitionedPlant, tol: Option<f64>) -> Result<()> {
     if !is_stabilizable(&p.a, &p.b2, tol)? {
         return Err(NumericsError::Assumption(
             "(A, B2) is not stabilizable: an unstable mode cannot be moved by the controls u"

@@ -27,7 +27,7 @@ use crate::Ss;
 
 /// The central controller of the normalized problem and how well conditioned it was to form.
 #[derive(Clone, Debug)]
-pub struct CentralController {
+pub(crate) struct CentralController {
     /// `ũ = K̃ ỹ` for the normalized plant (with D22 taken as zero).
     pub k: Ss,
     /// `‖I − γ⁻²YX‖₁ ‖Z∞‖₁`: large at the edge of feasibility, where ρ(XY) → γ².
@@ -59,7 +59,10 @@ fn norm1(m: &DMatrix<f64>) -> f64 {
 }
 
 /// The central controller for the normalized plant at the pair's γ.
-pub fn central_controller(norm: &Normalized, pair: &RiccatiPair) -> Result<CentralController> {
+pub(crate) fn central_controller(
+    norm: &Normalized,
+    pair: &RiccatiPair,
+) -> Result<CentralController> {
     let p = &norm.plant;
     let (n, m1, m2, p1, p2) = (p.n(), p.m1(), p.m2(), p.p1(), p.p2());
     let gamma = pair.gamma;
@@ -90,7 +93,7 @@ pub fn central_controller(norm: &Normalized, pair: &RiccatiPair) -> Result<Centr
 }
 
 /// Undo the normalization: `u = Tu ũ`, `ỹ = Ty y`, so `K̂ = Tu K̃ Ty` (Zhou et al. §17.1).
-pub fn denormalize(k: &Ss, norm: &Normalized) -> Result<Ss> {
+pub(crate) fn denormalize(k: &Ss, norm: &Normalized) -> Result<Ss> {
     Ss::new(
         k.a().clone(),
         k.b() * &norm.ty,
@@ -109,7 +112,7 @@ pub fn denormalize(k: &Ss, norm: &Normalized) -> Result<Ss> {
 /// ```text
 ///   A_K = Â − B̂ D22 M Ĉ,   B_K = B̂ N,   C_K = M Ĉ,   D_K = M D̂
 /// ```
-pub fn shift_d22(k_hat: &Ss, d22: &DMatrix<f64>) -> Result<Ss> {
+pub(crate) fn shift_d22(k_hat: &Ss, d22: &DMatrix<f64>) -> Result<Ss> {
     if d22.iter().all(|v| *v == 0.0) {
         return Ok(k_hat.clone());
     }

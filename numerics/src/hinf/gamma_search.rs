@@ -23,7 +23,7 @@ const GAMMA_CEILING: f64 = 1e150;
 
 /// Settings of the search.
 #[derive(Clone, Copy, Debug)]
-pub struct SearchOptions {
+pub(crate) struct SearchOptions {
     /// Stop when `hi − lo ≤ rel_tol · hi`.
     pub rel_tol: f64,
     /// The first γ to try; `None` picks `max(1, 2·bound)`.
@@ -59,7 +59,7 @@ pub struct GammaTrial {
 
 /// The narrowed bracket and the Riccati pair at its upper end.
 #[derive(Clone, Debug)]
-pub struct SearchResult {
+pub(crate) struct SearchResult {
     /// Largest γ known infeasible (or the D11 bound).
     pub lower: f64,
     /// Smallest γ known feasible.
@@ -102,7 +102,7 @@ impl Search<'_> {
 ///
 /// Returns `NumericsError::Infeasible` naming the failed condition when even `gamma_max` is
 /// infeasible.
-pub fn search(data: &RiccatiData, opts: &SearchOptions) -> Result<SearchResult> {
+pub(crate) fn search(data: &RiccatiData, opts: &SearchOptions) -> Result<SearchResult> {
     let bound = data.gamma_lower_bound;
     let cap = opts.gamma_max.unwrap_or(GAMMA_CEILING).min(GAMMA_CEILING);
     if cap.is_nan() || cap <= bound {

@@ -18,17 +18,29 @@
 //!   application to motion-scaling", *IEEE Trans. Control Systems Technology* 4(3) (1996),
 //!   eq. (11) — the β iteration.
 //!
-//! Entry points: [`hinfsyn`] (γ-optimal synthesis) and [`beta_opt`] (largest β).
+//! Entry points: [`hinfsyn()`] (γ-optimal synthesis) and [`beta_opt`] (largest β). The steps
+//! they are built from (the assumption checks, the Riccati pair, the γ search, the controller
+//! formulas) are `pub(crate)`; what is public besides the entry points is the partitioned plant,
+//! the diagnostics' vocabulary ([`GammaTrial`], [`TrialOutcome`], [`Infeasibility`], [`Which`])
+//! and the two steps that `teleop-synth`'s code or tests call (see [`beta`] and [`normalize`]).
 
-pub mod assumptions;
+mod assumptions;
+// Public for `beta::scale_outputs`, besides the β iteration re-exported below: the design
+// pipeline of `teleop-synth` builds the β-scaled plant it delivers with it, and that crate's
+// tests check the delivered controller on that plant.
 pub mod beta;
-pub mod controller;
-pub mod gamma_search;
-pub mod hinfsyn;
+mod controller;
+mod gamma_search;
+mod hinfsyn;
+// A step, public for `teleop-synth`'s `tests/hinfsyn.rs` only: it checks the normalization (the
+// identity blocks, D11's singular values, the D11 bound) on the SLICOT fixtures, which that
+// crate's test helpers read (serde_json, which this crate does not depend on).
 pub mod normalize;
-pub mod plant;
-pub mod riccati_pair;
+mod plant;
+mod riccati_pair;
 
 pub use beta::{beta_opt, BetaOptions, BetaSolution};
+pub use gamma_search::{GammaTrial, TrialOutcome};
 pub use hinfsyn::{hinfsyn, HinfDiagnostics, HinfOptions, HinfSolution};
 pub use plant::PartitionedPlant;
+pub use riccati_pair::{Infeasibility, Which};

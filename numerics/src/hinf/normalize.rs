@@ -52,7 +52,7 @@ fn svd(
 }
 
 /// The largest singular value of `m` (0 for an empty matrix).
-pub fn sigma_max(m: &DMatrix<f64>) -> Result<f64> {
+fn sigma_max(m: &DMatrix<f64>) -> Result<f64> {
     if m.is_empty() {
         return Ok(0.0);
     }

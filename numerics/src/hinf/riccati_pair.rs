@@ -41,7 +41,7 @@ const SYM_MAX_ITER: usize = 10_000;
 
 /// The γ-independent matrices of both Riccati equations, for one normalized plant.
 #[derive(Clone, Debug)]
-pub struct RiccatiData {
+pub(crate) struct RiccatiData {
     a: DMatrix<f64>,
     /// `[B1 B2]`, n×m.
     b: DMatrix<f64>,
@@ -67,7 +67,7 @@ pub struct RiccatiData {
 
 /// Tolerances of the feasibility tests.
 #[derive(Clone, Copy, Debug)]
-pub struct PairTolerances {
+pub(crate) struct PairTolerances {
     /// X, Y count as ≥ 0 when λ_min ≥ −psd_tol·max|λ|.
     pub psd_tol: f64,
     /// The coupling test is ρ(XY) < γ²(1 − coupling_margin).
@@ -162,7 +162,7 @@ impl fmt::Display for Infeasibility {
 
 /// The Riccati pair at a feasible γ, with what the controller formulas need.
 #[derive(Clone, Debug)]
-pub struct RiccatiPair {
+pub(crate) struct RiccatiPair {
     /// The γ.
     pub gamma: f64,
     /// X∞ ≥ 0, n×n.
@@ -183,7 +183,7 @@ pub struct RiccatiPair {
 
 /// The result of one γ test.
 #[derive(Clone, Debug)]
-pub enum GammaTest {
+pub(crate) enum GammaTest {
     /// All conditions hold.
     Feasible(Box<RiccatiPair>),
     /// The first condition that failed.
@@ -192,7 +192,7 @@ pub enum GammaTest {
 
 impl RiccatiData {
     /// Form the γ-independent matrices for the normalized plant.
-    pub fn new(norm: &Normalized) -> Result<Self> {
+    pub(crate) fn new(norm: &Normalized) -> Result<Self> {
         let p = &norm.plant;
         let d1s = hcat(&p.d11, &p.d12);
         let ds1 = vcat(&p.d11, &p.d21);
@@ -216,7 +216,7 @@ impl RiccatiData {
 
     /// Test every condition at `gamma` and return the pair, or the first condition that fails.
     /// Numerical failures that say nothing about γ (non-convergence, bad shapes) are errors.
-    pub fn test(&self, gamma: f64, tol: PairTolerances) -> Result<GammaTest> {
+    pub(crate) fn test(&self, gamma: f64, tol: PairTolerances) -> Result<GammaTest> {
         if gamma.is_nan() || gamma <= self.gamma_lower_bound {
             return Ok(GammaTest::Infeasible(Infeasibility::BelowD11Bound {
                 bound: self.gamma_lower_bound,
@@ -342,7 +342,7 @@ impl RiccatiData {
     /// in the 4th digit with a residual of 1e-13; the central controller, formed near the edge
     /// of feasibility, magnifies that into a closed-loop norm above γ. Each Newton step is one
     /// n×n Lyapunov solve, cheap beside the Hamiltonian, and done once per design, not per γ.
-    pub fn refine(&self, pair: &RiccatiPair) -> Result<RiccatiPair> {
+    pub(crate) fn refine(&self, pair: &RiccatiPair) -> Result<RiccatiPair> {
         let g2 = pair.gamma * pair.gamma;
         let (Some(ex), Some(ey)) = (self.x_equation(g2), self.y_equation(g2)) else {
             return Ok(pair.clone());
@@ -367,7 +367,7 @@ impl RiccatiData {
 }
 
 /// Newton steps allowed per equation in [`RiccatiData::refine`].
-pub const NEWTON_STEPS: usize = 2;
+pub(crate) const NEWTON_STEPS: usize = 2;
 
 /// Up to [`NEWTON_STEPS`] Newton steps on `ĀᵀX + XĀ − XGX + Q = 0` from `x`: with
 /// `A_c = Ā − G X` and residual `R(X)`, solve `A_cᵀ ΔX + ΔX A_c + R(X) = 0`; keep a step only if
