@@ -109,3 +109,42 @@ impl From<NumericsError> for SynthError {
 
 /// Result alias of the crate.
 pub type Result<T> = std::result::Result<T, SynthError>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The mirror keeps every message, so a user reads the same text whichever crate failed.
+    #[test]
+    fn a_numerics_error_converts_with_its_message() {
+        let s = || String::from("what");
+        let all = [
+            NumericsError::Dimension(s()),
+            NumericsError::NonFinite(s()),
+            NumericsError::InvalidArgument(s()),
+            NumericsError::NoConvergence {
+                algorithm: "QR",
+                iterations: 3,
+            },
+            NumericsError::ImaginaryAxis {
+                what: s(),
+                min_abs_real: 1e-9,
+            },
+            NumericsError::Singular(s()),
+            NumericsError::Unstable(s()),
+            NumericsError::Assumption(s()),
+            NumericsError::Infeasible {
+                gamma: 2.5,
+                reason: s(),
+            },
+            NumericsError::Interconnection(s()),
+        ];
+        for e in all {
+            let (text, debug) = (e.to_string(), format!("{e:?}"));
+            let converted = SynthError::from(e);
+            assert_eq!(converted.to_string(), text);
+            // Debug shows the variant and its fields, not the enum: the same variant, same fields.
+            assert_eq!(format!("{converted:?}"), debug);
+        }
+    }
+}
