@@ -2,7 +2,18 @@
 //!
 //! Every fallible function in the crate returns [`Result`]. Variants say *what* failed and
 //! carry enough context (which matrix, which shape, which γ) for a user to act on the message.
+//!
+//! **Mirror, not wrapper.** The numerics (`teleop-numerics`) fail with their own
+//! [`NumericsError`]; `SynthError` repeats its variants one for one, with the same names and
+//! messages, plus [`SynthError::Parse`] for the files only this crate reads, and converts with
+//! `From` (`?`) variant to variant. A `Numerics(#[from] NumericsError)` wrapper would keep the
+//! messages too, but a caller matching `SynthError::Infeasible { .. }` or
+//! `SynthError::Assumption(_)` on a design's result (the analysis and design tests do) would
+//! then silently stop matching: the error would arrive as `SynthError::Numerics(..)`. The
+//! conversion's `match` has no wildcard, so a variant added to `NumericsError` fails to compile
+//! here until it is mirrored.
 
+use teleop_numerics::NumericsError;
 use thiserror::Error;
 
 /// Errors of the synthesis library.
@@ -71,5 +82,69 @@ pub enum SynthError {
     Parse(String),
 }
 
+impl From<NumericsError> for SynthError {
+    fn from(e: NumericsError) -> Self {
+        match e {
+            NumericsError::Dimension(s) => Self::Dimension(s),
+            NumericsError::NonFinite(s) => Self::NonFinite(s),
+            NumericsError::InvalidArgument(s) => Self::InvalidArgument(s),
+            NumericsError::NoConvergence {
+                algorithm,
+                iterations,
+            } => Self::NoConvergence {
+                algorithm,
+                iterations,
+            },
+            NumericsError::ImaginaryAxis { what, min_abs_real } => {
+                Self::ImaginaryAxis { what, min_abs_real }
+            }
+            NumericsError::Singular(s) => Self::Singular(s),
+            NumericsError::Unstable(s) => Self::Unstable(s),
+            NumericsError::Assumption(s) => Self::Assumption(s),
+            NumericsError::Infeasible { gamma, reason } => Self::Infeasible { gamma, reason },
+            NumericsError::Interconnection(s) => Self::Interconnection(s),
+        }
+    }
+}
+
 /// Result alias of the crate.
 pub type Result<T> = std::result::Result<T, SynthError>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The mirror keeps every message, so a user reads the same text whichever crate failed.
+    #[test]
+    fn a_numerics_error_converts_with_its_message() {
+        let s = || String::from("what");
+        let all = [
+            NumericsError::Dimension(s()),
+            NumericsError::NonFinite(s()),
+            NumericsError::InvalidArgument(s()),
+            NumericsError::NoConvergence {
+                algorithm: "QR",
+                iterations: 3,
+            },
+            NumericsError::ImaginaryAxis {
+                what: s(),
+                min_abs_real: 1e-9,
+            },
+            NumericsError::Singular(s()),
+            NumericsError::Unstable(s()),
+            NumericsError::Assumption(s()),
+            NumericsError::Infeasible {
+                gamma: 2.5,
+                reason: s(),
+            },
+            NumericsError::Interconnection(s()),
+        ];
+        for e in all {
+            let (text, debug) = (e.to_string(), format!("{e:?}"));
+            let converted = SynthError::from(e);
+            assert_eq!(converted.to_string(), text);
+            // Debug shows the variant and its fields, not the enum: the same variant, same fields.
+            assert_eq!(format!("{converted:?}"), debug);
+        }
+    }
+}
