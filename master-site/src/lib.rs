@@ -17,7 +17,6 @@
 //! | [`io`] | the Zenoh publishers, the state subscriber and the peer watch |
 //! | [`replay`] | a recording's inputs through the tick core again, compared bit for bit |
 //! | [`report`] | the report and plots of a run from its recordings |
-//! | [`stats`] | an allocation-free histogram for periods and round trips |
 
 pub mod cli;
 pub mod cmd;
@@ -34,6 +33,5 @@ pub mod replay;
 pub mod report;
 pub mod rtt;
 pub mod safety;
-pub mod stats;
 pub mod status;
 pub mod tick;

@@ -36,6 +36,7 @@ use teleop_protocol::{
 };
 use teleop_site::device_port::DeviceCondition;
 use teleop_site::events::EventSink;
+use teleop_site::histogram::{Histogram, Quantiles};
 use teleop_site::playout::{Playout, PlayoutSummary};
 use teleop_site::{clock, Shutdown, Tick, Ticker};
 
@@ -45,7 +46,6 @@ use crate::divergence::Divergence;
 use crate::io::{MasterIo, Received};
 use crate::rtt::RttRing;
 use crate::safety::{Health, Transition};
-use crate::stats::{Histogram, Quantiles};
 use crate::status::Status;
 use crate::tick::{CoreConfig, MasterCore, TickInput, TickOutput};
 pub use crate::tick::{LimitCounts, MAX_CATCH_UP_STEPS};
@@ -423,8 +423,8 @@ impl<'a> MasterLoop<'a> {
     fn record_period(&mut self, wake_ns: u64, period_ns: u64) {
         if self.last_wake_ns != 0 {
             let p = wake_ns.saturating_sub(self.last_wake_ns);
-            self.period.record(p);
-            self.period_error.record(p.abs_diff(period_ns));
+            self.period.record_ns(p);
+            self.period_error.record_ns(p.abs_diff(period_ns));
         }
         self.last_wake_ns = wake_ns;
     }
@@ -538,9 +538,9 @@ impl<'a> MasterLoop<'a> {
             .into_iter()
             .map(|(k, v)| (k.to_owned(), v))
             .collect();
-        self.summary.rtt_ms = self.rtt.quantiles().scaled(1e6);
-        self.summary.loop_period_us = self.period.quantiles().scaled(1e3);
-        self.summary.loop_period_error_us = self.period_error.quantiles().scaled(1e3);
+        self.summary.rtt_ms = self.rtt.quantiles_ms();
+        self.summary.loop_period_us = self.period.quantiles_us();
+        self.summary.loop_period_error_us = self.period_error.quantiles_us();
         let stats = ticker.stats();
         self.summary.deadline_misses = stats.missed;
         self.summary.deadline_misses_not_running = stats.missed_not_running;
@@ -644,6 +644,6 @@ pub fn master_state(
 /// A state arrived: the round trip it closes (the first echo of a command), recorded, in ms.
 fn close_round_trip(ring: &mut RttRing, rtt: &mut Histogram, r: &Received) -> Option<f64> {
     let rtt_ns = ring.echoed(r.state.applied_cmd_seq, r.recv_ns)?;
-    rtt.record(rtt_ns);
+    rtt.record_ns(rtt_ns);
     Some(rtt_ns as f64 * 1e-6)
 }

@@ -111,11 +111,8 @@ fn run_case(mut port: Option<DevicePort>, seconds: f64) -> (Case, bool) {
         let rt = teleop_site::realtime::promote_current_thread(PRIORITY).is_ok();
         // site clock − CLOCK_MONOTONIC, read back to back
         let offset = clock::now_ns() as i128 - monotonic_ns() as i128;
-        let (mut work, mut transit, mut wait) = (
-            Histogram::new(5000),
-            Histogram::new(5000),
-            Histogram::new(5000),
-        );
+        let (mut work, mut transit, mut wait) =
+            (Histogram::new(), Histogram::new(), Histogram::new());
         let mut sim = Sim::default();
         let mut last_seq = 0;
         let cpu0 = clock::thread_cpu_time();
@@ -147,11 +144,11 @@ fn run_case(mut port: Option<DevicePort>, seconds: f64) -> (Case, bool) {
         let case = Case {
             p99_error_us: s.p99_error_us,
             misses: s.missed,
-            work_p50_us: work.quantile_us(0.5),
-            work_p99_us: work.quantile_us(0.99),
-            transit_p50_us: transit.quantile_us(0.5),
-            transit_p99_us: transit.quantile_us(0.99),
-            wait_p50_us: wait.quantile_us(0.5),
+            work_p50_us: work.quantile_ns(0.5) / 1e3,
+            work_p99_us: work.quantile_ns(0.99) / 1e3,
+            transit_p50_us: transit.quantile_ns(0.5) / 1e3,
+            transit_p99_us: transit.quantile_ns(0.99) / 1e3,
+            wait_p50_us: wait.quantile_ns(0.5) / 1e3,
             loop_cpu_pct: loop_cpu.as_secs_f64() / seconds * 100.0,
             readings: transit.count(),
             ..Case::default()

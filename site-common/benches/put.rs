@@ -65,7 +65,7 @@ fn main() {
     }
     let before_got = got.load(Ordering::Relaxed);
     let n = (seconds * 1000.0) as u64;
-    let mut hist = Histogram::new(50_000);
+    let mut hist = Histogram::new();
     let mut allocs = 0u64;
     let mut ticker = Ticker::new(Duration::from_millis(1));
     for k in 0..n {
@@ -78,7 +78,7 @@ fn main() {
         allocs += counting_alloc::count() - a0;
     }
     std::thread::sleep(Duration::from_millis(100));
-    let q = hist.quantiles();
+    let q = hist.quantiles_us();
     let arrived = got.load(Ordering::Relaxed) - before_got;
     println!(
         "put SlaveState (3 axes) at 1 kHz, {n} puts: p50 {:.1} µs  p99 {:.1} µs  max {:.1} µs  mean {:.1} µs; \

@@ -1,136 +1,215 @@
-//! A fixed-bin duration histogram for loop statistics: 1 µs bins, allocated once, recording
-//! allocates nothing. Quantiles are reported at the bin's upper edge (a conservative bound, at
-//! most 1 µs over); values past the last bin count in an overflow bin, and the exact maximum
-//! and minimum are kept beside.
+//! The one histogram of durations both sites keep: fixed-size and log-linear (the HdrHistogram
+//! layout, reduced). Every power of two is split into [`SUB_BUCKETS`] equal bins, so a quantile
+//! is known to within 1/[`SUB_BUCKETS`] (≈ 0.1 %; 0.5 µs at a 1 ms period) of its value, with no
+//! range to choose: values up to 2^44 ns (≈ 4.9 h) keep that bound, larger ones count in the
+//! last bin, which reports the exact maximum. The exact minimum, maximum and mean are kept
+//! beside. The counters are allocated
+//! once in [`Histogram::new`]; recording a value touches one counter and never allocates, so the
+//! real-time loops keep theirs for periods, period errors, round trips and tick work.
+//!
+//! **Units.** A histogram counts nanoseconds. [`Quantiles`] carry no unit of their own: they are
+//! in the unit the name holding them says (`period_us`, `rtt_ms`), converted once at that edge
+//! by [`Histogram::quantiles_us`] or [`Histogram::quantiles_ms`].
 
-/// Histogram of durations with 1 µs bins. See the module documentation.
+use std::time::Duration;
+
+/// Bins per power of two.
+pub const SUB_BUCKETS: u64 = 1024;
+/// Powers of two covered above the linear range (values up to 2^(10+34) ns ≈ 4.9 h).
+const OCTAVES: usize = 34;
+/// log2 of [`SUB_BUCKETS`].
+const BITS: u64 = 10;
+/// Counters: the linear range, then [`SUB_BUCKETS`] per octave.
+const BUCKETS: usize = SUB_BUCKETS as usize * (OCTAVES + 1);
+
+/// Counts of nanosecond durations, with exact minimum, maximum and mean. See the module
+/// documentation.
 #[derive(Clone, Debug)]
 pub struct Histogram {
-    bins: Vec<u32>,
-    overflow: u64,
-    count: u64,
-    sum_ns: u128,
-    max_ns: u64,
+    counts: Vec<u64>,
+    total: u64,
     min_ns: u64,
+    max_ns: u64,
+    sum_ns: u128,
 }
 
-/// Quantiles of a [`Histogram`], µs.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+impl Default for Histogram {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Count, median, 99th percentile, maximum, minimum and mean of a sample, in the unit the name
+/// holding them says (`period_us`: µs; see the module documentation); zeros when empty.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Quantiles {
-    /// Values recorded.
+    /// Number of samples.
     pub count: u64,
-    /// Median.
+    /// Median (from a [`Histogram`]: its bin's midpoint, within 0.1 %).
     pub p50: f64,
-    /// 99th percentile.
+    /// 99th percentile (likewise).
     pub p99: f64,
-    /// Maximum (exact).
+    /// Largest sample (exact).
     pub max: f64,
-    /// Minimum (exact; 0 when empty).
+    /// Smallest sample (exact).
     pub min: f64,
-    /// Mean.
+    /// Mean (exact).
     pub mean: f64,
 }
 
-impl Histogram {
-    /// Bins covering `0..range_us` µs (at least 1).
-    pub fn new(range_us: usize) -> Self {
+impl Quantiles {
+    /// The same quantiles divided by `divisor` (e.g. 1e3 for ns to µs); `count` unchanged.
+    pub fn scaled(&self, divisor: f64) -> Self {
         Self {
-            bins: vec![0; range_us.max(1)],
-            overflow: 0,
-            count: 0,
-            sum_ns: 0,
-            max_ns: 0,
+            count: self.count,
+            p50: self.p50 / divisor,
+            p99: self.p99 / divisor,
+            max: self.max / divisor,
+            min: self.min / divisor,
+            mean: self.mean / divisor,
+        }
+    }
+}
+
+fn bucket_of(v: u64) -> usize {
+    if v < SUB_BUCKETS {
+        return v as usize;
+    }
+    // v in [2^e, 2^(e+1)) with e ≥ BITS: SUB_BUCKETS bins of width 2^(e−BITS).
+    let e = 63 - u64::from(v.leading_zeros());
+    let octave = (e - BITS) as usize;
+    let sub = ((v >> (e - BITS)) - SUB_BUCKETS) as usize;
+    let idx = SUB_BUCKETS as usize + octave * SUB_BUCKETS as usize + sub;
+    idx.min(BUCKETS - 1)
+}
+
+/// The midpoint of bucket `idx` (its lower edge in the exact linear range).
+fn value_of(idx: usize) -> f64 {
+    let s = SUB_BUCKETS as usize;
+    if idx < s {
+        return idx as f64;
+    }
+    let octave = (idx - s) / s;
+    let sub = ((idx - s) % s) as u64;
+    let width = 1u64 << octave;
+    let lower = (SUB_BUCKETS + sub) << octave;
+    lower as f64 + (width as f64 - 1.0) / 2.0
+}
+
+impl Histogram {
+    /// An empty histogram (allocates its counters, 280 KiB, once).
+    pub fn new() -> Self {
+        Self {
+            counts: vec![0; BUCKETS],
+            total: 0,
             min_ns: u64::MAX,
+            max_ns: 0,
+            sum_ns: 0,
         }
     }
 
-    /// Records a duration in ns.
+    /// Counts one value in ns. Never allocates.
     pub fn record_ns(&mut self, ns: u64) {
-        let bin = usize::try_from(ns / 1000).unwrap_or(usize::MAX);
-        match self.bins.get_mut(bin) {
-            Some(c) => *c = c.saturating_add(1),
-            None => self.overflow += 1,
+        if let Some(c) = self.counts.get_mut(bucket_of(ns)) {
+            *c += 1;
         }
-        self.count += 1;
-        self.sum_ns += u128::from(ns);
-        self.max_ns = self.max_ns.max(ns);
+        self.total += 1;
         self.min_ns = self.min_ns.min(ns);
+        self.max_ns = self.max_ns.max(ns);
+        self.sum_ns += u128::from(ns);
     }
 
-    /// Records a [`std::time::Duration`].
-    pub fn record(&mut self, d: std::time::Duration) {
+    /// Counts one [`Duration`] (saturating at `u64::MAX` ns). Never allocates.
+    pub fn record(&mut self, d: Duration) {
         self.record_ns(u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
     }
 
-    /// Values recorded.
+    /// Number of values counted.
     pub fn count(&self) -> u64 {
-        self.count
+        self.total
     }
 
-    /// Largest value, µs.
-    pub fn max_us(&self) -> f64 {
-        self.max_ns as f64 / 1e3
+    /// The value bin `idx` stands for, ns: its midpoint clamped to the exact minimum and
+    /// maximum; the maximum for the last bin (which holds everything beyond the range).
+    fn value_at(&self, idx: usize) -> f64 {
+        if idx == BUCKETS - 1 {
+            return self.max_ns as f64;
+        }
+        value_of(idx).clamp(self.min_ns as f64, self.max_ns as f64)
     }
 
-    /// Quantile `q` (0 to 1), µs: the upper edge of the bin holding it (the maximum if it lies in
-    /// the overflow bin or above the maximum; 0 when empty).
-    pub fn quantile_us(&self, q: f64) -> f64 {
-        if self.count == 0 {
+    /// The value at quantile `q` in [0, 1], ns: its bin's midpoint, clamped to the exact
+    /// minimum and maximum (0 when empty).
+    pub fn quantile_ns(&self, q: f64) -> f64 {
+        if self.total == 0 {
             return 0.0;
         }
-        let rank = ((q.clamp(0.0, 1.0) * self.count as f64).ceil() as u64).max(1);
-        let mut seen = 0u64;
-        for (i, &c) in self.bins.iter().enumerate() {
-            seen += u64::from(c);
+        let rank = ((q.clamp(0.0, 1.0) * self.total as f64).ceil() as u64).max(1);
+        let mut seen = 0;
+        for (idx, c) in self.counts.iter().enumerate() {
+            seen += c;
             if seen >= rank {
-                return ((i + 1) as f64).min(self.max_us());
+                return self.value_at(idx);
             }
         }
-        self.max_us()
+        self.max_ns as f64
     }
 
-    /// Quantile `q` of |value − centre_us|, µs (upper bin edges, at most 1 µs over).
-    pub fn quantile_abs_error_us(&self, q: f64, centre_us: f64) -> f64 {
-        if self.count == 0 {
-            return 0.0;
-        }
-        let rank = ((q.clamp(0.0, 1.0) * self.count as f64).ceil() as u64).max(1);
-        let centre = centre_us.max(0.0).floor() as usize;
-        let bin = |i: usize| self.bins.get(i).map_or(0, |&c| u64::from(c));
-        let mut seen = 0u64;
-        for d in 0..self.bins.len() {
-            seen += bin(centre + d);
-            if d > 0 {
-                seen += centre.checked_sub(d).map_or(0, bin);
-            }
-            if seen >= rank {
-                // Bin i holds values in [i, i + 1) µs.
-                let above = (centre + d + 1) as f64 - centre_us;
-                let below = centre_us - centre as f64 + d as f64;
-                return above.max(below);
-            }
-        }
-        (self.max_us() - centre_us).abs()
+    /// The counted bins: each one's value in ns (as [`Histogram::quantile_ns`] reports it) and
+    /// count, in increasing value.
+    pub fn buckets(&self) -> impl Iterator<Item = (f64, u64)> + '_ {
+        self.counts
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| **c > 0)
+            .map(move |(idx, c)| (self.value_at(idx), *c))
     }
 
-    /// Count, p50, p99, max, min and mean, µs.
-    pub fn quantiles(&self) -> Quantiles {
+    /// Count, p50, p99, max, min and mean, ns (zeros when empty).
+    pub fn quantiles_ns(&self) -> Quantiles {
+        if self.total == 0 {
+            return Quantiles::default();
+        }
         Quantiles {
-            count: self.count,
-            p50: self.quantile_us(0.5),
-            p99: self.quantile_us(0.99),
-            max: self.max_us(),
-            min: if self.count == 0 {
-                0.0
-            } else {
-                self.min_ns as f64 / 1e3
-            },
-            mean: if self.count == 0 {
-                0.0
-            } else {
-                self.sum_ns as f64 / self.count as f64 / 1e3
-            },
+            count: self.total,
+            p50: self.quantile_ns(0.5),
+            p99: self.quantile_ns(0.99),
+            max: self.max_ns as f64,
+            min: self.min_ns as f64,
+            mean: self.sum_ns as f64 / self.total as f64,
         }
+    }
+
+    /// [`Histogram::quantiles_ns`] in µs.
+    pub fn quantiles_us(&self) -> Quantiles {
+        self.quantiles_ns().scaled(1e3)
+    }
+
+    /// [`Histogram::quantiles_ns`] in ms.
+    pub fn quantiles_ms(&self) -> Quantiles {
+        self.quantiles_ns().scaled(1e6)
+    }
+}
+
+/// Exact quantiles of a sample (sorted copy; non-finite values left out), in the sample's
+/// unit; zeros when empty.
+pub fn exact_quantiles(values: &[f64]) -> Quantiles {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return Quantiles::default();
+    }
+    v.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+        v[rank - 1]
+    };
+    Quantiles {
+        count: v.len() as u64,
+        p50: at(0.5),
+        p99: at(0.99),
+        max: v[v.len() - 1],
+        min: v[0],
+        mean: v.iter().sum::<f64>() / v.len() as f64,
     }
 }
 
@@ -139,28 +218,54 @@ mod tests {
     use super::*;
 
     #[test]
-    fn quantiles_at_bin_edges_and_overflow_to_max() {
-        let mut h = Histogram::new(100);
-        for us in 1..=100u64 {
-            h.record_ns(us * 1000 - 500);
+    fn quantiles_within_bucket_precision() {
+        let mut h = Histogram::new();
+        let values: Vec<u64> = (1..=100_000u64).map(|i| i * 37).collect();
+        for v in &values {
+            h.record_ns(*v);
         }
-        let q = h.quantiles();
-        assert_eq!(q.count, 100);
-        assert_eq!(q.p50, 50.0);
-        assert_eq!(q.p99, 99.0);
-        assert!((q.max - 99.5).abs() < 1e-9);
-        h.record_ns(5_000_000);
+        let exact = exact_quantiles(&values.iter().map(|v| *v as f64).collect::<Vec<_>>());
+        let q = h.quantiles_ns();
+        for (a, b) in [(q.p50, exact.p50), (q.p99, exact.p99)] {
+            assert!((a - b).abs() / b < 1.0 / SUB_BUCKETS as f64, "{a} vs {b}");
+        }
+        assert_eq!(q.max, exact.max);
+        assert_eq!(q.min, exact.min);
+        assert_eq!(q.mean, exact.mean);
+        assert_eq!(q.count, 100_000);
+    }
+
+    #[test]
+    fn small_values_are_exact_and_huge_ones_do_not_overflow() {
+        let mut h = Histogram::new();
+        for v in [0u64, 1, 2, 3, 1023] {
+            h.record_ns(v);
+        }
+        assert_eq!(h.quantile_ns(0.5), 2.0);
+        h.record_ns(u64::MAX);
+        assert_eq!(h.quantiles_ns().max, u64::MAX as f64);
         assert_eq!(
-            h.quantile_us(1.0),
-            5000.0,
-            "overflow reports the exact maximum"
+            h.quantile_ns(1.0),
+            u64::MAX as f64,
+            "the last bin reports the maximum"
         );
-        let mut e = Histogram::new(2000);
+        assert!(Histogram::new().quantiles_ns().count == 0);
+    }
+
+    #[test]
+    fn a_one_ms_period_is_resolved_to_half_a_microsecond_in_microseconds() {
+        // 99 periods of 1000.2 µs and one of 1050 µs, as a loop's ticker records them.
+        let mut h = Histogram::new();
         for _ in 0..99 {
-            e.record_ns(1_000_200);
+            h.record(Duration::from_nanos(1_000_200));
         }
-        e.record_ns(1_050_000);
-        assert!(e.quantile_abs_error_us(0.99, 1000.0) <= 2.0);
-        assert!(e.quantile_abs_error_us(1.0, 1000.0) >= 50.0);
+        h.record(Duration::from_micros(1050));
+        let q = h.quantiles_us();
+        assert_eq!(q.count, 100);
+        assert!((q.p50 - 1000.2).abs() <= 0.5, "{q:?}");
+        assert!((q.p99 - 1000.2).abs() <= 0.5, "{q:?}");
+        assert_eq!((q.max, q.min), (1050.0, 1000.2));
+        assert!((q.mean - 1000.698).abs() < 1e-9, "{q:?}");
+        assert_eq!(h.quantiles_ms().max, 1.05);
     }
 }

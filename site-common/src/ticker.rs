@@ -21,9 +21,9 @@
 //! work; the rest are overruns of the work itself. Reading the thread clock costs one
 //! non-blocking system call per tick.
 //!
-//! The period statistics are a [`Histogram`] with 1 µs bins over `0..max(10·period, 50 ms)`
-//! (allocated once in [`Ticker::new`]; `wait` allocates nothing), plus the exact maximum; a
-//! quantile beyond the range reports the maximum.
+//! The period statistics are two [`Histogram`]s, of the periods (wake-up to wake-up) and of
+//! their errors |period − nominal|, each quantile within 0.1 % of its value (allocated once in
+//! [`Ticker::new`]; `wait` allocates nothing), with the exact maximum.
 
 use std::time::{Duration, Instant};
 
@@ -53,7 +53,7 @@ pub struct PeriodStats {
     pub nominal_us: f64,
     /// Number of periods measured (ticks − 1).
     pub periods: u64,
-    /// Median period, µs (upper edge of its 1 µs bin).
+    /// Median period, µs (within 0.1 %).
     pub p50_us: f64,
     /// 99th percentile of the period, µs.
     pub p99_us: f64,
@@ -91,6 +91,8 @@ pub struct Ticker {
     last_late: Duration,
     cpu_at_wake: Duration,
     periods: Histogram,
+    /// |period − nominal| of each period.
+    period_errors: Histogram,
     ticks: u64,
     missed: u64,
     skipped: u64,
@@ -121,9 +123,6 @@ impl Ticker {
     /// Like [`Ticker::new`] with a chosen spin margin (`Duration::ZERO`: sleep only).
     pub fn with_spin(period: Duration, spin: Duration) -> Self {
         let period = period.max(Duration::from_micros(1));
-        // At least 50 ms of range, so that stalls on a loaded machine stay in the histogram.
-        let bins =
-            usize::try_from((period.as_micros() * 10).clamp(50_000, 200_000)).unwrap_or(50_000);
         Self {
             period,
             spin: spin.min(period),
@@ -132,7 +131,8 @@ impl Ticker {
             last_woke: None,
             last_late: Duration::ZERO,
             cpu_at_wake: Duration::ZERO,
-            periods: Histogram::new(bins),
+            periods: Histogram::new(),
+            period_errors: Histogram::new(),
             ticks: 0,
             missed: 0,
             skipped: 0,
@@ -249,7 +249,9 @@ impl Ticker {
     fn record(&mut self, woke_at: Instant) {
         self.ticks += 1;
         if let Some(prev) = self.last_woke {
-            self.periods.record(woke_at.saturating_duration_since(prev));
+            let period = woke_at.saturating_duration_since(prev);
+            self.periods.record(period);
+            self.period_errors.record(period.abs_diff(self.period));
         }
         self.last_woke = Some(woke_at);
     }
@@ -273,7 +275,7 @@ impl Ticker {
     /// The period statistics so far (allocation-free; cheap enough to call at the end).
     pub fn stats(&self) -> PeriodStats {
         let nominal_us = self.period.as_secs_f64() * 1e6;
-        let q = self.periods.quantiles();
+        let q = self.periods.quantiles_us();
         PeriodStats {
             nominal_us,
             periods: q.count,
@@ -282,17 +284,12 @@ impl Ticker {
             max_us: q.max,
             min_us: q.min,
             mean_us: q.mean,
-            p99_error_us: self.periods.quantile_abs_error_us(0.99, nominal_us),
+            p99_error_us: self.period_errors.quantile_ns(0.99) / 1e3,
             ticks: self.ticks,
             missed: self.missed,
             skipped: self.skipped,
             missed_not_running: self.missed_not_running,
             skipped_not_running: self.skipped_not_running,
         }
-    }
-
-    /// The histogram of measured periods.
-    pub fn period_histogram(&self) -> &Histogram {
-        &self.periods
     }
 }

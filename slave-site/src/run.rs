@@ -232,7 +232,7 @@ impl Site {
         };
         let mut lp = SlaveLoop::new(params, device, &self.inbox, &self.events, Some(&self.peer))?;
         let recorder = self.handle.clone();
-        let mut stats = LoopStats::new(common.ts_s);
+        let mut stats = LoopStats::new();
         self.events.emit(
             clock::now_ns(),
             EventKind::Transition,
@@ -330,8 +330,8 @@ impl Site {
             states_sent: stats.states_sent,
             state_publish_failures: stats.put_failures,
             loop_period_us: ticker.stats(),
-            state_put_us: stats.put.quantiles(),
-            tick_work_us: stats.work.quantiles(),
+            state_put_us: stats.put.quantiles_us(),
+            tick_work_us: stats.work.quantiles_us(),
             recorder,
             events_not_logged: self.events.dropped(),
             peer_appearances: self.peer.appearances(),
@@ -370,13 +370,12 @@ struct LoopStats {
 }
 
 impl LoopStats {
-    fn new(ts_s: f64) -> Self {
-        let range_us = ((ts_s * 1e6 * 10.0) as usize).max(1000);
+    fn new() -> Self {
         Self {
             states_sent: 0,
             put_failures: 0,
-            put: Histogram::new(range_us),
-            work: Histogram::new(range_us),
+            put: Histogram::new(),
+            work: Histogram::new(),
             scheduling: Scheduling::Normal,
             cpu_latency: CpuLatency::NotRequested,
             playout: None,

@@ -41,7 +41,7 @@ use crate::controller::ControllerKind;
 use crate::demo::children::{free_port, Running};
 use crate::demo::pair::{run_pair, PairConfig};
 use crate::report;
-use crate::stats::exact_quantiles;
+use teleop_site::histogram::exact_quantiles;
 
 /// Flags of `master-site bench`.
 #[derive(Args, Clone, Debug)]

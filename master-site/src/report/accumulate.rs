@@ -4,7 +4,7 @@
 //!
 //! What each keeps, and why it is bounded:
 //! - quantiles (round trip, loop period, the slave's dwell, transport) in the log-linear
-//!   [`Histogram`] of `crate::stats` — fixed size, each quantile within 0.1 % of the exact one,
+//!   [`Histogram`] of `teleop_site::histogram` — fixed size, each quantile within 0.1 % of the exact one,
 //!   max and count exact;
 //! - round trips: the commands not yet echoed, oldest first ([`RoundTrips`]) — echoes come in
 //!   rising sequence numbers, so one echoing `seq` retires every command up to it (the recorder
@@ -22,7 +22,7 @@ use teleop_protocol::{Event, FaultCode, MasterMode, MasterState, Message, SlaveM
 
 use super::envelope::Envelope;
 use super::extract::Logged;
-use crate::stats::Histogram;
+use teleop_site::histogram::Histogram;
 
 /// Commands sent and not yet echoed, oldest first; see the module documentation.
 #[derive(Debug, Default)]
@@ -81,7 +81,7 @@ impl Join {
     pub fn rtt(&mut self, seq: u64, rtt_ns: u64) {
         self.last_rtt = self.last_rtt.max(seq);
         if let Some(d) = meet(&mut self.rtt, &mut self.dwell, seq, rtt_ns, self.last_rtt) {
-            self.transport.record(rtt_ns.saturating_sub(d));
+            self.transport.record_ns(rtt_ns.saturating_sub(d));
         }
     }
 
@@ -100,7 +100,7 @@ impl Join {
             dwell_ns,
             self.last_dwell,
         ) {
-            self.transport.record(r.saturating_sub(dwell_ns));
+            self.transport.record_ns(r.saturating_sub(dwell_ns));
         }
     }
 }
@@ -240,7 +240,7 @@ impl MasterAcc {
                 self.prev_slave = Some(now);
                 let rtt = self.round_trips.echo(s.applied_cmd_seq, log_ns);
                 if let Some((_, r)) = rtt {
-                    self.rtt.record(r);
+                    self.rtt.record_ns(r);
                 }
                 return rtt;
             }
@@ -255,7 +255,7 @@ impl MasterAcc {
 
     fn tick(&mut self, m: &MasterState) {
         if let Some((seq, t)) = self.last_tick {
-            self.periods.record(m.master_time_ns.saturating_sub(t));
+            self.periods.record_ns(m.master_time_ns.saturating_sub(t));
             self.tick_gaps += m.seq.saturating_sub(seq).saturating_sub(1);
         }
         self.last_tick = Some((m.seq, m.master_time_ns));
@@ -319,7 +319,7 @@ impl SlaveAcc {
                 self.states += 1;
                 let dwell = self.received.echo(s.applied_cmd_seq, log_ns);
                 if let Some((_, d)) = dwell {
-                    self.dwell.record(d);
+                    self.dwell.record_ns(d);
                 }
                 return dwell;
             }
@@ -366,8 +366,8 @@ mod tests {
         j.rtt(4, 2000);
         j.dwell(5, 100);
         j.rtt(5, 1100);
-        assert_eq!(j.transport.len(), 3);
-        assert_eq!(j.transport.quantiles().max, 1000.0);
+        assert_eq!(j.transport.count(), 3);
+        assert_eq!(j.transport.quantiles_ns().max, 1000.0);
         assert!(j.rtt.is_empty() && j.dwell.is_empty(), "{j:?}");
     }
 }

@@ -9,7 +9,7 @@ use teleop_protocol::{Event, EventKind, FaultCode};
 use super::accumulate::{Join, MasterAcc, SlaveAcc};
 use super::extract::{Logged, MasterData, SlaveData};
 use crate::safety::{RELEASED, SLAVE_SAFE};
-use crate::stats::{exact_quantiles, Histogram};
+use teleop_site::histogram::{exact_quantiles, Histogram};
 
 /// Contact threshold for the force-scale fit, N: below it the slave is taken as in free space
 /// (the demo's contact forces are tens of mN: n_f = 40 turns them into about a newton).
@@ -43,7 +43,7 @@ impl Spread {
     /// From a histogram of nanoseconds, divided by `divisor` (1e3: µs, 1e6: ms); the quantiles
     /// within 0.1 % (the histogram's bins), max and count exact.
     pub fn of_ns(h: &Histogram, divisor: f64) -> Self {
-        let q = h.quantiles().scaled(divisor);
+        let q = h.quantiles_ns().scaled(divisor);
         Self {
             p50: q.p50,
             p99: q.p99,
@@ -419,7 +419,7 @@ pub fn report_of(acc: &Accumulated) -> Report {
     let m = &acc.master;
     let (deadline_misses, source) = deadline_misses(m);
     let (rms, scale) = m.tracking();
-    let engaged_s = m.engaged_ticks as f64 * m.periods.quantile(0.5) * 1e-9;
+    let engaged_s = m.engaged_ticks as f64 * m.periods.quantile_ns(0.5) * 1e-9;
     let slave = acc.slave.as_ref().map(slave_side);
     let master_rejected = m
         .events

@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use teleop_synth::plot::{binned_histogram, line_plot, LinePlot, Series};
 
 use super::metrics::{Accumulated, Report};
-use crate::stats::Histogram;
+use teleop_site::histogram::Histogram;
 
 /// Bars of the histogram plots.
 const BARS: usize = 60;
@@ -24,7 +24,7 @@ fn series(name: &str, points: Vec<(f64, f64)>) -> Series {
 /// `BARS` equal bins over the histogram's range, in the unit `divisor` makes of ns; the lower
 /// edge of the range and the bin width.
 fn bars(h: &Histogram, divisor: f64) -> (f64, f64, Vec<u64>) {
-    let q = h.quantiles();
+    let q = h.quantiles_ns();
     let (lo, hi) = (q.min / divisor, q.max / divisor);
     let width = (hi - lo) / BARS as f64;
     let mut counts = vec![0u64; BARS];
