@@ -157,33 +157,29 @@ pub const SITE_STALL_LIMIT_MS: f64 = 20.0;
 /// repeat, not a landing.
 pub const NOT_RUNNING_SHARE_LIMIT: f64 = 0.02;
 
-/// Deadlines the master's loop missed while it was kept from running, from its JSON summary.
-pub fn master_missed_not_running(summary: &serde_json::Value) -> Option<u64> {
-    summary["deadline_misses_not_running"].as_u64()
-}
-
-/// Deadlines the slave's loop missed while it was kept from running, from its JSON summary.
-pub fn slave_missed_not_running(summary: &serde_json::Value) -> Option<u64> {
-    summary["loop_period_us"]["missed_not_running"].as_u64()
+/// Deadlines a site's loop missed while it was kept from running, from its JSON summary
+/// (`loop_timing.deadline_misses_not_running`, the same key at the master and the slave).
+pub fn missed_not_running(summary: &serde_json::Value) -> Option<u64> {
+    summary["loop_timing"]["deadline_misses_not_running"].as_u64()
 }
 
 /// The ticks the host took from both sites: the deadlines each loop missed while kept from
 /// running, summed (a paused site finds the commands of the pause waiting, or sends its own
 /// late in a bunch; either way the newest wins). Fails if a summary lacks its count.
 pub fn host_took_ticks(master: &serde_json::Value, slave: &serde_json::Value) -> u64 {
-    let m = master_missed_not_running(master).expect("the master's deadline_misses_not_running");
-    let s = slave_missed_not_running(slave).expect("the slave's loop_period_us.missed_not_running");
+    let m =
+        missed_not_running(master).expect("the master's loop_timing.deadline_misses_not_running");
+    let s = missed_not_running(slave).expect("the slave's loop_timing.deadline_misses_not_running");
     m + s
 }
 
 /// How long the host held either site beyond one 1 ms period, ms, from the sites' JSON
-/// summaries: the longer of the two loops' longest periods — `loop_period_us.max` in the
-/// master's, `loop_period_us.max_us` in the slave's — less the period; and when either site
-/// missed more than [`NOT_RUNNING_SHARE_LIMIT`] of its deadlines while not running (said on
-/// stderr), at least that share on the stall scale: [`SITE_STALL_LIMIT_MS`] times the share
-/// over the limit, so such a run is over the stall limit and, of runs that all are, the one
-/// the host took least from ranks first. A summary that is missing counts as no stall (the
-/// test then fails on it, or on what it lacks).
+/// summaries: the longer of the two loops' longest periods (`loop_timing.period_us.max`) less
+/// the period; and when either site missed more than [`NOT_RUNNING_SHARE_LIMIT`] of its
+/// deadlines while not running (said on stderr), at least that share on the stall scale:
+/// [`SITE_STALL_LIMIT_MS`] times the share over the limit, so such a run is over the stall
+/// limit and, of runs that all are, the one the host took least from ranks first. A summary
+/// that is missing counts as no stall (the test then fails on it, or on what it lacks).
 pub fn summaries_stall_ms(
     master: Option<&serde_json::Value>,
     slave: Option<&serde_json::Value>,
@@ -192,21 +188,19 @@ pub fn summaries_stall_ms(
         (Some(m), Some(t)) if t > 0 => m as f64 / t as f64,
         _ => 0.0,
     };
-    let shares = [
-        master.map_or(0.0, |v| {
-            share(master_missed_not_running(v), v["ticks"].as_u64())
-        }),
-        slave.map_or(0.0, |v| {
-            share(
-                slave_missed_not_running(v),
-                v["loop_period_us"]["ticks"].as_u64(),
-            )
-        }),
-    ];
-    let share = shares.iter().copied().fold(0.0, f64::max);
-    let master = master.and_then(|v| v["loop_period_us"]["max"].as_f64());
-    let slave = slave.and_then(|v| v["loop_period_us"]["max_us"].as_f64());
-    let longest = master.unwrap_or(0.0).max(slave.unwrap_or(0.0)) * 1e-3 - 1.0;
+    let sites = [master, slave];
+    let share = sites
+        .iter()
+        .flatten()
+        .map(|v| share(missed_not_running(v), v["loop_timing"]["ticks"].as_u64()))
+        .fold(0.0, f64::max);
+    let longest = sites
+        .iter()
+        .flatten()
+        .filter_map(|v| v["loop_timing"]["period_us"]["max"].as_f64())
+        .fold(0.0, f64::max)
+        * 1e-3
+        - 1.0;
     if share > NOT_RUNNING_SHARE_LIMIT {
         eprintln!(
             "the host kept a site's loop from running at {:.1} % of its deadlines (limit {:.1} %)",
@@ -323,12 +317,11 @@ mod repeat_tests {
         let summaries = |share: f64| {
             let ticks = 10_000u64;
             let missed = (share * ticks as f64) as u64;
-            (
-                serde_json::json!({"ticks": ticks, "deadline_misses_not_running": missed,
-                                   "loop_period_us": {"max": 3000.0}}),
-                serde_json::json!({"loop_period_us": {"ticks": ticks, "missed_not_running": 0,
-                                                      "max_us": 2000.0}}),
-            )
+            let site = |missed: u64, max_us: f64| {
+                serde_json::json!({"loop_timing": {"ticks": ticks,
+                    "deadline_misses_not_running": missed, "period_us": {"max": max_us}}})
+            };
+            (site(missed, 3000.0), site(0, 2000.0))
         };
         let stall = |share| {
             let (m, s) = summaries(share);

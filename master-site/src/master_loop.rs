@@ -38,7 +38,7 @@ use teleop_site::device_port::DeviceCondition;
 use teleop_site::events::EventSink;
 use teleop_site::histogram::{Histogram, Quantiles};
 use teleop_site::playout::{Playout, PlayoutSummary};
-use teleop_site::{clock, Shutdown, Tick, Ticker};
+use teleop_site::{clock, LoopTiming, Shutdown, Tick, Ticker};
 
 use crate::controller::ControllerBank;
 use crate::device::{MasterDevice, MasterSample};
@@ -80,8 +80,9 @@ impl LoopConfig {
 /// What a run did: printed as JSON at exit.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct LoopSummary {
-    /// Ticks run.
-    pub ticks: u64,
+    /// The loop's timing: periods, their error, deadline misses (the schema the slave's summary
+    /// shares; see `teleop_site::ticker`).
+    pub loop_timing: LoopTiming,
     /// Commands published.
     pub commands_sent: u64,
     /// Of those, `Engage` commands: what an engaged slave is to apply, one per tick.
@@ -94,19 +95,6 @@ pub struct LoopSummary {
     pub states_rejected: std::collections::BTreeMap<String, u64>,
     /// Round-trip times, ms.
     pub rtt_ms: Quantiles,
-    /// Loop periods, µs.
-    pub loop_period_us: Quantiles,
-    /// |period − Ts|, µs (the jitter).
-    pub loop_period_error_us: Quantiles,
-    /// Deadlines missed (see `teleop_site::ticker`).
-    pub deadline_misses: u64,
-    /// Of those, the ones missed while the loop's thread was kept from running (the
-    /// machine's, not the loop's work; see `teleop_site::ticker`).
-    pub deadline_misses_not_running: u64,
-    /// Deadlines that never got a tick (the loop ran late past them).
-    pub deadlines_skipped: u64,
-    /// Of those, the ones skipped while the loop's thread was kept from running.
-    pub deadlines_skipped_not_running: u64,
     /// Extra controller steps taken to catch up with skipped deadlines (per axis).
     pub catch_up_steps: u64,
     /// Ticks after a gap longer than [`MAX_CATCH_UP_STEPS`] periods: caught up only that far.
@@ -135,8 +123,9 @@ pub struct LoopSummary {
     pub stopped_by: String,
     /// The playout buffer's counts (`--playout-ms`; null when off).
     pub playout: Option<PlayoutSummary>,
-    /// What an idle loop beside this one measured (`--floor-probe`; null when off).
-    pub floor: Option<teleop_site::floor::Floor>,
+    /// What an idle loop beside this one measured (`--floor-probe`; null when off), in the
+    /// schema of `loop_timing`.
+    pub floor: Option<LoopTiming>,
 }
 
 /// Shortest time between two events about the master device's condition, ns (100 ms).
@@ -157,12 +146,11 @@ pub struct MasterLoop<'a> {
     f_ma: [f64; MAX_AXES],
     ring: RttRing,
     rtt: Histogram,
-    period: Histogram,
-    period_error: Histogram,
+    /// Deadlines missed so far (for the status line; the summary's come from the ticker).
+    deadline_misses: u64,
     last_version: u64,
     playout: Option<Playout<Received>>,
     current: Option<Received>,
-    last_wake_ns: u64,
     summary: LoopSummary,
     started: bool,
     /// The loop has begun stopping (the core is told from the next tick on).
@@ -219,12 +207,10 @@ impl<'a> MasterLoop<'a> {
             f_ma: [0.0; MAX_AXES],
             ring: RttRing::new(),
             rtt: Histogram::new(),
-            period: Histogram::new(),
-            period_error: Histogram::new(),
+            deadline_misses: 0,
             last_version: 0,
             playout,
             current: None,
-            last_wake_ns: 0,
             summary: LoopSummary::default(),
             started: false,
             stopping: false,
@@ -346,7 +332,7 @@ impl<'a> MasterLoop<'a> {
                 .state_counters
                 .accepted
                 .load(std::sync::atomic::Ordering::Relaxed),
-            self.summary.deadline_misses,
+            self.deadline_misses,
         );
     }
 
@@ -420,15 +406,6 @@ impl<'a> MasterLoop<'a> {
         Ok(out.health)
     }
 
-    fn record_period(&mut self, wake_ns: u64, period_ns: u64) {
-        if self.last_wake_ns != 0 {
-            let p = wake_ns.saturating_sub(self.last_wake_ns);
-            self.period.record_ns(p);
-            self.period_error.record_ns(p.abs_diff(period_ns));
-        }
-        self.last_wake_ns = wake_ns;
-    }
-
     /// Runs until the scenario's duration, a stop request, or a failure.
     pub fn run(mut self, shutdown: &Shutdown) -> Result<LoopSummary> {
         clock::init();
@@ -441,13 +418,11 @@ impl<'a> MasterLoop<'a> {
         let mut ticker = Ticker::new(self.cfg.period());
         let started_at = clock::now_ns();
         let mut stop_tick: Option<u64> = None;
-        let period_ns = u64::try_from(self.cfg.period().as_nanos()).unwrap_or(u64::MAX);
         loop {
+            // The ticker measures the periods and counts the misses (`finish` reports them).
             let tick = ticker.wait();
             let wake_ns = clock::instant_ns(tick.woke_at);
-            self.record_period(wake_ns, period_ns);
-            self.summary.deadline_misses += tick.missed;
-            self.summary.ticks += 1;
+            self.deadline_misses += tick.missed;
             let health = self.tick(&tick, wake_ns)?;
             // Stopping: fade out, then a few Disengage ticks, then leave.
             if stop_tick.is_none() {
@@ -539,13 +514,7 @@ impl<'a> MasterLoop<'a> {
             .map(|(k, v)| (k.to_owned(), v))
             .collect();
         self.summary.rtt_ms = self.rtt.quantiles_ms();
-        self.summary.loop_period_us = self.period.quantiles_us();
-        self.summary.loop_period_error_us = self.period_error.quantiles_us();
-        let stats = ticker.stats();
-        self.summary.deadline_misses = stats.missed;
-        self.summary.deadline_misses_not_running = stats.missed_not_running;
-        self.summary.deadlines_skipped = stats.skipped;
-        self.summary.deadlines_skipped_not_running = stats.skipped_not_running;
+        self.summary.loop_timing = ticker.timing();
         let counts = self.core.counts();
         self.summary.catch_up_steps = counts.catch_up_steps;
         self.summary.catch_up_gaps = counts.catch_up_gaps;
@@ -564,8 +533,8 @@ impl<'a> MasterLoop<'a> {
         self.summary.floor = self
             .floor
             .take()
-            .and_then(teleop_site::floor::FloorProbe::stop)
-            .map(|s| teleop_site::floor::Floor::from(&s));
+            .and_then(teleop_site::floor::FloorProbe::stop);
+        let t = self.summary.loop_timing;
         if let Some(f) = self.summary.floor {
             // Keys apart from the closing line's (the report reads both, by key).
             self.events.emit(
@@ -578,8 +547,8 @@ impl<'a> MasterLoop<'a> {
                      loop_period_error_p99_ns={}",
                     f.ticks,
                     f.deadline_misses,
-                    (f.period_error_p99_us * 1e3).round() as u64,
-                    (self.summary.loop_period_error_us.p99 * 1e3).round() as u64,
+                    (f.period_error_us.p99 * 1e3).round() as u64,
+                    (t.period_error_us.p99 * 1e3).round() as u64,
                 ),
             );
         }
@@ -591,11 +560,11 @@ impl<'a> MasterLoop<'a> {
                 "stopped ({}): ticks={} commands_sent={} states_received={} deadline_misses={} \
                  deadline_misses_not_running={} divergence_trips={}",
                 self.summary.stopped_by,
-                self.summary.ticks,
+                t.ticks,
                 self.summary.commands_sent,
                 self.summary.states_received,
-                self.summary.deadline_misses,
-                self.summary.deadline_misses_not_running,
+                t.deadline_misses,
+                t.deadline_misses_not_running,
                 self.summary.divergence_trips
             ),
         );

@@ -93,20 +93,7 @@ fn demo_runs_end_to_end_and_writes_every_file_once() {
         assert!(r["rtt_ms"][k].as_f64().unwrap() > 0.0);
         assert!(r["loop_period_us"][k].as_f64().unwrap() > 0.0);
     }
-    // One command per tick, and a tick for every deadline of the 3 s scenario but those the
-    // host took: deadlines skipped while the loop's thread was kept from running (a quiet
-    // host takes none, and the bound is then the 3000 it always was).
-    let m = &json(&out.join("run-summaries.json"))["master"];
-    assert_eq!(
-        m["commands_sent"], m["ticks"],
-        "a tick sent no command: {m}"
-    );
-    let taken = m["deadlines_skipped_not_running"].as_u64().unwrap();
-    assert!(
-        r["commands_sent"].as_u64().unwrap() + taken >= 3000,
-        "{} commands, the host took {taken} deadlines: {m}",
-        r["commands_sent"]
-    );
+    a_command_per_tick_and_a_tick_per_deadline(&r, &json(&out.join("run-summaries.json")));
     assert!(r["position_tracking_rms_m"].as_f64().unwrap().is_finite());
     assert!(
         stdout.contains("round trip") && stdout.contains("report.json"),
@@ -203,18 +190,36 @@ fn demo_over_a_jittery_link_buffers_to_a_constant_delay_once() {
     );
 }
 
+/// One command per tick, and a tick for every deadline of the 3 s scenario but those the host
+/// took: deadlines skipped while the loop's thread was kept from running (a quiet host takes
+/// none, and the bound is then the 3000 it always was).
+fn a_command_per_tick_and_a_tick_per_deadline(r: &serde_json::Value, sums: &serde_json::Value) {
+    let m = &sums["master"];
+    let t = &m["loop_timing"];
+    assert_eq!(
+        m["commands_sent"], t["ticks"],
+        "a tick sent no command: {m}"
+    );
+    let taken = t["deadlines_skipped_not_running"].as_u64().unwrap();
+    assert!(
+        r["commands_sent"].as_u64().unwrap() + taken >= 3000,
+        "{} commands, the host took {taken} deadlines: {m}",
+        r["commands_sent"]
+    );
+}
+
 /// Samples of one direction (`a_to_b`: master → slave, `b_to_a`: slave → master) that the host
 /// measurably delayed, from the run's own counts: deadlines either site's loop skipped while
 /// kept from running (a paused sender stamps nothing; a paused receiver stamps arrivals late)
 /// and packets linkem released more than 0.5 ms late (linkem itself held). On a quiet host
 /// all are 0.
 fn machine_delayed(sums: &serde_json::Value, direction: &str) -> u64 {
-    let master = sums["master"]["deadlines_skipped_not_running"]
-        .as_u64()
-        .unwrap();
-    let slave = sums["slave"]["loop_period_us"]["skipped_not_running"]
-        .as_u64()
-        .unwrap();
+    let skipped = |site: &str| {
+        sums[site]["loop_timing"]["deadlines_skipped_not_running"]
+            .as_u64()
+            .unwrap()
+    };
+    let (master, slave) = (skipped("master"), skipped("slave"));
     let link = sums["link"][direction]["release_late_over_500us"]
         .as_u64()
         .unwrap();

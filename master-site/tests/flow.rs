@@ -37,12 +37,14 @@ fn commands_and_states_flow_and_recordings_hold_95_percent_once() {
 
     let m_sum = json(&dir.join("master.json"));
     let s_sum = json(&dir.join("slave.json"));
-    let ticks = m_sum["ticks"].as_u64().unwrap();
+    let ticks = m_sum["loop_timing"]["ticks"].as_u64().unwrap();
     let sent = m_sum["commands_sent"].as_u64().unwrap();
     // 2 s of scenario after engaging at 1 kHz, plus the wait to engage and the fade-out: a tick
     // for every deadline but those the host made the loop skip while it was kept from running
     // (the ticker tells them from overruns of the loop's own work by its thread CPU clock).
-    let master_skipped = m_sum["deadlines_skipped_not_running"].as_u64().unwrap();
+    let master_skipped = m_sum["loop_timing"]["deadlines_skipped_not_running"]
+        .as_u64()
+        .unwrap();
     assert!(
         ticks + master_skipped >= 2000,
         "ticks {ticks}, deadlines skipped while not running {master_skipped}"
@@ -74,7 +76,7 @@ fn commands_and_states_flow_and_recordings_hold_95_percent_once() {
     let accepted = m_sum["states_received"].as_u64().unwrap();
     // The slave publishes every tick of its own: about one state per master tick arrives, but
     // for the ticks the host made the slave skip.
-    let slave_skipped = s_sum["loop_period_us"]["skipped_not_running"]
+    let slave_skipped = s_sum["loop_timing"]["deadlines_skipped_not_running"]
         .as_u64()
         .unwrap();
     assert!(

@@ -230,7 +230,7 @@ fn demo_and_check(python: &std::ffi::OsStr) {
     // (its own overruns, 0–1 per 10 000 ticks in the benches; misses while the host kept it
     // from running are the host's, and their share is judged by the host-stall rule).
     let m = &sums["master"];
-    let missed = |k: &str| m[k].as_u64().unwrap();
+    let missed = |k: &str| m["loop_timing"][k].as_u64().unwrap();
     let own = missed("deadline_misses") - missed("deadline_misses_not_running");
     assert!(own <= 1, "the loop overran {own} deadlines itself: {m}");
 }

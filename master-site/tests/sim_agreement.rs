@@ -136,7 +136,9 @@ fn networked_run_agrees_with_the_simulator_once() {
     let k0 = engaged[0].msg.seq;
     let d = median_loop_delay(&m, k0);
     let span = engaged.last().unwrap().msg.seq - k0 + 1;
-    let machine = summary["deadlines_skipped_not_running"].as_u64().unwrap();
+    let machine = summary["loop_timing"]["deadlines_skipped_not_running"]
+        .as_u64()
+        .unwrap();
     assert_few_skipped_by_the_loop(engaged.len() as u64, span, machine);
     let (sys, layout) = kappa1();
     let mut scenario = master_site::demo::scenario("free-then-wall").unwrap();

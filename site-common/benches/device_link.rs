@@ -140,10 +140,10 @@ fn run_case(mut port: Option<DevicePort>, seconds: f64) -> (Case, bool) {
             work.record_ns(clock::now_ns().saturating_sub(wake));
         }
         let loop_cpu = clock::thread_cpu_time() - cpu0;
-        let s = t.stats();
+        let s = t.timing();
         let case = Case {
-            p99_error_us: s.p99_error_us,
-            misses: s.missed,
+            p99_error_us: s.period_error_us.p99,
+            misses: s.deadline_misses,
             work_p50_us: work.quantile_ns(0.5) / 1e3,
             work_p99_us: work.quantile_ns(0.99) / 1e3,
             transit_p50_us: transit.quantile_ns(0.5) / 1e3,

@@ -26,19 +26,19 @@ fn run(rate_hz: u32, seconds: f64, work_fraction: f64, spin: Option<Duration>) {
             std::hint::spin_loop();
         }
     }
-    let s = t.stats();
+    let s = t.timing();
     let spin_text = spin.map_or("default".to_owned(), |s| format!("{} µs", s.as_micros()));
     println!(
         "{rate_hz:>5} Hz  spin {spin_text:>7}  work {:>3.0}%  ticks {:>6}  period p50 {:>7.1} µs  p99 {:>7.1} µs  max {:>8.1} µs  p99|err| {:>6.1} µs  misses {} ({:.3} %)  skipped {}",
         work_fraction * 100.0,
         s.ticks,
-        s.p50_us,
-        s.p99_us,
-        s.max_us,
-        s.p99_error_us,
-        s.missed,
-        100.0 * s.missed as f64 / (s.ticks + s.skipped).max(1) as f64,
-        s.skipped,
+        s.period_us.p50,
+        s.period_us.p99,
+        s.period_us.max,
+        s.period_error_us.p99,
+        s.deadline_misses,
+        100.0 * s.deadline_misses as f64 / (s.ticks + s.deadlines_skipped).max(1) as f64,
+        s.deadlines_skipped,
     );
 }
 

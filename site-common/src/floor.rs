@@ -3,6 +3,7 @@
 //! loop runs. Its deadline misses and period error are what this host gives a loop with no
 //! work at this moment — on this VM 0.1 % misses when the host is quiet, 5–20 % when it
 //! throttles — so a site's own figures can be stated as a ratio to it, which holds on any host.
+//! What it measured is a [`LoopTiming`], the schema of the sites' own `loop_timing`.
 //!
 //! The probe costs a wake-up a period (a few µs of one CPU at 1 kHz) and competes with the
 //! loops only for those microseconds; it is on in `master-site demo` and with `run
@@ -15,37 +16,13 @@ use std::time::Duration;
 
 use crate::error::{Result, SiteError};
 use crate::realtime::{RtConfig, RtGuard};
-use crate::ticker::{PeriodStats, Ticker};
-
-/// What the idle loop measured.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
-pub struct Floor {
-    /// Ticks it ran.
-    pub ticks: u64,
-    /// Deadlines it missed.
-    pub deadline_misses: u64,
-    /// Of those, missed while its thread was kept from running.
-    pub deadline_misses_not_running: u64,
-    /// 99th percentile of |period − nominal|, µs.
-    pub period_error_p99_us: f64,
-}
-
-impl From<&PeriodStats> for Floor {
-    fn from(s: &PeriodStats) -> Self {
-        Self {
-            ticks: s.ticks,
-            deadline_misses: s.missed,
-            deadline_misses_not_running: s.missed_not_running,
-            period_error_p99_us: s.p99_error_us,
-        }
-    }
-}
+use crate::ticker::{LoopTiming, Ticker};
 
 /// An idle loop running beside a site's; see the module documentation.
 #[derive(Debug)]
 pub struct FloorProbe {
     stop: Arc<AtomicBool>,
-    thread: Option<JoinHandle<PeriodStats>>,
+    thread: Option<JoinHandle<LoopTiming>>,
 }
 
 impl FloorProbe {
@@ -61,7 +38,7 @@ impl FloorProbe {
                 while !flag.load(Ordering::Relaxed) {
                     ticker.wait();
                 }
-                ticker.stats()
+                ticker.timing()
             })
             .map_err(|e| SiteError::config("--floor-probe", format!("starting its thread: {e}")))?;
         Ok(Self {
@@ -71,7 +48,7 @@ impl FloorProbe {
     }
 
     /// Stops the idle loop and returns what it measured (`None` if its thread panicked).
-    pub fn stop(mut self) -> Option<PeriodStats> {
+    pub fn stop(mut self) -> Option<LoopTiming> {
         self.stop.store(true, Ordering::Relaxed);
         self.thread.take()?.join().ok()
     }
@@ -107,7 +84,7 @@ mod tests {
             s.ticks
         );
         assert!(
-            s.p99_error_us.is_finite() && s.nominal_us == 1000.0,
+            s.period_error_us.p99.is_finite() && s.nominal_period_us == 1000.0,
             "{s:?}"
         );
     }

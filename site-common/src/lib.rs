@@ -7,7 +7,9 @@
 //! - [`device_udp::UdpDeviceLink`]: a site's end of the UDP device link (`--device udp:ADDR`);
 //! - [`slot::LatestSlot`]: latest-value slot written by a Zenoh callback, read by the loop;
 //! - [`playout::Playout`]: the playout (de-jitter) buffer of `--playout-ms`;
-//! - [`ticker::Ticker`]: absolute-deadline periodic timer with miss counting and period stats;
+//! - [`ticker::Ticker`]: absolute-deadline periodic timer with miss counting and period stats
+//!   ([`ticker::LoopTiming`], the loop-timing part of both sites' summaries);
+//! - [`histogram::Histogram`]: the allocation-free log-linear histogram of durations;
 //! - [`peer::PeerWatch`]: this site's liveliness token and a watch on the peer's;
 //! - [`clock`]: the site clock ([`clock::now_ns`]) and wall time;
 //! - [`exit`]: exit codes, Ctrl-C/SIGTERM handling, the error report of `main`;
@@ -62,7 +64,7 @@ pub use exit::Shutdown;
 pub use peer::PeerWatch;
 pub use realtime::{RtConfig, RtGuard, Scheduling};
 pub use slot::LatestSlot;
-pub use ticker::{PeriodStats, Tick, Ticker};
+pub use ticker::{LoopTiming, Tick, Ticker};
 
 /// Re-export of the Zenoh crate the sites are built against, so binaries need no direct
 /// dependency (and cannot drift to another version).

@@ -1,4 +1,5 @@
-//! A periodic timer on absolute deadlines, with deadline-miss counting and period statistics.
+//! A periodic timer on absolute deadlines, with deadline-miss counting and period statistics
+//! ([`LoopTiming`], what both sites' summaries report of their loops).
 //!
 //! Deadline `k` is `start + k·period` (the start is the first `wait`), computed from the start, never from the previous wake-up,
 //! so lateness does not accumulate (no drift). [`Ticker::wait`] sleeps until shortly before the
@@ -28,7 +29,7 @@
 use std::time::{Duration, Instant};
 
 use crate::clock::thread_cpu_time;
-use crate::histogram::Histogram;
+use crate::histogram::{Histogram, Quantiles};
 
 /// One tick, as returned by [`Ticker::wait`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -46,37 +47,30 @@ pub struct Tick {
     pub missed: u64,
 }
 
-/// Period statistics since the start (see [`Ticker::stats`]).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct PeriodStats {
-    /// Nominal period, µs.
-    pub nominal_us: f64,
-    /// Number of periods measured (ticks − 1).
-    pub periods: u64,
-    /// Median period, µs (within 0.1 %).
-    pub p50_us: f64,
-    /// 99th percentile of the period, µs.
-    pub p99_us: f64,
-    /// Longest period, µs (exact).
-    pub max_us: f64,
-    /// Shortest period, µs (exact).
-    pub min_us: f64,
-    /// Mean period, µs.
-    pub mean_us: f64,
-    /// 99th percentile of |period − nominal|, µs.
-    pub p99_error_us: f64,
-    /// Ticks returned.
+/// A loop's timing since its ticker was made: the one schema both sites' JSON summaries carry,
+/// under the key `loop_timing` (issue 15 §3), so that the same fact has the same key at the
+/// master and at the slave. Each duration is in the unit its name says; the quantiles come from
+/// the ticker's [`Histogram`]s (within 0.1 %; count, maximum, minimum and mean exact).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct LoopTiming {
+    /// The nominal period, µs.
+    pub nominal_period_us: f64,
+    /// Ticks run.
     pub ticks: u64,
+    /// Periods, wake-up to wake-up, µs (`count`: the periods measured, ticks − 1).
+    pub period_us: Quantiles,
+    /// |period − nominal| of each period, µs: the jitter.
+    pub period_error_us: Quantiles,
     /// Deadlines missed (see the module documentation).
-    pub missed: u64,
-    /// Deadlines skipped (missed and never ticked).
-    pub skipped: u64,
-    /// Of `missed`, those missed while the thread was kept from running (see the module
-    /// documentation).
-    pub missed_not_running: u64,
-    /// Of `skipped`, those skipped while the thread was kept from running: the deadlines the
+    pub deadline_misses: u64,
+    /// Of those, the ones missed while the loop's thread was kept from running: the machine's,
+    /// not the loop's own work (see the module documentation).
+    pub deadline_misses_not_running: u64,
+    /// Deadlines that never got a tick (missed, and the loop ran late past them).
+    pub deadlines_skipped: u64,
+    /// Of those, the ones skipped while the thread was kept from running: the deadlines the
     /// machine, not the loop, took away (a test compares ticks run with ticks due less these).
-    pub skipped_not_running: u64,
+    pub deadlines_skipped_not_running: u64,
 }
 
 /// Absolute-deadline periodic timer. See the module documentation.
@@ -272,24 +266,17 @@ impl Ticker {
         self.ticks
     }
 
-    /// The period statistics so far (allocation-free; cheap enough to call at the end).
-    pub fn stats(&self) -> PeriodStats {
-        let nominal_us = self.period.as_secs_f64() * 1e6;
-        let q = self.periods.quantiles_us();
-        PeriodStats {
-            nominal_us,
-            periods: q.count,
-            p50_us: q.p50,
-            p99_us: q.p99,
-            max_us: q.max,
-            min_us: q.min,
-            mean_us: q.mean,
-            p99_error_us: self.period_errors.quantile_ns(0.99) / 1e3,
+    /// The loop's timing so far (allocation-free; cheap enough to call at the end).
+    pub fn timing(&self) -> LoopTiming {
+        LoopTiming {
+            nominal_period_us: self.period.as_secs_f64() * 1e6,
             ticks: self.ticks,
-            missed: self.missed,
-            skipped: self.skipped,
-            missed_not_running: self.missed_not_running,
-            skipped_not_running: self.skipped_not_running,
+            period_us: self.periods.quantiles_us(),
+            period_error_us: self.period_errors.quantiles_us(),
+            deadline_misses: self.missed,
+            deadline_misses_not_running: self.missed_not_running,
+            deadlines_skipped: self.skipped,
+            deadlines_skipped_not_running: self.skipped_not_running,
         }
     }
 }

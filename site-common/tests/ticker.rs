@@ -30,13 +30,13 @@ fn deadlines_stay_on_the_grid_despite_uneven_work() {
         assert_eq!(tick.deadline, first.deadline + period * tick.index as u32);
         last = tick;
     }
-    let s = t.stats();
+    let s = t.timing();
     // Work never exceeded the period, so on an idle machine nothing is missed; on a loaded one
     // a preempted tick may be (and is skipped). Either way the grid holds: the index counts
     // the periods elapsed since the start, and the only lateness is the last tick's own.
     assert_eq!(
         last.index + 1,
-        n + s.skipped,
+        n + s.deadlines_skipped,
         "ticks + skipped = grid index"
     );
     let elapsed = last.woke_at - first.deadline;
@@ -48,7 +48,8 @@ fn deadlines_stay_on_the_grid_despite_uneven_work() {
         "no accumulated lateness"
     );
     assert_eq!(s.ticks, n);
-    assert_eq!(s.periods, n - 1);
+    assert_eq!(s.period_us.count, n - 1);
+    assert_eq!(s.period_error_us.count, n - 1);
     eprintln!("uneven work: {s:?}");
 }
 
@@ -75,9 +76,12 @@ fn an_overrun_counts_its_missed_deadlines_and_skips_to_the_grid() {
     let c = t.wait();
     assert_eq!(c.deadline, a.deadline + period * c.index as u32);
     assert_eq!(c.index, b.index + c.missed.max(1));
-    let s = t.stats();
-    assert_eq!(s.missed, b.missed + c.missed);
-    assert_eq!(s.skipped, (b.missed - 1) + c.missed.saturating_sub(1));
+    let s = t.timing();
+    assert_eq!(s.deadline_misses, b.missed + c.missed);
+    assert_eq!(
+        s.deadlines_skipped,
+        (b.missed - 1) + c.missed.saturating_sub(1)
+    );
     assert_eq!(s.ticks, 3);
     if (b.missed, c.missed) != (2, 0) {
         eprintln!("scheduler noise: b {b:?}, c {c:?}");
@@ -91,11 +95,18 @@ fn period_statistics_centre_on_the_nominal_period() {
     for _ in 0..500 {
         t.wait();
     }
-    let s = t.stats();
-    assert_eq!(s.periods, 499);
-    assert!(s.min_us <= s.p50_us && s.p50_us <= s.p99_us && s.p99_us <= s.max_us + 1.0);
+    let s = t.timing();
+    let p = s.period_us;
+    assert_eq!((p.count, s.nominal_period_us), (499, 1000.0));
+    assert!(p.min <= p.p50 && p.p50 <= p.p99 && p.p99 <= p.max, "{s:?}");
     // The median period is the nominal one to within scheduler noise.
-    assert!((s.p50_us - 1000.0).abs() <= 50.0, "{s:?}");
+    assert!((p.p50 - 1000.0).abs() <= 50.0, "{s:?}");
+    // The error is |period − nominal|, period by period: its largest is the period farthest
+    // from the nominal one (both exact).
+    let e = s.period_error_us;
+    let farthest = (p.max - 1000.0).abs().max((p.min - 1000.0).abs());
+    assert!((e.max - farthest).abs() < 1e-6, "{s:?}");
+    assert!(e.min <= e.p50 && e.p50 <= e.p99 && e.p99 <= e.max, "{s:?}");
 }
 
 #[test]
@@ -108,11 +119,12 @@ fn a_miss_while_the_thread_did_not_run_is_told_from_an_overrun_of_its_work() {
     std::thread::sleep(period * 5 / 2);
     let b = t.wait();
     assert!(b.missed >= 2, "{b:?}");
-    assert_eq!(t.missed_not_running(), t.missed(), "{:?}", t.stats());
-    assert_eq!(t.stats().missed_not_running, t.missed());
+    let s = t.timing();
+    assert_eq!(t.missed_not_running(), t.missed(), "{s:?}");
+    assert_eq!(s.deadline_misses_not_running, t.missed());
     // The deadlines it never ticked are the machine's too.
-    assert_eq!(t.stats().skipped_not_running, t.stats().skipped);
-    assert_eq!(t.stats().skipped, b.missed - 1);
+    assert_eq!(s.deadlines_skipped_not_running, s.deadlines_skipped);
+    assert_eq!(s.deadlines_skipped, b.missed - 1);
 
     // Running: the same overrun spent computing. Only a stall of half a period (10 ms) inside
     // it could count it as not running; that is the machine, so such an attempt is repeated
@@ -128,7 +140,7 @@ fn a_miss_while_the_thread_did_not_run_is_told_from_an_overrun_of_its_work() {
         if counted == 0 {
             break;
         }
-        eprintln!("a stall during the busy tick: {:?}", t.stats());
+        eprintln!("a stall during the busy tick: {:?}", t.timing());
     }
     assert_eq!(
         counted, 0,

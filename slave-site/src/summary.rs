@@ -6,7 +6,7 @@ use serde::Serialize;
 use teleop_site::cpu_latency::CpuLatency;
 use teleop_site::histogram::Quantiles;
 use teleop_site::playout::PlayoutSummary;
-use teleop_site::{PeriodStats, Scheduling};
+use teleop_site::{LoopTiming, Scheduling};
 
 /// Counts and timing of a run. `rejected` has one entry per reason (see `validate`).
 #[derive(Clone, Debug, Serialize)]
@@ -33,14 +33,13 @@ pub struct Summary {
     pub watchdog_trips: u64,
     /// Entries into safe mode (any cause).
     pub safe_entries: u64,
-    /// Deadline misses of the loop (see `teleop_site::ticker`).
-    pub deadline_misses: u64,
     /// States published.
     pub states_sent: u64,
     /// States whose publication failed.
     pub state_publish_failures: u64,
-    /// Loop period statistics, µs.
-    pub loop_period_us: PeriodStats,
+    /// The loop's timing: periods, their error, deadline misses (the schema the master's
+    /// summary shares; see `teleop_site::ticker`).
+    pub loop_timing: LoopTiming,
     /// Time spent in Zenoh's `put` of the state, µs.
     pub state_put_us: Quantiles,
     /// Time from wake-up to the end of the tick's work, µs.

@@ -91,7 +91,7 @@ fn states_flow_echo_the_applied_sequence_and_sigint_finishes_the_recording_once(
     // sent by the time the slave stopped, not with the count taken before the checks above.
     let sent_by_stop = master.seq.load(std::sync::atomic::Ordering::Acquire);
     // Over 300 applied, counting the ticks the host took (a late tick applies the newest).
-    let host_took = slave_missed_not_running(&summary).unwrap();
+    let host_took = missed_not_running(&summary).unwrap();
     assert!(
         applied + host_took > 300 && applied <= sent_by_stop,
         "applied {applied} (the host took {host_took} ticks), sent by the stop {sent_by_stop}"

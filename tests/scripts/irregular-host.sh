@@ -68,8 +68,8 @@ d, v, i, rc = sys.argv[1:]
 try:
     s = json.load(open(f"{d}/run-summaries.json")); m, sl = s["master"], s["slave"]
     r = json.load(open(f"{d}/report.json"))
-    print(f"{v:>14} run {i}: exit {rc}, misses master {m['deadline_misses']} slave "
-          f"{sl['loop_period_us']['missed']}, divergence trips {m['divergence_trips']}, "
+    print(f"{v:>14} run {i}: exit {rc}, misses master {m['loop_timing']['deadline_misses']} slave "
+          f"{sl['loop_timing']['deadline_misses']}, divergence trips {m['divergence_trips']}, "
           f"tracking {1e3 * (r.get('position_tracking_rms_m') or float('nan')):.3f} mm", flush=True)
 except Exception as e:
     print(f"{v:>14} run {i}: exit {rc}, no summary ({e})", flush=True)

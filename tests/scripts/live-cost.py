@@ -83,12 +83,12 @@ def run(live, window_s, python, port, view):
         client.wait()
     demo.wait()
     run_s1, run_a1 = steal()
-    m = json.load(open(os.path.join(out, "run-summaries.json")))["master"]
+    t = json.load(open(os.path.join(out, "run-summaries.json")))["master"]["loop_timing"]
     return {
         "live": live,
-        "period_error_p99_us": m["loop_period_error_us"]["p99"],
-        "misses": m["deadline_misses"],
-        "misses_own": m["deadline_misses"] - m["deadline_misses_not_running"],
+        "period_error_p99_us": t["period_error_us"]["p99"],
+        "misses": t["deadline_misses"],
+        "misses_own": t["deadline_misses"] - t["deadline_misses_not_running"],
         "live_cpu_pct": 100.0 * (t1 - t0) / HZ / window_s,
         "steal_pct": 100.0 * (s1 - s0) / max(1, a1 - a0),
         # Over the whole run, as the summary's period error is.

@@ -107,8 +107,9 @@ def main():
     link.wait()
     m = json.load(open(os.path.join(out, "master.json")))
     s = json.load(open(os.path.join(out, "slave.json")))
-    keys = ["stopped_by", "faults", "engagements", "divergence_trips", "deadline_misses", "playout"]
-    print("master:", json.dumps({k: m[k] for k in keys}))
+    keys = ["stopped_by", "faults", "engagements", "divergence_trips", "playout"]
+    print("master:", json.dumps({**{k: m[k] for k in keys},
+                                 "deadline_misses": m["loop_timing"]["deadline_misses"]}))
     print("slave:", json.dumps({k: s[k] for k in ["watchdog_trips", "safe_entries", "playout"]}))
     try:
         per_minute, faults = chatter(os.path.join(out, "master.mcap"))

@@ -139,7 +139,7 @@ fn check_against_the_twin(run: &PairRun, law: &Law, delay_ms: f64) {
          {X_M_TOLERANCE}; loop delays {delays:?}; {} deadline misses at the master, {} at the \
          slave",
         run.report.deadline_misses,
-        run.slave["deadline_misses"]
+        run.slave["loop_timing"]["deadline_misses"]
     );
 
     // Tracking within 1 % of the twin's.

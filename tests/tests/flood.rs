@@ -176,7 +176,7 @@ fn flood_against_a_slave_alone_applies_nothing_and_counts_every_rejection_once()
     assert_eq!(summary["rejected"]["too_old"], 0);
     eprintln!(
         "slave deadline misses during the flood: {}",
-        summary["deadline_misses"]
+        summary["loop_timing"]["deadline_misses"]
     );
 }
 

@@ -122,8 +122,12 @@ fn assert_flowed(m: &serde_json::Value, s: &serde_json::Value, delay_ms: f64, sl
     assert_eq!(m["stopped_by"].as_str(), Some("duration"), "{m}");
     // Each site sends one message per tick it runs: deadlines the host made it skip while it
     // was not running are messages never sent, not lost.
-    let slave_lost = s["loop_period_us"]["skipped_not_running"].as_u64().unwrap();
-    let master_lost = m["deadlines_skipped_not_running"].as_u64().unwrap();
+    let lost = |v: &serde_json::Value| {
+        v["loop_timing"]["deadlines_skipped_not_running"]
+            .as_u64()
+            .unwrap()
+    };
+    let (slave_lost, master_lost) = (lost(s), lost(m));
     let states = m["states_received"].as_u64().unwrap();
     assert!(
         (states + slave_lost) as f64 >= expected,

@@ -220,17 +220,14 @@ fn loop_run(
     };
     let (r, steal_ms) = bench_floor::with_steal(|| run_pair(&c, shutdown))?;
     let m = &r.master.run;
+    let t = &m.loop_timing;
     let mut v = json!({
         "ts_us": ts_s * 1e6,
         "recording": record,
         "rt_priority": realtime.priority,
         "cpu_latency_us": realtime.cpu_latency_us,
-        "ticks": m.ticks,
-        "loop_period_us": m.loop_period_us,
-        "loop_period_error_us": m.loop_period_error_us,
-        "deadline_misses": m.deadline_misses,
-        "deadline_miss_fraction": m.deadline_misses as f64 / m.ticks.max(1) as f64,
-        "deadline_misses_not_running": m.deadline_misses_not_running,
+        "loop_timing": t,
+        "deadline_miss_fraction": t.deadline_misses as f64 / t.ticks.max(1) as f64,
         "rtt_ms": m.rtt_ms,
         "steal_ms": steal_ms,
     });
@@ -238,13 +235,13 @@ fn loop_run(
         let floor = report::FloorFigures {
             ticks: f.ticks,
             deadline_misses: f.deadline_misses,
-            period_error_p99_us: f.period_error_p99_us,
+            period_error_p99_us: f.period_error_us.p99,
         };
         v["floor_beside"] = json!(floor);
         v["against_floor"] = json!(report::AgainstFloor::of(
-            m.deadline_misses,
-            Some(m.ticks),
-            Some(m.loop_period_error_us.p99),
+            t.deadline_misses,
+            Some(t.ticks),
+            Some(t.period_error_us.p99),
             &floor,
         ));
     }
@@ -287,6 +284,7 @@ pub fn main(args: &BenchArgs) -> Result<()> {
     );
     let pp_block = exact_quantiles(&ping_pong(args.pings, PingWait::Block)?);
     let p = |v: &serde_json::Value, k: &str, q: &str| v[k][q].as_f64().unwrap_or(f64::NAN);
+    let timing = |v: &serde_json::Value, k: &str, q: &str| p(&v["loop_timing"], k, q);
     let transport_p50_us = p(&on_1k, "transport_rtt_ms", "p50") * 1e3;
     let loop_p50_us = p(&on_1k, "rtt_ms", "p50") * 1e3;
     let result = json!({
@@ -302,9 +300,9 @@ pub fn main(args: &BenchArgs) -> Result<()> {
             "transport_rtt_p50_over_ping_pong_p50": transport_p50_us / pp.p50,
             "transport_rtt_p50_over_ping_pong_blocking_p50": transport_p50_us / pp_block.p50,
             "loop_rtt_p50_over_ping_pong_p50": loop_p50_us / pp.p50,
-            "period_p99_recording_on_over_off": p(&on_1k, "loop_period_us", "p99") / p(&off_1k, "loop_period_us", "p99"),
-            "jitter_p99_recording_on_over_off": p(&on_1k, "loop_period_error_us", "p99") / p(&off_1k, "loop_period_error_us", "p99"),
-            "jitter_mean_recording_on_over_off": p(&on_1k, "loop_period_error_us", "mean") / p(&off_1k, "loop_period_error_us", "mean"),
+            "period_p99_recording_on_over_off": timing(&on_1k, "period_us", "p99") / timing(&off_1k, "period_us", "p99"),
+            "jitter_p99_recording_on_over_off": timing(&on_1k, "period_error_us", "p99") / timing(&off_1k, "period_error_us", "p99"),
+            "jitter_mean_recording_on_over_off": timing(&on_1k, "period_error_us", "mean") / timing(&off_1k, "period_error_us", "mean"),
         },
     });
     crate::cli::print_stdout(&serde_json::to_string_pretty(&result)?)?;

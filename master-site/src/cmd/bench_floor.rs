@@ -59,12 +59,8 @@ pub fn floor_run(seconds: f64, ts_s: f64, realtime: RtConfig) -> Result<serde_js
             .stop()
             .ok_or_else(|| anyhow::anyhow!("a floor thread panicked"))?;
         runs.push(json!({
-            "ticks": s.ticks,
-            "deadline_misses": s.missed,
-            "deadline_misses_not_running": s.missed_not_running,
-            "deadline_miss_fraction": s.missed as f64 / s.ticks.max(1) as f64,
-            "loop_period_error_p99_us": s.p99_error_us,
-            "loop_period_max_us": s.max_us,
+            "loop_timing": s,
+            "deadline_miss_fraction": s.deadline_misses as f64 / s.ticks.max(1) as f64,
         }));
     }
     let mean = runs

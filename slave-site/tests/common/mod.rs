@@ -23,7 +23,7 @@ use teleop_site::zenoh::qos::CongestionControl;
 use teleop_site::zenoh::{Session, Wait};
 use teleop_site::{clock, session, CommonArgs, PeerWatch};
 
-pub use procs::{free_port, retry_if_host_stole, slave_missed_not_running};
+pub use procs::{free_port, missed_not_running, retry_if_host_stole};
 
 #[path = "../../../testkit/procs.rs"]
 mod procs;
