@@ -163,6 +163,90 @@ pub fn missed_not_running(summary: &serde_json::Value) -> Option<u64> {
     summary["loop_timing"]["deadline_misses_not_running"].as_u64()
 }
 
+/// The loop-timing facts both sites' JSON summaries hold under `loop_timing`
+/// (`teleop_site::LoopTiming`); `period_us` and `period_error_us` are quantiles
+/// ([`QUANTILE_KEYS`]).
+pub const LOOP_TIMING_KEYS: [&str; 8] = [
+    "nominal_period_us",
+    "ticks",
+    "period_us",
+    "period_error_us",
+    "deadline_misses",
+    "deadline_misses_not_running",
+    "deadlines_skipped",
+    "deadlines_skipped_not_running",
+];
+
+/// The keys of a quantiles object in a summary (`teleop_site::histogram::Quantiles`).
+pub const QUANTILE_KEYS: [&str; 6] = ["count", "p50", "p99", "max", "min", "mean"];
+
+/// Asserts that the master's and the slave's JSON summaries state their loops' timing in one
+/// schema (issue 15 §3): the same key paths under `loop_timing`, each a number, holding at
+/// least [`LOOP_TIMING_KEYS`] with [`QUANTILE_KEYS`] under the quantiles — and neither summary
+/// states one of those facts under a top-level key of its own, or under the keys the sites
+/// used before (`loop_period_us`, `loop_period_error_us`).
+pub fn assert_loop_timing_keys_agree(master: &serde_json::Value, slave: &serde_json::Value) {
+    let (m, s) = (loop_timing_keys(master), loop_timing_keys(slave));
+    assert_eq!(
+        m, s,
+        "the sites' loop_timing keys differ: master {m:?}, slave {s:?}"
+    );
+    let mut expected: Vec<String> = LOOP_TIMING_KEYS.iter().map(|k| (*k).to_owned()).collect();
+    for q in ["period_us", "period_error_us"] {
+        expected.extend(QUANTILE_KEYS.iter().map(|k| format!("{q}.{k}")));
+    }
+    for k in &expected {
+        assert!(m.contains(k), "loop_timing lacks {k}: {m:?}");
+    }
+    for (site, v) in [("master", master), ("slave", slave)] {
+        for k in &m {
+            let leaf = k
+                .split('.')
+                .fold(&v["loop_timing"], |node, part| &node[part]);
+            let quantiles = k == "period_us" || k == "period_error_us";
+            assert!(
+                if quantiles {
+                    leaf.is_object()
+                } else {
+                    leaf.is_number()
+                },
+                "{site}: loop_timing.{k} is {leaf}"
+            );
+        }
+        for k in LOOP_TIMING_KEYS
+            .iter()
+            .chain(&["loop_period_us", "loop_period_error_us"])
+        {
+            assert!(
+                v.get(k).is_none(),
+                "{site}'s summary has {k} beside loop_timing: {v}"
+            );
+        }
+    }
+}
+
+/// The key paths of a site's loop timing in its JSON summary (`loop_timing`), dotted
+/// (`period_us.p99`), sorted: the schema both sites share.
+pub fn loop_timing_keys(summary: &serde_json::Value) -> Vec<String> {
+    fn walk(v: &serde_json::Value, prefix: &str, out: &mut Vec<String>) {
+        if let Some(map) = v.as_object() {
+            for (k, v) in map {
+                let path = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                walk(v, &path, out);
+                out.push(path);
+            }
+        }
+    }
+    let mut keys = Vec::new();
+    walk(&summary["loop_timing"], "", &mut keys);
+    keys.sort();
+    keys
+}
+
 /// The ticks the host took from both sites: the deadlines each loop missed while kept from
 /// running, summed (a paused site finds the commands of the pause waiting, or sends its own
 /// late in a bunch; either way the newest wins). Fails if a summary lacks its count.
@@ -334,5 +418,37 @@ mod repeat_tests {
         let (a, b) = (stall(0.021), stall(0.06));
         assert!(a > SITE_STALL_LIMIT_MS && b > a, "{a} {b}");
         assert!((b - SITE_STALL_LIMIT_MS * 3.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_loop_timing_check_takes_the_sites_schema_and_refuses_a_site_apart() {
+        // A summary as a site writes it: its own keys, and `teleop_site::LoopTiming`.
+        let site = |own: &str| {
+            let mut v = serde_json::json!({ "loop_timing": teleop_site::LoopTiming::default() });
+            v[own] = serde_json::json!(1);
+            v
+        };
+        assert_loop_timing_keys_agree(&site("rtt_ms"), &site("state_put_us"));
+        let mut renamed = site("x");
+        renamed["loop_timing"]["missed"] = renamed["loop_timing"]["deadline_misses"].take();
+        let mut lacking = site("x");
+        lacking["loop_timing"]["period_us"]
+            .as_object_mut()
+            .unwrap()
+            .remove("mean");
+        let mut not_a_number = site("x");
+        not_a_number["loop_timing"]["ticks"] = serde_json::json!("5");
+        for bad in [
+            site("deadline_misses"),
+            site("loop_period_us"),
+            renamed,
+            lacking,
+            not_a_number,
+            serde_json::json!({ "ticks": 1 }),
+        ] {
+            let master = site("rtt_ms");
+            let refused = std::panic::catch_unwind(|| assert_loop_timing_keys_agree(&master, &bad));
+            assert!(refused.is_err(), "passed: {bad}");
+        }
     }
 }

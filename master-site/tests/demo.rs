@@ -192,9 +192,11 @@ fn demo_over_a_jittery_link_buffers_to_a_constant_delay_once() {
 
 /// One command per tick, and a tick for every deadline of the 3 s scenario but those the host
 /// took: deadlines skipped while the loop's thread was kept from running (a quiet host takes
-/// none, and the bound is then the 3000 it always was).
+/// none, and the bound is then the 3000 it always was). The two sites' summaries state their
+/// loops' timing under the same keys.
 fn a_command_per_tick_and_a_tick_per_deadline(r: &serde_json::Value, sums: &serde_json::Value) {
     let m = &sums["master"];
+    assert_loop_timing_keys_agree(m, &sums["slave"]);
     let t = &m["loop_timing"];
     assert_eq!(
         m["commands_sent"], t["ticks"],

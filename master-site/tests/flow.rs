@@ -1,5 +1,6 @@
 //! Commands and states flow between the real binaries over loopback Zenoh, and each site's
-//! recording holds at least 95 % of the messages it sent and received.
+//! recording holds at least 95 % of the messages it sent and received; their JSON summaries
+//! state the loops' timing under the same keys.
 
 // Helpers outside #[test] functions may unwrap too: a failure there is a failed test.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -37,6 +38,8 @@ fn commands_and_states_flow_and_recordings_hold_95_percent_once() {
 
     let m_sum = json(&dir.join("master.json"));
     let s_sum = json(&dir.join("slave.json"));
+    // Both sites state their loops' timing in one schema, key for key (issue 15 §3).
+    assert_loop_timing_keys_agree(&m_sum, &s_sum);
     let ticks = m_sum["loop_timing"]["ticks"].as_u64().unwrap();
     let sent = m_sum["commands_sent"].as_u64().unwrap();
     // 2 s of scenario after engaging at 1 kHz, plus the wait to engage and the fade-out: a tick

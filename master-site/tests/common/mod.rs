@@ -15,7 +15,8 @@ use std::time::{Duration, Instant};
 
 pub use master_site::report::{read_recording, MasterData, SlaveData};
 pub use procs::{
-    free_port, json, poll, retry_if_host_stole, session, wait_exit, SITE_STALL_LIMIT_MS,
+    assert_loop_timing_keys_agree, free_port, json, poll, retry_if_host_stole, session, wait_exit,
+    SITE_STALL_LIMIT_MS,
 };
 pub use sites::{scenario_file, tick_pattern, x_s_as_seen};
 
