@@ -9,49 +9,11 @@ use teleop_protocol::{Event, EventKind, FaultCode};
 use super::accumulate::{Join, MasterAcc, SlaveAcc};
 use super::extract::{Logged, MasterData, SlaveData};
 use crate::safety::{RELEASED, SLAVE_SAFE};
-use teleop_site::histogram::{exact_quantiles, Histogram};
+use teleop_site::histogram::Quantiles;
 
 /// Contact threshold for the force-scale fit, N: below it the slave is taken as in free space
 /// (the demo's contact forces are tens of mN: n_f = 40 turns them into about a newton).
 pub const MIN_CONTACT_N: f64 = 0.002;
-
-/// p50, p99 and max of a sample (and how many), in the unit its name says.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct Spread {
-    /// Median.
-    pub p50: f64,
-    /// 99th percentile.
-    pub p99: f64,
-    /// Largest.
-    pub max: f64,
-    /// Number of samples.
-    pub count: u64,
-}
-
-impl Spread {
-    /// From samples.
-    pub fn of(values: &[f64]) -> Self {
-        let q = exact_quantiles(values);
-        Self {
-            p50: q.p50,
-            p99: q.p99,
-            max: q.max,
-            count: q.count,
-        }
-    }
-
-    /// From a histogram of nanoseconds, divided by `divisor` (1e3: µs, 1e6: ms); the quantiles
-    /// within 0.1 % (the histogram's bins), max and count exact.
-    pub fn of_ns(h: &Histogram, divisor: f64) -> Self {
-        let q = h.quantiles_ns().scaled(divisor);
-        Self {
-            p50: q.p50,
-            p99: q.p99,
-            max: q.max,
-            count: q.count,
-        }
-    }
-}
 
 /// The slave's side, from its recording.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -62,7 +24,7 @@ pub struct SlaveSide {
     pub states_sent: u64,
     /// Time from receiving a command to sending the first state that echoes it, µs (slave
     /// clock): the part of the round trip spent waiting for the slave's tick.
-    pub dwell_us: Spread,
+    pub dwell_us: Quantiles,
     /// Rejected commands by reason, from the slave's events.
     pub rejected_by_reason: BTreeMap<String, u64>,
     /// Device faults (`FaultCode::Device`: a device on the UDP link silent, faulted or not
@@ -138,12 +100,12 @@ impl AgainstFloor {
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Report {
     /// Round-trip time (command sent → first state echoing it received, master clock), ms.
-    pub rtt_ms: Spread,
+    pub rtt_ms: Quantiles,
     /// Round trip less the slave's dwell: the two network crossings and the stacks, ms (needs
     /// the slave's recording).
-    pub transport_rtt_ms: Option<Spread>,
+    pub transport_rtt_ms: Option<Quantiles>,
     /// Master loop period (tick to tick), µs.
-    pub loop_period_us: Spread,
+    pub loop_period_us: Quantiles,
     /// Deadlines the master loop missed.
     pub deadline_misses: u64,
     /// Where `deadline_misses` came from: `loop` (its closing event) or `tick gaps`.
@@ -268,7 +230,7 @@ fn slave_side(s: &SlaveAcc) -> SlaveSide {
         device_faults,
         commands_received: s.commands,
         states_sent: s.states,
-        dwell_us: Spread::of_ns(&s.dwell, 1e3),
+        dwell_us: s.dwell.quantiles_us(),
         rejected_by_reason: rejected,
     }
 }
@@ -445,12 +407,12 @@ pub fn report_of(acc: &Accumulated) -> Report {
     let meta = |k: &str| acc.metadata.get(k).cloned().unwrap_or_default();
     let (n_p, n_f) = m.scales();
     Report {
-        rtt_ms: Spread::of_ns(&m.rtt, 1e6),
+        rtt_ms: m.rtt.quantiles_ms(),
         transport_rtt_ms: acc
             .slave
             .as_ref()
-            .map(|_| Spread::of_ns(&acc.join.transport, 1e6)),
-        loop_period_us: Spread::of_ns(&m.periods, 1e3),
+            .map(|_| acc.join.transport.quantiles_ms()),
+        loop_period_us: m.periods.quantiles_us(),
         deadline_misses,
         deadline_misses_source: source,
         deadline_misses_not_running: m

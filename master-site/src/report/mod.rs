@@ -26,7 +26,7 @@ mod plots;
 
 pub use extract::{Logged, MasterData, SlaveData};
 pub use metrics::{
-    compute, report_of, Accumulated, AgainstFloor, FloorFigures, Report, Spread, MIN_CONTACT_N,
+    compute, report_of, Accumulated, AgainstFloor, FloorFigures, Report, MIN_CONTACT_N,
 };
 pub use plots::write_plots;
 
