@@ -36,22 +36,22 @@ use teleop_protocol::{
 };
 use teleop_site::device_port::DeviceCondition;
 use teleop_site::events::EventSink;
+use teleop_site::histogram::{Histogram, Quantiles};
 use teleop_site::playout::{Playout, PlayoutSummary};
-use teleop_site::{clock, Shutdown, Tick, Ticker};
+use teleop_site::{clock, LoopTiming, Shutdown, Tick, Ticker};
 
 use crate::controller::ControllerBank;
 use crate::device::{MasterDevice, MasterSample};
 use crate::divergence::Divergence;
 use crate::io::{MasterIo, Received};
-
-/// A slave state as the receive path queues it.
-type StateSample = teleop_site::receive::Received<teleop_protocol::SlaveState>;
 use crate::rtt::RttRing;
 use crate::safety::{Health, Transition};
-use crate::stats::{Histogram, Quantiles};
 use crate::status::Status;
 use crate::tick::{CoreConfig, MasterCore, TickInput, TickOutput};
 pub use crate::tick::{LimitCounts, MAX_CATCH_UP_STEPS};
+
+/// A slave state as the receive path queues it.
+type StateSample = teleop_site::receive::Received<teleop_protocol::SlaveState>;
 
 /// Settings of the loop.
 #[derive(Clone, Debug)]
@@ -83,8 +83,9 @@ impl LoopConfig {
 /// What a run did: printed as JSON at exit.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct LoopSummary {
-    /// Ticks run.
-    pub ticks: u64,
+    /// The loop's timing: periods, their error, deadline misses (the schema the slave's summary
+    /// shares; see `teleop_site::ticker`).
+    pub loop_timing: LoopTiming,
     /// Commands published.
     pub commands_sent: u64,
     /// Of those, `Engage` commands: what an engaged slave is to apply, one per tick.
@@ -97,19 +98,6 @@ pub struct LoopSummary {
     pub states_rejected: std::collections::BTreeMap<String, u64>,
     /// Round-trip times, ms.
     pub rtt_ms: Quantiles,
-    /// Loop periods, µs.
-    pub loop_period_us: Quantiles,
-    /// |period − Ts|, µs (the jitter).
-    pub loop_period_error_us: Quantiles,
-    /// Deadlines missed (see `teleop_site::ticker`).
-    pub deadline_misses: u64,
-    /// Of those, the ones missed while the loop's thread was kept from running (the
-    /// machine's, not the loop's work; see `teleop_site::ticker`).
-    pub deadline_misses_not_running: u64,
-    /// Deadlines that never got a tick (the loop ran late past them).
-    pub deadlines_skipped: u64,
-    /// Of those, the ones skipped while the loop's thread was kept from running.
-    pub deadlines_skipped_not_running: u64,
     /// Extra controller steps taken to catch up with skipped deadlines (per axis).
     pub catch_up_steps: u64,
     /// Ticks after a gap longer than [`MAX_CATCH_UP_STEPS`] periods: caught up only that far.
@@ -138,8 +126,9 @@ pub struct LoopSummary {
     pub stopped_by: String,
     /// The playout buffer's counts (`--playout-ms`; null when off).
     pub playout: Option<PlayoutSummary>,
-    /// What an idle loop beside this one measured (`--floor-probe`; null when off).
-    pub floor: Option<teleop_site::floor::Floor>,
+    /// What an idle loop beside this one measured (`--floor-probe`; null when off), in the
+    /// schema of `loop_timing`.
+    pub floor: Option<LoopTiming>,
 }
 
 /// Shortest time between two events about the master device's condition, ns (100 ms).
@@ -160,12 +149,11 @@ pub struct MasterLoop<'a> {
     f_ma: [f64; MAX_AXES],
     ring: RttRing,
     rtt: Histogram,
-    period: Histogram,
-    period_error: Histogram,
+    /// Deadlines missed so far (for the status line; the summary's come from the ticker).
+    deadline_misses: u64,
     /// The playout buffer (`--playout-ms`), or latest-value without it: one delivery path.
     playout: Playout<StateSample>,
     current: Option<Received>,
-    last_wake_ns: u64,
     summary: LoopSummary,
     started: bool,
     /// The loop has begun stopping (the core is told from the next tick on).
@@ -222,11 +210,9 @@ impl<'a> MasterLoop<'a> {
             f_ma: [0.0; MAX_AXES],
             ring: RttRing::new(),
             rtt: Histogram::new(),
-            period: Histogram::new(),
-            period_error: Histogram::new(),
+            deadline_misses: 0,
             playout,
             current: None,
-            last_wake_ns: 0,
             summary: LoopSummary::default(),
             started: false,
             stopping: false,
@@ -333,7 +319,7 @@ impl<'a> MasterLoop<'a> {
                 .states
                 .accepted
                 .load(std::sync::atomic::Ordering::Relaxed),
-            self.summary.deadline_misses,
+            self.deadline_misses,
         );
     }
 
@@ -407,15 +393,6 @@ impl<'a> MasterLoop<'a> {
         Ok(out.health)
     }
 
-    fn record_period(&mut self, wake_ns: u64, period_ns: u64) {
-        if self.last_wake_ns != 0 {
-            let p = wake_ns.saturating_sub(self.last_wake_ns);
-            self.period.record(p);
-            self.period_error.record(p.abs_diff(period_ns));
-        }
-        self.last_wake_ns = wake_ns;
-    }
-
     /// Runs until the scenario's duration, a stop request, or a failure.
     pub fn run(mut self, shutdown: &Shutdown) -> Result<LoopSummary> {
         clock::init();
@@ -428,13 +405,11 @@ impl<'a> MasterLoop<'a> {
         let mut ticker = Ticker::new(self.cfg.period());
         let started_at = clock::now_ns();
         let mut stop_tick: Option<u64> = None;
-        let period_ns = u64::try_from(self.cfg.period().as_nanos()).unwrap_or(u64::MAX);
         loop {
+            // The ticker measures the periods and counts the misses (`finish` reports them).
             let tick = ticker.wait();
             let wake_ns = clock::instant_ns(tick.woke_at);
-            self.record_period(wake_ns, period_ns);
-            self.summary.deadline_misses += tick.missed;
-            self.summary.ticks += 1;
+            self.deadline_misses += tick.missed;
             let health = self.tick(&tick, wake_ns)?;
             // Stopping: fade out, then a few Disengage ticks, then leave.
             if stop_tick.is_none() {
@@ -525,14 +500,8 @@ impl<'a> MasterLoop<'a> {
             .into_iter()
             .map(|(k, v)| (k.to_owned(), v))
             .collect();
-        self.summary.rtt_ms = self.rtt.quantiles().scaled(1e6);
-        self.summary.loop_period_us = self.period.quantiles().scaled(1e3);
-        self.summary.loop_period_error_us = self.period_error.quantiles().scaled(1e3);
-        let stats = ticker.stats();
-        self.summary.deadline_misses = stats.missed;
-        self.summary.deadline_misses_not_running = stats.missed_not_running;
-        self.summary.deadlines_skipped = stats.skipped;
-        self.summary.deadlines_skipped_not_running = stats.skipped_not_running;
+        self.summary.rtt_ms = self.rtt.quantiles_ms();
+        self.summary.loop_timing = ticker.timing();
         let counts = self.core.counts();
         self.summary.catch_up_steps = counts.catch_up_steps;
         self.summary.catch_up_gaps = counts.catch_up_gaps;
@@ -551,8 +520,8 @@ impl<'a> MasterLoop<'a> {
         self.summary.floor = self
             .floor
             .take()
-            .and_then(teleop_site::floor::FloorProbe::stop)
-            .map(|s| teleop_site::floor::Floor::from(&s));
+            .and_then(teleop_site::floor::FloorProbe::stop);
+        let t = self.summary.loop_timing;
         if let Some(f) = self.summary.floor {
             // Keys apart from the closing line's (the report reads both, by key).
             self.events.emit(
@@ -565,8 +534,8 @@ impl<'a> MasterLoop<'a> {
                      loop_period_error_p99_ns={}",
                     f.ticks,
                     f.deadline_misses,
-                    (f.period_error_p99_us * 1e3).round() as u64,
-                    (self.summary.loop_period_error_us.p99 * 1e3).round() as u64,
+                    (f.period_error_us.p99 * 1e3).round() as u64,
+                    (t.period_error_us.p99 * 1e3).round() as u64,
                 ),
             );
         }
@@ -578,11 +547,11 @@ impl<'a> MasterLoop<'a> {
                 "stopped ({}): ticks={} commands_sent={} states_received={} deadline_misses={} \
                  deadline_misses_not_running={} divergence_trips={}",
                 self.summary.stopped_by,
-                self.summary.ticks,
+                t.ticks,
                 self.summary.commands_sent,
                 self.summary.states_received,
-                self.summary.deadline_misses,
-                self.summary.deadline_misses_not_running,
+                t.deadline_misses,
+                t.deadline_misses_not_running,
                 self.summary.divergence_trips
             ),
         );
@@ -628,7 +597,6 @@ pub fn master_state(
     })
 }
 
-/// A state arrived: the round trip it closes (the first echo of a command), recorded, in ms.
 /// A sample of the receive path as the tick core takes it.
 fn core_input(r: &StateSample) -> Received {
     Received {
@@ -637,8 +605,9 @@ fn core_input(r: &StateSample) -> Received {
     }
 }
 
+/// A state arrived: the round trip it closes (the first echo of a command), recorded, in ms.
 fn close_round_trip(ring: &mut RttRing, rtt: &mut Histogram, r: &Received) -> Option<f64> {
     let rtt_ns = ring.echoed(r.state.applied_cmd_seq, r.recv_ns)?;
-    rtt.record(rtt_ns);
+    rtt.record_ns(rtt_ns);
     Some(rtt_ns as f64 * 1e-6)
 }
