@@ -1,11 +1,11 @@
 //! The one histogram of durations both sites keep: fixed-size and log-linear (the HdrHistogram
 //! layout, reduced). Every power of two is split into [`SUB_BUCKETS`] equal bins, so a quantile
-//! is known to within 1/[`SUB_BUCKETS`] (≈ 0.1 %; 0.5 µs at a 1 ms period) of its value, with no
-//! range to choose: values up to 2^44 ns (≈ 4.9 h) keep that bound, larger ones count in the
-//! last bin, which reports the exact maximum. The exact minimum, maximum and mean are kept
-//! beside. The counters are allocated
-//! once in [`Histogram::new`]; recording a value touches one counter and never allocates, so the
-//! real-time loops keep theirs for periods, period errors, round trips and tick work.
+//! is known to within 1/[`SUB_BUCKETS`] of its value (≈ 0.1 %: bins 0.5 µs wide at a 1 ms
+//! period), with no range to choose: values up to 2^44 ns (≈ 4.9 h) keep that bound, larger
+//! ones count in the last bin, which reports the exact maximum. The exact minimum, maximum and
+//! mean are kept beside. The counters are allocated once, and their pages mapped, in
+//! [`Histogram::new`]; recording a value touches one counter and never allocates (nor takes a
+//! page fault), so the real-time loops keep theirs for periods, round trips and tick work.
 //!
 //! **Units.** A histogram counts nanoseconds. [`Quantiles`] carry no unit of their own: they are
 //! in the unit the name holding them says (`period_us`, `rtt_ms`), converted once at that edge
@@ -21,6 +21,8 @@ const OCTAVES: usize = 34;
 const BITS: u64 = 10;
 /// Counters: the linear range, then [`SUB_BUCKETS`] per octave.
 const BUCKETS: usize = SUB_BUCKETS as usize * (OCTAVES + 1);
+/// Counters in a 4 KiB page (the smallest page size; a larger page is written more than once).
+const PAGE_COUNTERS: usize = 4096 / std::mem::size_of::<u64>();
 
 /// Counts of nanosecond durations, with exact minimum, maximum and mean. See the module
 /// documentation.
@@ -97,10 +99,18 @@ fn value_of(idx: usize) -> f64 {
 }
 
 impl Histogram {
-    /// An empty histogram (allocates its counters, 280 KiB, once).
+    /// An empty histogram (allocates its counters, 280 KiB, once, and writes a counter of each
+    /// page so that the pages are the process's before the loop runs: a record never waits for
+    /// the kernel to map one).
     pub fn new() -> Self {
+        let mut counts = vec![0; BUCKETS];
+        // A zeroed allocation is mapped lazily: each page's first write would fault (5-20 µs
+        // on a VM) in the loop. `black_box`: the compiler may not drop the writes of zero.
+        for page in counts.chunks_mut(PAGE_COUNTERS) {
+            *std::hint::black_box(&mut page[0]) = 0;
+        }
         Self {
-            counts: vec![0; BUCKETS],
+            counts,
             total: 0,
             min_ns: u64::MAX,
             max_ns: 0,
@@ -250,6 +260,37 @@ mod tests {
             "the last bin reports the maximum"
         );
         assert!(Histogram::new().quantiles_ns().count == 0);
+    }
+
+    #[test]
+    fn recording_takes_no_page_fault() {
+        // This thread's minor faults (`/proc/thread-self/stat`, the 10th field).
+        fn minor_faults() -> u64 {
+            let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap_or_default();
+            let fields = stat.rfind(')').map_or("", |i| &stat[i + 2..]);
+            fields
+                .split(' ')
+                .nth(7)
+                .and_then(|f| f.parse().ok())
+                .unwrap_or(0)
+        }
+        let mut h = Histogram::new();
+        // A value in the first counter of every page.
+        let values: Vec<u64> = (0..BUCKETS)
+            .step_by(PAGE_COUNTERS)
+            .map(|i| value_of(i) as u64)
+            .collect();
+        let before = minor_faults();
+        for v in &values {
+            h.record_ns(*v);
+        }
+        let faults = minor_faults() - before;
+        assert_eq!(h.count(), values.len() as u64);
+        assert!(
+            faults < 8,
+            "{faults} page faults over {} pages",
+            values.len()
+        );
     }
 
     #[test]
