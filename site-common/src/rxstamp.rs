@@ -48,15 +48,7 @@ pub fn recv_from(socket: &UdpSocket, buf: &mut [u8]) -> io::Result<(usize, Socke
         MsgFlags::empty(),
     )
     .map_err(io::Error::from)?;
-    let (now_mono, now_real) = (Instant::now(), SystemTime::now());
-    let mut arrival = now_mono;
-    if let Ok(cmsgs) = msg.cmsgs() {
-        for cmsg in cmsgs {
-            if let ControlMessageOwned::ScmTimestampns(ts) = cmsg {
-                arrival = to_instant(&ts, now_mono, now_real);
-            }
-        }
-    }
+    let arrival = arrival_of(&msg);
     let from = msg
         .address
         .as_ref()
@@ -77,6 +69,13 @@ pub fn recv_stream(stream: &TcpStream, buf: &mut [u8]) -> io::Result<(usize, Ins
         MsgFlags::empty(),
     )
     .map_err(io::Error::from)?;
+    let arrival = arrival_of(&msg);
+    Ok((msg.bytes, arrival))
+}
+
+/// The kernel's stamp among a received message's control messages on the monotonic clock,
+/// or now when it has none.
+fn arrival_of<S>(msg: &nix::sys::socket::RecvMsg<'_, '_, S>) -> Instant {
     let (now_mono, now_real) = (Instant::now(), SystemTime::now());
     let mut arrival = now_mono;
     if let Ok(cmsgs) = msg.cmsgs() {
@@ -86,7 +85,7 @@ pub fn recv_stream(stream: &TcpStream, buf: &mut [u8]) -> io::Result<(usize, Ins
             }
         }
     }
-    Ok((msg.bytes, arrival))
+    arrival
 }
 
 fn to_instant(ts: &TimeSpec, now_mono: Instant, now_real: SystemTime) -> Instant {
