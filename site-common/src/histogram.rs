@@ -165,6 +165,41 @@ impl Histogram {
         self.max_ns as f64
     }
 
+    /// The value at quantile `q` in [0, 1] of the distances |value − `centre_ns`|, ns (0 when
+    /// empty): the bins taken in order of their values' distance from the centre. Each bin's
+    /// value is within half its width of the values it holds, so the quantile is within half a
+    /// bin (0.05 % of the value) of the true distance too: a loop's period error from its periods.
+    pub fn quantile_distance_ns(&self, q: f64, centre_ns: u64) -> f64 {
+        if self.total == 0 {
+            return 0.0;
+        }
+        let rank = ((q.clamp(0.0, 1.0) * self.total as f64).ceil() as u64).max(1);
+        let centre = centre_ns as f64;
+        let distance = |idx: usize| (self.value_at(idx) - centre).abs();
+        // Two fronts walking out from the centre's bin: `below` (the next bin down, inclusive)
+        // and `above` (the next bin up); the nearer goes first.
+        let start = bucket_of(centre_ns);
+        let (mut below, mut above) = (Some(start), start + 1);
+        let mut seen = 0;
+        loop {
+            let idx = match below {
+                Some(b) if above >= BUCKETS || distance(b) <= distance(above) => {
+                    below = b.checked_sub(1);
+                    b
+                }
+                _ if above < BUCKETS => {
+                    above += 1;
+                    above - 1
+                }
+                _ => return distance(BUCKETS - 1).max(distance(0)),
+            };
+            seen += self.counts[idx];
+            if seen >= rank {
+                return distance(idx);
+            }
+        }
+    }
+
     /// The counted bins: each one's value in ns (as [`Histogram::quantile_ns`] reports it) and
     /// count, in increasing value.
     pub fn buckets(&self) -> impl Iterator<Item = (f64, u64)> + '_ {
@@ -260,6 +295,40 @@ mod tests {
             "the last bin reports the maximum"
         );
         assert!(Histogram::new().quantiles_ns().count == 0);
+    }
+
+    #[test]
+    fn distances_from_a_centre_are_within_half_a_bin() {
+        // Periods around 1 ms, some short (a tick run at once after a late one), some long.
+        let values: Vec<u64> = (0..10_000u64)
+            .map(|i| match i % 10 {
+                0 => 1_000_000 + i * 7,
+                1 => 20_000 + i,
+                _ => 999_000 + (i * 131) % 2000,
+            })
+            .collect();
+        let mut h = Histogram::new();
+        for v in &values {
+            h.record_ns(*v);
+        }
+        let distances: Vec<f64> = values
+            .iter()
+            .map(|v| v.abs_diff(1_000_000) as f64)
+            .collect();
+        let exact = exact_quantiles(&distances);
+        for (q, want) in [(0.5, exact.p50), (0.99, exact.p99), (1.0, exact.max)] {
+            let got = h.quantile_distance_ns(q, 1_000_000);
+            // Half a bin of the values near 1 ms (512 ns wide) or of those beyond 1 ms + 48 µs.
+            let half_bin = 1_100_000.0 / SUB_BUCKETS as f64 / 2.0;
+            assert!((got - want).abs() <= half_bin, "q {q}: {got} vs {want}");
+        }
+        assert_eq!(Histogram::new().quantile_distance_ns(0.5, 1000), 0.0);
+        let mut one = Histogram::new();
+        one.record_ns(5);
+        assert_eq!(
+            one.quantile_distance_ns(0.99, u64::MAX),
+            u64::MAX as f64 - 5.0
+        );
     }
 
     #[test]

@@ -22,9 +22,10 @@
 //! work; the rest are overruns of the work itself. Reading the thread clock costs one
 //! non-blocking system call per tick.
 //!
-//! The period statistics are two [`Histogram`]s, of the periods (wake-up to wake-up) and of
-//! their errors |period − nominal|, each quantile within 0.1 % of its value (allocated once in
-//! [`Ticker::new`]; `wait` allocates nothing), with the exact maximum.
+//! The period statistics are a [`Histogram`] of the periods (wake-up to wake-up), each quantile
+//! within 0.1 % of its value, allocated once in [`Ticker::new`] (`wait` allocates nothing);
+//! the quantiles of the errors |period − nominal| come from it (within half a bin, 0.26 µs at
+//! 1 ms), their sum and least beside it (one record a tick, as the loop's budget wants).
 
 use std::time::{Duration, Instant};
 
@@ -50,7 +51,8 @@ pub struct Tick {
 /// A loop's timing since its ticker was made: the one schema both sites' JSON summaries carry,
 /// under the key `loop_timing` (issue 15 §3), so that the same fact has the same key at the
 /// master and at the slave. Each duration is in the unit its name says; the quantiles come from
-/// the ticker's [`Histogram`]s (within 0.1 %; count, maximum, minimum and mean exact).
+/// the ticker's [`Histogram`] of periods (the periods' within 0.1 %, the errors' within half a
+/// bin of the periods, 0.26 µs at 1 ms; count, maximum, minimum and mean exact).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct LoopTiming {
     /// The nominal period, µs.
@@ -85,8 +87,9 @@ pub struct Ticker {
     last_late: Duration,
     cpu_at_wake: Duration,
     periods: Histogram,
-    /// |period − nominal| of each period.
-    period_errors: Histogram,
+    /// Sum and least of |period − nominal|, ns (its quantiles come from `periods`).
+    error_sum_ns: u128,
+    error_min_ns: u64,
     ticks: u64,
     missed: u64,
     skipped: u64,
@@ -97,6 +100,11 @@ pub struct Ticker {
 /// Default spin margin: a quarter period, at most 200 µs.
 fn default_spin(period: Duration) -> Duration {
     (period / 4).min(Duration::from_micros(200))
+}
+
+/// `d` in whole ns (saturating).
+fn whole_ns(d: Duration) -> u64 {
+    u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
 }
 
 /// Ticks of `period` elapsed in `d`, floored.
@@ -126,7 +134,8 @@ impl Ticker {
             last_late: Duration::ZERO,
             cpu_at_wake: Duration::ZERO,
             periods: Histogram::new(),
-            period_errors: Histogram::new(),
+            error_sum_ns: 0,
+            error_min_ns: u64::MAX,
             ticks: 0,
             missed: 0,
             skipped: 0,
@@ -245,7 +254,9 @@ impl Ticker {
         if let Some(prev) = self.last_woke {
             let period = woke_at.saturating_duration_since(prev);
             self.periods.record(period);
-            self.period_errors.record(period.abs_diff(self.period));
+            let error = whole_ns(period.abs_diff(self.period));
+            self.error_sum_ns += u128::from(error);
+            self.error_min_ns = self.error_min_ns.min(error);
         }
         self.last_woke = Some(woke_at);
     }
@@ -266,13 +277,42 @@ impl Ticker {
         self.ticks
     }
 
+    /// The quantiles of |period − nominal|, µs: p50 and p99 from the periods' histogram
+    /// (within half a bin: 0.26 µs at 1 ms), the rest exact.
+    fn period_errors_us(&self) -> Quantiles {
+        let count = self.periods.count();
+        if count == 0 {
+            return Quantiles::default();
+        }
+        let nominal = whole_ns(self.period);
+        let p = self.periods.quantiles_ns();
+        let max = (p.max - nominal as f64)
+            .abs()
+            .max((p.min - nominal as f64).abs());
+        let min = self.error_min_ns as f64;
+        let at = |q: f64| {
+            self.periods
+                .quantile_distance_ns(q, nominal)
+                .clamp(min, max)
+        };
+        Quantiles {
+            count,
+            p50: at(0.5),
+            p99: at(0.99),
+            max,
+            min,
+            mean: self.error_sum_ns as f64 / count as f64,
+        }
+        .scaled(1e3)
+    }
+
     /// The loop's timing so far (allocation-free; cheap enough to call at the end).
     pub fn timing(&self) -> LoopTiming {
         LoopTiming {
             nominal_period_us: self.period.as_secs_f64() * 1e6,
             ticks: self.ticks,
             period_us: self.periods.quantiles_us(),
-            period_error_us: self.period_errors.quantiles_us(),
+            period_error_us: self.period_errors_us(),
             deadline_misses: self.missed,
             deadline_misses_not_running: self.missed_not_running,
             deadlines_skipped: self.skipped,

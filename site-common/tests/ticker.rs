@@ -107,6 +107,9 @@ fn period_statistics_centre_on_the_nominal_period() {
     let farthest = (p.max - 1000.0).abs().max((p.min - 1000.0).abs());
     assert!((e.max - farthest).abs() < 1e-6, "{s:?}");
     assert!(e.min <= e.p50 && e.p50 <= e.p99 && e.p99 <= e.max, "{s:?}");
+    // The mean distance is at least the mean's distance (|·| is convex).
+    assert!(e.mean + 1e-6 >= (p.mean - 1000.0).abs(), "{s:?}");
+    assert_eq!(e.count, p.count);
 }
 
 #[test]
