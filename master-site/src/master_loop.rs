@@ -516,7 +516,7 @@ impl<'a> MasterLoop<'a> {
         self.summary.device_link = self.device.link_counts();
         self.summary.peer_disappearances = self.io.peer.disappearances();
         self.summary.scenario_time_s = self.device.scenario_time_s();
-        self.summary.playout = (!self.playout.is_latest()).then(|| self.playout.summary());
+        self.summary.playout = self.playout.buffer_summary();
         self.summary.floor = self
             .floor
             .take()

@@ -221,11 +221,6 @@ impl<T: Copy> Playout<T> {
         }
     }
 
-    /// Whether it is [`Playout::latest`].
-    pub fn is_latest(&self) -> bool {
-        self.latest
-    }
-
     /// Pending samples.
     pub fn pending(&self) -> usize {
         self.len
@@ -234,6 +229,12 @@ impl<T: Copy> Playout<T> {
     /// What it counted so far.
     pub fn counts(&self) -> PlayoutCounts {
         self.counts
+    }
+
+    /// [`Playout::summary`] of a buffer, `None` for [`Playout::latest`] (`--playout-ms` off):
+    /// the `playout` entry of a site's summary.
+    pub fn buffer_summary(&self) -> Option<PlayoutSummary> {
+        (!self.latest).then(|| self.summary())
     }
 
     /// Its margin and counts, for a site's summary.

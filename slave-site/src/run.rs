@@ -36,7 +36,7 @@ use crate::inbox::{self, Inbox};
 use crate::safety::{Safety, SafetyConfig};
 use crate::summary::{RecorderSummary, Summary};
 use crate::tick::{mode_name, LoopParams, SlaveLoop};
-use crate::validate::{CommandValidator, Limits, Rejection};
+use crate::validate::{CommandValidator, Limits};
 use teleop_site::device_udp::{DeviceChoice, DeviceLinkCounts};
 
 /// Runs `slave-site` to the end: the whole program behind `main`.
@@ -306,10 +306,8 @@ impl Site {
                 })
             }
         };
-        let rejected: std::collections::BTreeMap<_, _> = Rejection::ALL
-            .iter()
-            .map(|&r| (r.name(), self.inbox.rejected_of(r)))
-            .collect();
+        let rejected: std::collections::BTreeMap<_, _> =
+            self.inbox.rejected_by_reason().into_iter().collect();
         let summary = Summary {
             site: "slave",
             session: session.to_owned(),
@@ -318,7 +316,7 @@ impl Site {
             commands_received: load(&self.inbox.received),
             commands_accepted: load(&self.inbox.accepted),
             commands_applied: safety.commands_applied(),
-            rejected_total: rejected.values().sum(),
+            rejected_total: self.inbox.rejected_total(),
             rejected,
             watchdog_trips: safety.watchdog_trips(),
             safe_entries: safety.safe_entries(),

@@ -98,7 +98,7 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
 
     /// The playout buffer's margin and counts (None without `--playout-ms`).
     pub fn playout(&self) -> Option<PlayoutSummary> {
-        (!self.playout.is_latest()).then(|| self.playout.summary())
+        self.playout.buffer_summary()
     }
 
     /// The device (for the summary).
