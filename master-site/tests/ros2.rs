@@ -122,8 +122,8 @@ fn observe(python: &std::ffi::OsStr) {
     assert_eq!(m_sum["ros2"]["dropped"], 0, "{}", m_sum["ros2"]);
 }
 
-/// Every key: enough samples, every attachment as rmw_zenoh's, sequence numbers by one per
-/// publisher, one publisher (both sites for events), decoded, of this session.
+/// Every key: enough samples, every attachment as rmw_zenoh's, sequence numbers rising per
+/// publisher with few lost, one publisher (both sites for events), decoded, of this session.
 fn check_samples(seen: &serde_json::Value, keys: &[(Topic, String)], name: &str) {
     for (t, key) in keys {
         let k = &seen["keys"][key];
@@ -136,7 +136,15 @@ fn check_samples(seen: &serde_json::Value, keys: &[(Topic, String)], name: &str)
         let least = if *t == Topic::Events { 1 } else { 500 };
         assert!(count >= least, "{key}: {count} samples\n{seen}");
         assert_eq!(k["attachments_ok"], true, "{key}: {k}");
-        assert_eq!(k["seq_by_one"], true, "{key}: {k}");
+        // Never a step back; the gaps (samples the mirror's `Drop` QoS lost when the reader
+        // stalled) well under a tenth: numbering twice per publish would gap every sample.
+        assert_eq!(k["seq_backwards"], 0, "{key}: {k}");
+        let gaps = k["seq_gaps"].as_u64().unwrap();
+        eprintln!("ros2 observer: {gaps} lost on {key}");
+        assert!(
+            gaps * 10 < count.max(10),
+            "{key}: {gaps} lost of {count}\n{k}"
+        );
         // Each message once, by the site that sent it: both sites' events, one site's others.
         let publishers = if *t == Topic::Events { 2 } else { 1 };
         assert_eq!(k["publishers"], publishers, "{key}: {k}");

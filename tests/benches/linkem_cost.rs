@@ -16,6 +16,9 @@
 //! delay's |error| one way over UDP as `tests/linkem_timing.rs` measures it (kernel receive
 //! stamps at the echo, minus the direct path's median; 1500 datagrams 2 ms apart at 20 ms).
 //!
+//! Each round says the host's steal over its window and the direct path's own spread (p99 of
+//! |one-way − median| over its 300 frames), so a round the host spoiled is seen as such.
+//!
 //! Run: `cargo bench -p teleop-tests --bench linkem_cost`.
 
 use std::io::Write;
@@ -89,6 +92,11 @@ struct Run {
     /// |one-way error| b → a (the echo's stamp to the client's kernel stamp), ms.
     back_p50_ms: f64,
     back_p99_ms: f64,
+    /// The host's steal over the TCP window, %: a round it spoiled is told apart by this.
+    steal_pct: f64,
+    /// The direct path's own |one-way − its median| p99 (both ways pooled), ms: the floor the
+    /// kernel, the threads and the host set without linkem, in the same run.
+    floor_p99_ms: f64,
 }
 
 fn udp_spec(count: usize, interval: Duration) -> ProbeSpec {
@@ -220,6 +228,11 @@ fn one_run(spin_us: u64) -> anyhow::Result<Run> {
     let direct = drive(echo.addr(), &echo, Duration::from_millis(300))?;
     let (there, back) = one_way_ms(&direct, 0);
     let (base_there, base_back) = (quantile(&there, 0.5), quantile(&back, 0.5));
+    let floor: Vec<f64> = there
+        .iter()
+        .map(|t| (t - base_there).abs())
+        .chain(back.iter().map(|t| (t - base_back).abs()))
+        .collect();
     let text = format!(
         "listen = \"tcp/127.0.0.1:0\"\ntarget = \"tcp/{}\"\nspin_us = {spin_us}\n\
          [a_to_b]\ndelay_ms = {DELAY_MS}\n[b_to_a]\ndelay_ms = {DELAY_MS}\n",
@@ -227,6 +240,7 @@ fn one_run(spin_us: u64) -> anyhow::Result<Run> {
     );
     let link = Linkem::start(&RawConfig::from_toml("cost", &text)?.validate()?)?;
     let cpu = sample_cpu();
+    let host = procs::StealMeter::start();
     let trace = drive(
         link.listen().addr,
         &echo,
@@ -235,6 +249,7 @@ fn one_run(spin_us: u64) -> anyhow::Result<Run> {
     let (t0, t1, wall) = cpu
         .join()
         .map_err(|_| anyhow::anyhow!("sampler panicked"))?;
+    let steal_pct = 100.0 * host.share();
     let skip = WARMUP.as_millis() as usize;
     let rtt_errors: Vec<f64> = (skip..trace.sent.len())
         .filter_map(|i| trace.back_read[i].map(|r| r.saturating_duration_since(trace.sent[i])))
@@ -266,6 +281,8 @@ fn one_run(spin_us: u64) -> anyhow::Result<Run> {
         there_p99_ms: quantile(&there, 0.99),
         back_p50_ms: quantile(&back, 0.5),
         back_p99_ms: quantile(&back, 0.99),
+        steal_pct,
+        floor_p99_ms: quantile(&floor, 0.99),
     })
 }
 
@@ -279,7 +296,7 @@ fn main() -> anyhow::Result<()> {
         for (i, &spin) in MARGINS_US.iter().enumerate() {
             let r = one_run(spin)?;
             eprintln!(
-                "round {} spin {spin:>3} µs: CPU {:.1} % ({:.1} + {:.1}), |RTT error| p50 {:.3} p99 {:.3} ms, TCP one way a→b p50 {:.3} p99 {:.3}, b→a p50 {:.3} p99 {:.3} ms, UDP one way p50 {:.3} p99 {:.3} ms",
+                "round {} spin {spin:>3} µs: CPU {:.1} % ({:.1} + {:.1}), |RTT error| p50 {:.3} p99 {:.3} ms, TCP one way a→b p50 {:.3} p99 {:.3}, b→a p50 {:.3} p99 {:.3} ms, UDP one way p50 {:.3} p99 {:.3} ms; direct path p99 {:.3} ms, host steal {:.1} %",
                 round + 1,
                 r.cpu_total,
                 r.cpu_a,
@@ -291,20 +308,22 @@ fn main() -> anyhow::Result<()> {
                 r.back_p50_ms,
                 r.back_p99_ms,
                 r.udp_p50_ms,
-                r.udp_p99_ms
+                r.udp_p99_ms,
+                r.floor_p99_ms,
+                r.steal_pct
             );
             runs[i].push(r);
         }
     }
     println!(
         "| spin_us | CPU total, % of a core | a_to_b | b_to_a | round-trip error p50 | p99 \
-         | TCP one-way a→b p50 | p99 | b→a p50 | p99 | UDP one-way p50 | p99 |"
+         | TCP one-way a→b p50 | p99 | b→a p50 | p99 | UDP one-way p50 | p99 | direct p99 | steal % |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for (i, spin) in MARGINS_US.iter().enumerate() {
         let med = |f: fn(&Run) -> f64| quantile(&runs[i].iter().map(f).collect::<Vec<_>>(), 0.5);
         println!(
-            "| {spin} | {:.1} | {:.1} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            "| {spin} | {:.1} | {:.1} | {:.1} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.1} |",
             med(|r| r.cpu_total),
             med(|r| r.cpu_a),
             med(|r| r.cpu_b),
@@ -315,7 +334,9 @@ fn main() -> anyhow::Result<()> {
             med(|r| r.back_p50_ms),
             med(|r| r.back_p99_ms),
             med(|r| r.udp_p50_ms),
-            med(|r| r.udp_p99_ms)
+            med(|r| r.udp_p99_ms),
+            med(|r| r.floor_p99_ms),
+            med(|r| r.steal_pct)
         );
     }
     println!("host steal over the bench: {:.1} %", 100.0 * host.share());

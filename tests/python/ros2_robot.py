@@ -116,7 +116,8 @@ class Robot:
             "geometry_msgs/msg/WrenchStamped", DEFS["geometry_msgs/msg/WrenchStamped"]
         )["geometry_msgs/msg/WrenchStamped"]
         self.out = {"joint_states": 0, "wrenches": 0, "commands": 0, "attachments_ok": True,
-                    "seq_by_one": True, "publishers": 0, "data_lengths": [], "decode_errors": 0,
+                    "seq_backwards": 0, "seq_gaps": 0, "seq_first": None, "seq_last": None,
+                    "publishers": 0, "data_lengths": [], "decode_errors": 0,
                     "other_joints_nonzero": 0, "max_abs_effort": 0.0, "max_abs_x_m": 0.0,
                     "first_command_after_s": None, "tokens": [], "teleop_tokens": {}}
         self.last_seq = {}
@@ -135,9 +136,16 @@ class Robot:
             o["attachments_ok"] &= ok
             if ok:
                 seq, gid = struct.unpack_from("<q", raw, 0)[0], raw[17:]
+                # rmw_zenoh numbers each publish; the effort publisher's QoS drops samples
+                # when a reader stalls, so a gap is a loss, a step back a fault.
                 last = self.last_seq.get(gid)
-                if last is not None and seq != last + 1:
-                    o["seq_by_one"] = False
+                if last is not None and seq <= last:
+                    o["seq_backwards"] += 1
+                elif last is not None:
+                    o["seq_gaps"] += seq - last - 1
+                if o["seq_first"] is None:
+                    o["seq_first"] = seq
+                o["seq_last"] = seq
                 self.last_seq[gid] = seq
                 o["publishers"] = len(self.last_seq)
             if data is None:

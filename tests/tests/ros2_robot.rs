@@ -115,17 +115,38 @@ fn closes_once(python: &std::ffi::OsStr) {
     check_what_the_robot_saw(&seen);
     let summaries = json(&dir.join("run-summaries.json"));
     let link = &summaries["slave"]["robot"];
+    // One number per publish: the last the robot saw is at most the slave's puts and the zero
+    // command its link sends when dropped.
+    let last = seen["seq_last"].as_u64().unwrap();
+    let puts = link["commands"].as_u64().unwrap();
+    assert!(
+        last <= puts + 1,
+        "sequence {last} after {puts} puts\n{seen}"
+    );
     assert!(link["joint_states"].as_u64().unwrap() > 3000, "{link}");
     assert!(link["wrenches"].as_u64().unwrap() > 3000, "{link}");
     assert_eq!(link["joint_states_rejected"], 0, "{link}");
     assert_eq!(link["commands_failed"], 0, "{link}");
 }
 
+/// rmw_zenoh's sequence numbers as the robot received them: never a step back, and the samples
+/// its `Drop` QoS lost (the gaps) well under a tenth of those received — a numbering that
+/// counted twice per publish would show as many gaps as samples. The loss itself is said.
+fn check_sequence_numbers(seen: &serde_json::Value) {
+    assert_eq!(seen["seq_backwards"], 0, "{seen}");
+    let (gaps, got) = (
+        seen["seq_gaps"].as_u64().unwrap(),
+        seen["commands"].as_u64().unwrap(),
+    );
+    println!("effort commands lost in transit: {gaps} of {}", gaps + got);
+    assert!(gaps * 10 < got, "{gaps} lost of {got}\n{seen}");
+}
+
 fn check_what_the_robot_saw(seen: &serde_json::Value) {
     assert!(seen["commands"].as_u64().unwrap() > 3000, "{seen}");
     assert_eq!(seen["decode_errors"], 0, "{seen}");
     assert_eq!(seen["attachments_ok"], true, "{seen}");
-    assert_eq!(seen["seq_by_one"], true, "{seen}");
+    check_sequence_numbers(seen);
     assert_eq!(seen["publishers"], 1, "{seen}");
     assert_eq!(seen["data_lengths"], serde_json::json!([3]), "{seen}");
     assert_eq!(seen["other_joints_nonzero"], 0, "{seen}");

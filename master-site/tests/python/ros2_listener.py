@@ -58,7 +58,7 @@ def main() -> None:
     for spec in a.key:
         key, full_type = spec.rsplit("=", 1)
         decode = generate_dynamic(full_type, schema_text(Path(a.msg_dir), full_type))[full_type]
-        s = {"count": 0, "attachments_ok": True, "seq_by_one": True, "last_seq": {},
+        s = {"count": 0, "attachments_ok": True, "seq_backwards": 0, "seq_gaps": 0, "last_seq": {},
              "publishers": 0, "first": None, "decode_errors": 0}
         stats[key] = s
 
@@ -77,9 +77,12 @@ def main() -> None:
                 s["count"] += 1
                 s["attachments_ok"] &= ok
                 # Sequence numbers are per publisher (its GID): two sites publish events.
+                # A gap is a sample lost under the mirror's `Drop` QoS; a step back a fault.
                 last = s["last_seq"].get(gid)
-                if seq is not None and last is not None and seq != last + 1:
-                    s["seq_by_one"] = False
+                if seq is not None and last is not None and seq <= last:
+                    s["seq_backwards"] += 1
+                elif seq is not None and last is not None:
+                    s["seq_gaps"] += seq - last - 1
                 s["last_seq"][gid] = seq
                 s["publishers"] = len(s["last_seq"])
                 if msg is None:
