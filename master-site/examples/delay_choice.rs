@@ -40,7 +40,7 @@ fn main() {
             let (sys, _) = master_site::controller::discrete_system(&file, 1e-3).unwrap();
             let layout = SignalLayout::from_names(&file.inputs, &file.outputs).unwrap();
             for wall_n_per_m in [3000.0, 30_000.0] {
-                let mut sc = master_site::demo::scenario("free-then-wall").unwrap();
+                let mut sc = master_site::scenarios::scenario("free-then-wall").unwrap();
                 sc.duration_s = 6.0;
                 if let Environment::Wall {
                     stiffness_n_per_m, ..

@@ -1,5 +1,5 @@
 //! The command line: `master-site run | demo | report | replay` (and the hidden `bench` and `pong` the
-//! benchmarks use). Exit status: 0 done, 1 run-time failure, 2 bad flag, config or scenario
+//! benchmarks use); all but `run` are `teleop-tools`' ([`crate::tools`]). Exit status: 0 done, 1 run-time failure, 2 bad flag, config or scenario
 //! (the message names the field) — see `teleop_site::exit` — and 3 ([`EXIT_DIVERGED`]) when
 //! `run` or `demo` caught the closed loop diverging and stopped it (see
 //! [`crate::divergence`]).
@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 
 use crate::cmd;
 use crate::divergence::{Diverged, EXIT_DIVERGED};
+use crate::tools::{self, ToolArgs};
 
 /// The master site of a teleop session: runs the controller beside the master device and
 /// closes the force-reflecting loop with `slave-site` over Zenoh.
@@ -30,18 +31,21 @@ pub enum Command {
     Run(Box<cmd::run::RunArgs>),
     /// Design (or load a cached) controller, start slave-site (and the link emulator for a
     /// delay), run a scenario, stop everything, write recordings, report and plots.
-    Demo(cmd::demo::DemoArgs),
+    #[command(disable_help_flag = true)]
+    Demo(ToolArgs),
     /// Recompute the report and plots of a run from its recordings.
-    Report(cmd::report::ReportArgs),
+    #[command(disable_help_flag = true)]
+    Report(ToolArgs),
     /// Feed a master recording's inputs through the tick core again: reproduce its commands
     /// bit for bit, or see what another controller would have commanded (--controller).
-    Replay(cmd::replay::ReplayArgs),
+    #[command(disable_help_flag = true)]
+    Replay(ToolArgs),
     /// Benchmarks of the runtime (loop period, round trip against a plain Zenoh ping/pong).
-    #[command(hide = true)]
-    Bench(cmd::bench::BenchArgs),
+    #[command(hide = true, disable_help_flag = true)]
+    Bench(ToolArgs),
     /// Echo ping payloads back (the far end of the bench's plain Zenoh ping/pong).
-    #[command(hide = true)]
-    Pong(cmd::bench::PongArgs),
+    #[command(hide = true, disable_help_flag = true)]
+    Pong(ToolArgs),
 }
 
 /// Parses the command line and runs it; the whole of `main`.
@@ -61,11 +65,11 @@ pub fn main() -> ExitCode {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run(args) => cmd::run::main(&args),
-        Command::Demo(args) => cmd::demo::main(&args),
-        Command::Report(args) => cmd::report::main(&args),
-        Command::Replay(args) => cmd::replay::main(&args),
-        Command::Bench(args) => cmd::bench::main(&args),
-        Command::Pong(args) => cmd::bench::pong(&args),
+        Command::Demo(args) => tools::hand_over("demo", &args),
+        Command::Report(args) => tools::hand_over("report", &args),
+        Command::Replay(args) => tools::hand_over("replay", &args),
+        Command::Bench(args) => tools::hand_over("bench", &args),
+        Command::Pong(args) => tools::hand_over("pong", &args),
     }
 }
 

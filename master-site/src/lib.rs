@@ -1,8 +1,10 @@
 //! `master-site`: the master site of a teleop session (DESIGN.md, "Runtime").
 //!
-//! The binary's `main.rs` only calls [`cli::main`]; each subcommand is a file under [`cmd`]:
-//! `run` (the networked loop), `demo` (the one-command demonstration), `report` (metrics and
-//! plots from recordings), and the hidden `bench`/`pong` used by the benchmarks.
+//! The binary's `main.rs` only calls [`cli::main`]. Its own subcommand is `run` (the networked
+//! loop, [`cmd::run`]); `demo` (the one-command demonstration), `report` (metrics and plots
+//! from recordings), `replay` and the hidden `bench`/`pong` are the `teleop-tools` crate's,
+//! which this binary hands them to ([`tools`]) so that it links no plotting, font or
+//! progress-bar crate (issue 15 §4).
 //!
 //! | module | holds |
 //! |---|---|
@@ -15,13 +17,12 @@
 //! | [`divergence`] | the detector of a closed loop gone unstable (workspace, saturation) |
 //! | [`rtt`] | round-trip times from echoed sequence numbers |
 //! | [`io`] | the Zenoh publishers, the state subscriber and the peer watch |
-//! | [`replay`] | a recording's inputs through the tick core again, compared bit for bit |
-//! | [`report`] | the report and plots of a run from its recordings |
+//! | [`replay_setup`] | what `run` records for a replay: the core's settings, the control law |
+//! | [`scenarios`] | the built-in scenarios and the controller the demo designs for a delay |
 
 pub mod cli;
 pub mod cmd;
 pub mod controller;
-pub mod demo;
 pub mod design_source;
 pub mod device;
 pub mod device_udp;
@@ -29,9 +30,10 @@ pub mod divergence;
 pub mod io;
 pub mod master_loop;
 pub mod progress;
-pub mod replay;
-pub mod report;
+pub mod replay_setup;
 pub mod rtt;
 pub mod safety;
+pub mod scenarios;
 pub mod status;
 pub mod tick;
+pub mod tools;

@@ -14,7 +14,7 @@
 //! from the network, and publishes, applies and records what the core decided — and records
 //! every input the core took (the `MasterState` of each tick holds them), so that
 //! `master-site replay` can feed a recording through this same core and compare what it
-//! decides with what was recorded, bit for bit ([`crate::replay`]). The device's own force
+//! decides with what was recorded, bit for bit (`teleop_tools::replay`). The device's own force
 //! limit (a device TOML's `force_limit_n`) stays with the device, after the core: it is the
 //! device's, and it counts the commands it cut.
 

@@ -8,9 +8,9 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use master_site::report::{compute, read_recording, write_report, MasterData, SlaveData};
 use teleop_protocol::*;
 use teleop_synth::sim::Trace;
+use teleop_tools::report::{compute, read_recording, write_report, MasterData, SlaveData};
 
 /// A small deterministic generator (no dependency for a test's jitter).
 struct Lcg(u64);
@@ -218,10 +218,10 @@ fn first_echoes(cmds: &[Logged<SlaveCommand>], states: &[Logged<SlaveState>]) ->
     out
 }
 
-use master_site::report::Logged;
+use teleop_tools::report::Logged;
 
 /// The tracking metrics exactly as `Trace` computes them, and the message counts.
-fn check_tracking_and_counts(report: &master_site::report::Report, m: &MasterData) {
+fn check_tracking_and_counts(report: &teleop_tools::report::Report, m: &MasterData) {
     let mut tr = Trace::default();
     for t in &m.ticks {
         if let (MasterMode::Engaged, Some(st)) = (t.msg.mode, t.msg.slave_state) {
@@ -235,7 +235,7 @@ fn check_tracking_and_counts(report: &master_site::report::Report, m: &MasterDat
         report.position_tracking_rms_m,
         Some(tr.position_tracking_rms_m(10.0))
     );
-    let scale = tr.force_scale_achieved(master_site::report::MIN_CONTACT_N);
+    let scale = tr.force_scale_achieved(teleop_tools::report::MIN_CONTACT_N);
     assert!(scale.is_some_and(|s| s > 30.0), "{scale:?}");
     assert_eq!(report.force_scale_achieved, scale);
     assert_eq!(

@@ -141,7 +141,7 @@ fn networked_run_agrees_with_the_simulator_once() {
         .unwrap();
     assert_few_skipped_by_the_loop(engaged.len() as u64, span, machine);
     let (sys, layout) = kappa1();
-    let mut scenario = master_site::demo::scenario("free-then-wall").unwrap();
+    let mut scenario = master_site::scenarios::scenario("free-then-wall").unwrap();
     scenario.duration_s = span as f64 * 1e-3;
     let setup = |delay: i64| SimSetup {
         ts_s: 1e-3,

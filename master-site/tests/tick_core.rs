@@ -16,8 +16,6 @@ use master_site::device::MasterSample;
 use master_site::divergence::DivergenceConfig;
 use master_site::io::Received;
 use master_site::master_loop::master_state;
-use master_site::replay;
-use master_site::report::{Logged, MasterData};
 use master_site::safety::SafetyConfig;
 use master_site::tick::{CoreConfig, MasterCore, TickInput};
 use teleop_protocol::{
@@ -26,6 +24,8 @@ use teleop_protocol::{
 use teleop_site::device_map::DeviceMap;
 use teleop_site::device_port::DeviceCondition;
 use teleop_synth::sim::Scenario;
+use teleop_tools::replay;
+use teleop_tools::report::{Logged, MasterData};
 
 const MS: u64 = 1_000_000;
 

@@ -1,7 +1,8 @@
-//! The slave site's real-time binary links no plotting, font or progress-bar crate (issue 15
-//! §4): `cargo tree -p slave-site` — the crates its build resolves by itself — holds none of
-//! them. The same query for master-site (whose demo and report draw plots) finds them, so the
-//! check is one that can fail.
+//! Neither site's real-time binary links a plotting, font or progress-bar crate (issue 15 §4):
+//! `cargo tree -p slave-site` and `-p master-site` — the crates each build resolves by itself —
+//! hold none of them. The same query for teleop-tools (whose demo and report draw plots, and
+//! which `master-site demo | report | replay` hand over to) finds them, so the check is one that
+//! can fail.
 
 // Test helpers fail by panicking, with the reason.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -46,18 +47,24 @@ fn normal_dependencies(package: &str) -> Vec<String> {
         .collect()
 }
 
-#[test]
-fn the_slave_site_links_no_plotting_font_or_progress_bar_crate() {
-    let slave = normal_dependencies("slave-site");
-    assert!(slave.iter().any(|c| c == "teleop-synth"), "{slave:?}");
+/// Fails naming the first tool crate `package`'s normal dependencies hold.
+fn assert_links_no_tool_crate(package: &str) {
+    let deps = normal_dependencies(package);
+    assert!(deps.iter().any(|c| c == "teleop-synth"), "{deps:?}");
     for c in TOOL_CRATES {
-        assert!(!slave.iter().any(|d| d == c), "slave-site depends on {c}");
+        assert!(!deps.iter().any(|d| d == c), "{package} depends on {c}");
     }
-    let master = normal_dependencies("master-site");
+}
+
+#[test]
+fn neither_site_links_a_plotting_font_or_progress_bar_crate() {
+    assert_links_no_tool_crate("slave-site");
+    assert_links_no_tool_crate("master-site");
+    let tools = normal_dependencies("teleop-tools");
     for c in ["plotters", "dejavu", "indicatif"] {
         assert!(
-            master.iter().any(|d| d == c),
-            "master-site without {c}: {master:?}"
+            tools.iter().any(|d| d == c),
+            "teleop-tools without {c}: {tools:?}"
         );
     }
 }

@@ -5,12 +5,12 @@
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
-use master_site::report::MasterData;
 use teleop_synth::sim::{TickPattern, Trace};
+use teleop_tools::report::MasterData;
 
 /// Writes the demo's free-then-wall scenario with `duration_s` to `dir/scenario.toml`.
 pub fn scenario_file(dir: &Path, duration_s: f64) -> PathBuf {
-    let mut s = master_site::demo::scenario("free-then-wall").unwrap();
+    let mut s = master_site::scenarios::scenario("free-then-wall").unwrap();
     s.duration_s = duration_s;
     let p = dir.join("scenario.toml");
     std::fs::write(&p, toml::to_string(&s).unwrap()).unwrap();

@@ -32,7 +32,7 @@ while [ $# -gt 0 ]; do
     shift
 done
 [ ${#variants[@]} -gt 0 ] || variants=(default no-catch-up)
-cargo build --release -p master-site -p slave-site -p teleop-tests --quiet
+cargo build --release -p master-site -p teleop-tools -p slave-site -p teleop-tests --quiet
 out=$(mktemp -d /tmp/irregular-host.XXXX)
 if [ -n "$steal" ]; then
     # shellcheck disable=SC2086

@@ -83,7 +83,8 @@ def run(live, window_s, python, port, view):
         client.wait()
     demo.wait()
     run_s1, run_a1 = steal()
-    t = json.load(open(os.path.join(out, "run-summaries.json")))["master"]["loop_timing"]
+    m = json.load(open(os.path.join(out, "run-summaries.json")))["master"]
+    t = m["loop_timing"]
     return {
         "live": live,
         "period_error_p99_us": t["period_error_us"]["p99"],

@@ -1,6 +1,6 @@
 //! The delay sweep: 0, 5, 20 and 50 ms one way through linkem (TCP, between the sites' Zenoh
 //! endpoints, as `master-site demo --delay-ms` places it), each with the controller the demo
-//! designs for that delay (`master_site::demo::preset_for_delay`: kappa1, with a second-order
+//! designs for that delay (`master_site::scenarios::preset_for_delay`: kappa1, with a second-order
 //! Padé approximant of the delay when there is one — kappa5 up to 20 ms until issue 18 showed
 //! it tolerates ±1–3 ms of delay variation; designs cached in
 //! `CARGO_TARGET_TMPDIR/controller-cache`), on the free-then-wall scenario for 5 s. Unlike the

@@ -87,7 +87,7 @@ fn run(name: &str, duration_s: f64, impaired: bool) -> (PairRun, Option<(u64, se
     let margin = if impaired {
         playout_ms()
     } else {
-        master_site::cmd::demo::HOST_MARGIN_MS.to_string()
+        teleop_tools::cmd::demo::HOST_MARGIN_MS.to_string()
     };
     let playout = vec!["--playout-ms".to_owned(), margin];
     spec.master_flags.extend(playout.clone());

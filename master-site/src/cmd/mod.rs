@@ -1,8 +1,4 @@
-//! One file per subcommand.
+//! One file per subcommand of the site itself (the tools' are `teleop-tools`', see
+//! [`crate::tools`]).
 
-pub mod bench;
-mod bench_floor;
-pub mod demo;
-pub mod replay;
-pub mod report;
 pub mod run;

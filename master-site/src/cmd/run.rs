@@ -37,7 +37,7 @@ use crate::device_udp::UdpMaster;
 use crate::divergence::{Diverged, DivergenceConfig};
 use crate::io::MasterIo;
 use crate::master_loop::{LoopConfig, LoopSummary, MasterLoop};
-use crate::replay::{self, ReplaySetup};
+use crate::replay_setup::{self as replay, ReplaySetup};
 use crate::safety::SafetyConfig;
 use crate::status::{Status, StatusPrinter};
 use crate::tick::CoreConfig;
@@ -246,7 +246,7 @@ fn positive(field: &str, v: f64) -> Result<f64> {
 /// Reads and validates the scenario; errors are usage errors naming the field.
 pub fn load_scenario(path: Option<&PathBuf>) -> Result<Scenario> {
     let Some(path) = path else {
-        return crate::demo::scenario("free-then-wall");
+        return crate::scenarios::scenario("free-then-wall");
     };
     let flag = format!("--scenario {}", path.display());
     let text = std::fs::read_to_string(path).map_err(|e| config_err(&flag, e.to_string()))?;
@@ -325,7 +325,7 @@ fn metadata(args: &RunArgs, info: &ControllerInfo, scenario: &Scenario) -> Recor
 }
 
 /// What `master-site replay` needs of this run beyond the scenario: its setup, its controller
-/// file, its device TOML (see [`crate::replay`]).
+/// file, its device TOML (see [`crate::replay_setup`]; the replay is `teleop-tools`').
 struct Replay<'a> {
     setup: ReplaySetup,
     file: Option<&'a ControllerFile>,

@@ -13,12 +13,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-pub use master_site::report::{read_recording, MasterData, SlaveData};
 pub use procs::{
     assert_loop_timing_keys_agree, free_port, json, poll, retry_if_host_stole, session, wait_exit,
     SITE_STALL_LIMIT_MS,
 };
 pub use sites::{scenario_file, tick_pattern, x_s_as_seen};
+pub use teleop_tools::report::{read_recording, MasterData, SlaveData};
 
 use testkit::procs;
 use testkit::sites;

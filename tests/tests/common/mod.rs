@@ -27,11 +27,11 @@ use std::process::{Child, ChildStderr, Command, ExitStatus, Stdio};
 use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-pub use master_site::report::{read_recording, MasterData, SlaveData};
 pub use procs::{
     free_port, free_udp_port, host_took_ticks, json, poll, retry_if_host_stole, session, wait_exit,
 };
 pub use sites::{scenario_file, tick_pattern, x_s_as_seen};
+pub use teleop_tools::report::{read_recording, MasterData, SlaveData};
 
 pub use testkit::c_device;
 use testkit::procs;

@@ -61,9 +61,9 @@ pub enum Law {
 }
 
 impl Law {
-    /// The H∞ design the demo makes for a link of `delay_ms` (`master_site::demo`).
+    /// The H∞ design the demo makes for a link of `delay_ms` (`master_site::scenarios`).
     pub fn demo_design(delay_ms: f64) -> Self {
-        let (preset, pade_order) = master_site::demo::preset_for_delay(delay_ms);
+        let (preset, pade_order) = master_site::scenarios::preset_for_delay(delay_ms);
         Law::Hinf {
             preset: preset.into(),
             design_delay_ms: delay_ms,
@@ -159,7 +159,7 @@ impl PairSpec {
             duration_s,
             master_flags: Vec::new(),
             slave_flags: Vec::new(),
-            scenario: master_site::demo::scenario("free-then-wall").unwrap(),
+            scenario: master_site::scenarios::scenario("free-then-wall").unwrap(),
         }
     }
 }
@@ -208,7 +208,7 @@ pub struct PairRun {
     /// The slave's recording.
     pub s: SlaveData,
     /// The report of both recordings (as `master-site report` computes it).
-    pub report: master_site::report::Report,
+    pub report: teleop_tools::report::Report,
     /// linkem's counters, if it ran.
     pub link_stats: Option<serde_json::Value>,
 }
@@ -315,7 +315,7 @@ fn run_once<D>(spec: &PairSpec, attempt: usize, during: &dyn Fn(&Live<'_>) -> D)
     let link_stats = linkem.map(Linkem::stop);
     let m = master_data(&dir).expect("the master's recording");
     let s = slave_data(&dir, "slave.mcap").expect("the slave's recording");
-    let report = master_site::report::compute(&m, Some(&s)).unwrap();
+    let report = teleop_tools::report::compute(&m, Some(&s)).unwrap();
     let run = PairRun {
         master: json(&dir.join("master.json")),
         slave: json(&dir.join("slave.json")),

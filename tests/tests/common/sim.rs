@@ -71,7 +71,7 @@ pub fn mean_delay(delays: &HashMap<i64, usize>) -> f64 {
 
 /// The demo's free-then-wall scenario for `duration_s`.
 pub fn scenario(duration_s: f64) -> Scenario {
-    let mut s = master_site::demo::scenario("free-then-wall").unwrap();
+    let mut s = master_site::scenarios::scenario("free-then-wall").unwrap();
     s.duration_s = duration_s;
     s
 }

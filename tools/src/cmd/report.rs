@@ -37,6 +37,6 @@ pub fn main(args: &ReportArgs) -> Result<()> {
     });
     let slave = args.slave.as_ref().or(args.slave_positional.as_ref());
     let (rep, files) = report::write_report(&args.master, slave.map(PathBuf::as_path), &out)?;
-    crate::cli::print_stdout(&report::human(&rep, &out, &files))?;
+    master_site::cli::print_stdout(&report::human(&rep, &out, &files))?;
     Ok(())
 }

@@ -8,7 +8,7 @@ use teleop_protocol::{Event, EventKind, FaultCode};
 
 use super::accumulate::{Join, MasterAcc, SlaveAcc};
 use super::extract::{Logged, MasterData, SlaveData};
-use crate::safety::{RELEASED, SLAVE_SAFE};
+use master_site::safety::{RELEASED, SLAVE_SAFE};
 use teleop_site::histogram::Quantiles;
 
 /// Contact threshold for the force-scale fit, N: below it the slave is taken as in free space

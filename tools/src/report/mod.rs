@@ -3,7 +3,7 @@
 //!
 //! From the master's recording: commands sent (topic `cmd`), slave states received (`state`),
 //! round-trip times (first echo of each command's sequence number, receipt time minus send
-//! time, both master clock — see [`crate::rtt`]), loop periods (differences of the master
+//! time, both master clock — see [`master_site::rtt`]), loop periods (differences of the master
 //! states' tick times), deadline misses (the count the loop wrote into its closing event, or
 //! else the gaps in the tick numbers), and the tracking metrics of
 //! `teleop_synth::sim::Trace` over the engaged ticks, with the slave state the controller used

@@ -16,10 +16,10 @@ use teleop_site::args::CpuLatencyBound;
 use teleop_site::live::LiveArgs;
 use teleop_site::{RtConfig, Shutdown, SiteError};
 
-use crate::controller::ControllerKind;
 use crate::demo::pair::{run_pair, PairConfig};
-use crate::demo::{pade_order_for_delay, preset_for_delay, scenario};
 use crate::report;
+use master_site::controller::ControllerKind;
+use master_site::scenarios::{pade_order_for_delay, preset_for_delay, scenario};
 
 /// Flags of `master-site demo`.
 #[derive(Args, Clone, Debug)]
@@ -183,9 +183,9 @@ pub fn main(args: &DemoArgs) -> Result<()> {
     let path = args.out.join("run-summaries.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summaries)?)
         .with_context(|| format!("writing {}", path.display()))?;
-    crate::cli::print_stdout(&report::human(&rep, &args.out, &files))?;
+    master_site::cli::print_stdout(&report::human(&rep, &args.out, &files))?;
     match run.master.run.divergence {
-        Some(d) => Err(crate::divergence::Diverged(d).into()),
+        Some(d) => Err(master_site::divergence::Diverged(d).into()),
         None => Ok(()),
     }
 }

@@ -1,7 +1,5 @@
-//! The demo's orchestration: child processes, built-in scenarios, the controller choice.
-
-pub mod children;
-pub mod pair;
+//! The built-in scenarios (`--scenario NAME`) and the controller the demo designs for a delay:
+//! the site's choices, which `run` and the tools (`teleop-tools`' demo) share.
 
 use anyhow::Result;
 use teleop_site::SiteError;

@@ -18,10 +18,10 @@ use teleop_site::device_map::DeviceMap;
 use teleop_synth::plot::{line_plot, LinePlot, Series};
 use teleop_synth::sim::Scenario;
 
-use crate::controller;
 use crate::replay::{self, Comparison, ReplaySetup, Replayed};
 use crate::report::{read_recording, MasterData};
-use crate::tick::MasterCore;
+use master_site::controller;
+use master_site::tick::MasterCore;
 
 /// Flags of `master-site replay`.
 #[derive(Args, Clone, Debug)]
@@ -71,7 +71,7 @@ fn meta<'a>(m: &'a MasterData, key: &str) -> Result<&'a str> {
 /// recorded hash); none for a baseline law that ran without one.
 fn controller_file(args: &ReplayArgs, m: &MasterData) -> Result<Option<ControllerFile>> {
     if let Some(path) = &args.controller {
-        return crate::design_source::load(path).map(Some);
+        return master_site::design_source::load(path).map(Some);
     }
     let Some(text) = m.metadata.get(replay::CONTROLLER_FILE_KEY) else {
         return Ok(None);
@@ -154,7 +154,7 @@ pub fn main(args: &ReplayArgs) -> Result<()> {
         .with_context(|| format!("writing {}", json_path.display()))?;
     write_mcap(&out.join("replay.mcap"), &m, &replayed, &report)?;
     let plots = write_plots(&out, &replayed)?;
-    crate::cli::print_stdout(&human(&report, &out, &plots))?;
+    master_site::cli::print_stdout(&human(&report, &out, &plots))?;
     let c = &report.comparison;
     if !report.what_if && !c.exact() {
         bail!(

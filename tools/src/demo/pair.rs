@@ -12,8 +12,8 @@ use teleop_site::live::LiveArgs;
 use teleop_site::{RtConfig, Shutdown};
 
 use super::children::{free_port, sibling_binary, Running};
-use crate::cmd::run::{execute, RunSummary};
-use crate::controller::ControllerKind;
+use master_site::cmd::run::{execute, RunSummary};
+use master_site::controller::ControllerKind;
 
 /// What to run.
 #[derive(Clone, Debug)]
@@ -260,10 +260,10 @@ pub fn run_pair(c: &PairConfig, shutdown: &Shutdown) -> Result<PairOutcome> {
         master_mcap.as_ref(),
         &link_note,
     );
-    let outcome = <crate::cli::Cli as clap::Parser>::try_parse_from(&argv)
+    let outcome = <master_site::cli::Cli as clap::Parser>::try_parse_from(&argv)
         .map_err(anyhow::Error::from)
         .and_then(|cli| match cli.command {
-            crate::cli::Command::Run(a) => execute(&a, shutdown),
+            master_site::cli::Command::Run(a) => execute(&a, shutdown),
             _ => anyhow::bail!("internal: the master's command line did not parse as `run`"),
         });
     // Stop the children whatever the master's outcome; the link last (the slave's final

@@ -1,4 +1,4 @@
-//! Replay: a master recording's inputs fed through the tick core ([`crate::tick`]) again,
+//! Replay: a master recording's inputs fed through the tick core ([`master_site::tick`]) again,
 //! and what the core decides compared with what was recorded — bit for bit.
 //!
 //! **What makes it exact.** The recording holds, per tick, every input the core took (the
@@ -18,49 +18,20 @@
 
 use std::collections::HashMap;
 
-use anyhow::{bail, Context, Result};
-use serde::{Deserialize, Serialize};
+use anyhow::{bail, Result};
+use master_site::device::MasterSample;
+use master_site::io::Received;
+use master_site::tick::{MasterCore, TickInput};
+use serde::Serialize;
 use teleop_protocol::{CommandMode, MasterMode, MasterState, SlaveCommand, MAX_AXES};
 use teleop_site::device_map::DeviceMap;
 use teleop_site::device_port::DeviceCondition;
 
-use crate::controller::{ControllerKind, PdGains};
-use crate::device::MasterSample;
-use crate::io::Received;
+pub use master_site::replay_setup::{
+    ReplaySetup, CONTROLLER_FILE_KEY, DEVICE_CONFIG_KEY, SETUP_KEY,
+};
+
 use crate::report::{Logged, MasterData};
-use crate::tick::{CoreConfig, MasterCore, TickInput};
-
-/// The metadata key of the [`ReplaySetup`] (TOML).
-pub const SETUP_KEY: &str = "replay_setup";
-/// The metadata key of the controller file's TOML (H∞ runs).
-pub const CONTROLLER_FILE_KEY: &str = "controller_file";
-/// The metadata key of the device TOML's text (`--device-config`).
-pub const DEVICE_CONFIG_KEY: &str = "device_config";
-
-/// What a replay needs besides the controller file and the scenario, recorded by `run`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct ReplaySetup {
-    /// The tick core's settings.
-    pub core: CoreConfig,
-    /// The control law.
-    pub controller_kind: ControllerKind,
-    /// The PD baseline's gains.
-    pub pd: PdGains,
-    /// Axes.
-    pub axes: usize,
-}
-
-impl ReplaySetup {
-    /// As TOML, for the metadata.
-    pub fn to_toml(&self) -> Result<String> {
-        toml::to_string(self).context("encoding the replay setup")
-    }
-
-    /// From the metadata's TOML.
-    pub fn from_toml(text: &str) -> Result<Self> {
-        toml::from_str(text).context("the recording's replay_setup metadata")
-    }
-}
 
 /// What the core decided at one tick, replayed.
 #[derive(Clone, Copy, Debug)]
@@ -113,7 +84,7 @@ fn input<'a>(s: &MasterState, samples: &'a mut [MasterSample; MAX_AXES]) -> Tick
     for (i, out) in samples.iter_mut().enumerate().take(n) {
         *out = MasterSample {
             x_m: s.x_m.as_slice()[i],
-            // Not an input of any controller (nor recorded): see `crate::controller`.
+            // Not an input of any controller (nor recorded): see `master_site::controller`.
             v_m: 0.0,
             f_h: s.f_h.as_slice()[i],
         };
@@ -221,41 +192,4 @@ pub fn compare(replayed: &[Replayed]) -> Comparison {
         }
     }
     c
-}
-
-#[cfg(test)]
-mod tests {
-    #![allow(clippy::unwrap_used)]
-    use super::*;
-    use crate::divergence::DivergenceConfig;
-    use crate::safety::SafetyConfig;
-
-    #[test]
-    fn the_setup_survives_its_toml_with_infinite_thresholds() {
-        let setup = ReplaySetup {
-            core: CoreConfig {
-                ts_s: 1e-3,
-                safety: SafetyConfig {
-                    stale_ns: 50_000_000,
-                    fade_ns: 100_000_000,
-                    rearm_ticks: 20,
-                    engage_timeout_ns: 500_000_000,
-                },
-                force_limit_n: 50.0,
-                rate_limit_n_per_s: f64::INFINITY,
-                divergence: DivergenceConfig {
-                    workspace_m: f64::INFINITY,
-                    saturation_window_s: 0.25,
-                },
-                catch_up: true,
-            },
-            controller_kind: ControllerKind::Pd,
-            pd: PdGains::default(),
-            axes: 3,
-        };
-        assert_eq!(
-            ReplaySetup::from_toml(&setup.to_toml().unwrap()).unwrap(),
-            setup
-        );
-    }
 }

@@ -1,5 +1,5 @@
 //! The hidden `bench` and `pong` subcommands: the runtime benchmarks of issue 5, side by side
-//! in one run (`cargo build --release -p master-site -p slave-site` first, then
+//! in one run (`cargo build --release -p master-site -p teleop-tools -p slave-site` first, then
 //! `target/release/master-site bench`).
 //!
 //! 1. The networked loop (H∞ kappa1, free-then-wall, both sites on loopback) at 1 kHz with
@@ -37,10 +37,10 @@ use teleop_site::zenoh::Wait;
 use teleop_site::{session, CommonArgs, RtConfig, Shutdown};
 
 use super::bench_floor;
-use crate::controller::ControllerKind;
 use crate::demo::children::{free_port, Running};
 use crate::demo::pair::{run_pair, PairConfig};
 use crate::report;
+use master_site::controller::ControllerKind;
 use teleop_site::histogram::exact_quantiles;
 
 /// Flags of `master-site bench`.
@@ -305,6 +305,6 @@ pub fn main(args: &BenchArgs) -> Result<()> {
             "jitter_mean_recording_on_over_off": timing(&on_1k, "period_error_us", "mean") / timing(&off_1k, "period_error_us", "mean"),
         },
     });
-    crate::cli::print_stdout(&serde_json::to_string_pretty(&result)?)?;
+    master_site::cli::print_stdout(&serde_json::to_string_pretty(&result)?)?;
     Ok(())
 }

@@ -6,11 +6,11 @@
 //! master's: per tick a command, a slave state echoing the command sent 20 ticks before (a
 //! 20 ms round trip, with a little jitter) and the master state carrying it, engaged, moving on
 //! a sine into a wall; a few events and the loop's closing line. Each measurement is the
-//! `master-site` binary in a child process of its own: this bench re-runs itself with
+//! tools' binary (`teleop-tools report`, which `master-site report` execs) in a child process of its own: this bench re-runs itself with
 //! `--measure`, which runs the report and prints `getrusage(RUSAGE_CHILDREN)`'s peak RSS of
 //! that one child.
 //!
-//! `cargo bench -p master-site --bench report_memory [-- MINUTES]`
+//! `cargo bench -p teleop-tools --bench report_memory [-- MINUTES]`
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use std::path::{Path, PathBuf};
@@ -125,7 +125,7 @@ fn measure(args: &[String]) {
 
 /// Peak RSS (KiB) and wall time (s) of `master-site report` on `mcap`.
 fn report_cost(mcap: &Path, out: &Path) -> (u64, f64) {
-    let bin = env!("CARGO_BIN_EXE_master-site");
+    let bin = env!("CARGO_BIN_EXE_teleop-tools");
     let start = Instant::now();
     let o = Command::new(std::env::current_exe().unwrap())
         .arg("--measure")
