@@ -37,8 +37,7 @@ pub trait MasterDevice: Send {
     /// nothing to do (its physics ran on); the simulated one integrates them, so that the
     /// next [`MasterDevice::read`] samples the device at the present, not where it was when
     /// the loop stopped.
-    fn elapse(&mut self, periods: u32) -> Result<()> {
-        let _ = periods;
+    fn elapse(&mut self, _periods: u32) -> Result<()> {
         Ok(())
     }
     /// The scenario (the operator's script) starts now: called once, at the first engage. A
@@ -57,8 +56,7 @@ pub trait MasterDevice: Send {
     /// Axis `axis`'s force `f_n` as the device will be sent it (a device TOML's
     /// `force_limit_n`; a device on the link counts the commands it cut); the simulated device
     /// takes any force.
-    fn limit_n(&mut self, axis: usize, f_n: f64) -> f64 {
-        let _ = axis;
+    fn limit_n(&mut self, _axis: usize, f_n: f64) -> f64 {
         f_n
     }
     /// The device link's counts, for a device on it.

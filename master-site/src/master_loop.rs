@@ -92,6 +92,8 @@ pub struct LoopSummary {
     pub engage_commands_sent: u64,
     /// Commands whose publication failed.
     pub commands_failed: u64,
+    /// Puts of the observers' copy (`master` topic) Zenoh refused.
+    pub master_puts_failed: u64,
     /// Slave states accepted by the subscriber.
     pub states_received: u64,
     /// Slave states rejected, by reason.
@@ -347,8 +349,10 @@ impl<'a> MasterLoop<'a> {
             r.push(send_ns, cmd);
         }
         let state = master_state(self.cfg.session, seq, input, out.mode, &self.f_ma[..n])?;
-        // An observer's copy: a failed put is the observer's loss, not the loop's.
-        let _ = self.io.master.put(&state);
+        // An observer's copy: a failed put is the observer's loss, not the loop's — counted.
+        if self.io.master.put(&state).is_err() {
+            self.summary.master_puts_failed += 1;
+        }
         if let Some(r) = &self.recorder {
             r.push(input.now_ns, state);
         }
