@@ -7,6 +7,7 @@
 //! - [`cli`]: the command line and its checked form;
 //! - [`validate`]: the checks on each command (pure);
 //! - [`safety`]: the mode machine: watchdog, safe mode, ramp, re-engaging (pure);
+//! - [`core`]: the tick core: inputs (command, rejection, peer, reading) to force and state (pure);
 //! - [`device`]: the device trait and the simulated slave;
 //! - [`inbox`]: the command subscriber feeding the loop;
 //! - [`tick`]: one period of the loop (allocation-free);
@@ -14,6 +15,7 @@
 //! - [`summary`]: the JSON summary printed at exit.
 
 pub mod cli;
+pub mod core;
 pub mod device;
 pub mod device_ros2;
 pub mod device_udp;

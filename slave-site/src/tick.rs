@@ -1,8 +1,9 @@
-//! One period of the slave: take the newest rejection and command (in arrival order; with
-//! `--playout-ms` the command is the newest one the playout buffer releases), check
-//! the peer and the watchdog, sample the device, compute and apply the actuator force, and
-//! build the state to publish. [`SlaveLoop::step`] allocates nothing, takes no lock and does no
-//! I/O (a test checks it with a counting allocator); `run` owns the timing and the publishing.
+//! One period of the slave: the I/O around its pure core ([`crate::core::SlaveCore`]) — take
+//! the newest rejection and command from the receive path (with `--playout-ms` the command is
+//! the newest one the playout buffer releases), the peer's liveliness and the device's reading;
+//! the core decides the actuator force; apply it; the core builds the state to publish; log
+//! what it noted. [`SlaveLoop::step`] allocates nothing and takes no lock (a test checks it
+//! with a counting allocator); `run` owns the timing and the publishing.
 //!
 //! **Time of a tick.** A tick's time is its deadline on the site clock: the nominal sample
 //! instant of the discrete-time loop. The watchdog compares it with the commands' receipt
@@ -15,7 +16,8 @@ use teleop_site::events::EventSink;
 use teleop_site::playout::{Playout, PlayoutSummary};
 use teleop_site::PeerWatch;
 
-use crate::device::{SlaveDevice, SlaveReading};
+use crate::core::{Cause, CoreParams, Note, SlaveCore, SlaveInput};
+use crate::device::SlaveDevice;
 use crate::inbox::{Inbox, Received, RejectionNote};
 use crate::safety::{Safety, SafetyConfig, Transition};
 use crate::validate::Rejection;
@@ -51,7 +53,7 @@ pub struct LoopParams {
 pub struct SlaveLoop<'a, D: SlaveDevice> {
     params: LoopParams,
     device: D,
-    safety: Safety,
+    core: SlaveCore,
     inbox: &'a Inbox,
     events: &'a EventSink,
     peer: Option<&'a PeerWatch>,
@@ -59,9 +61,6 @@ pub struct SlaveLoop<'a, D: SlaveDevice> {
     playout: Playout<Received>,
     rejection_version: u64,
     peer_losses: u64,
-    seq: u64,
-    force: Axes,
-    reading: SlaveReading,
 }
 
 impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
@@ -73,11 +72,16 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
         events: &'a EventSink,
         peer: Option<&'a PeerWatch>,
     ) -> Result<Self, teleop_protocol::ProtocolError> {
-        let zeros = Axes::zeros(params.axes)?;
+        let core = SlaveCore::new(CoreParams {
+            session: params.session,
+            axes: params.axes,
+            max_age_ns: params.max_age_ns,
+            safety: params.safety,
+        })?;
         Ok(Self {
             params,
             device,
-            safety: Safety::new(params.safety, params.axes),
+            core,
             inbox,
             events,
             peer,
@@ -86,13 +90,6 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
             }),
             rejection_version: 0,
             peer_losses: peer.map_or(0, PeerWatch::disappearances),
-            seq: 0,
-            force: zeros,
-            reading: SlaveReading {
-                x_s: zeros,
-                v_s: zeros,
-                f_e: zeros,
-            },
         })
     }
 
@@ -108,70 +105,25 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
 
     /// The mode machine (for the summary).
     pub fn safety(&self) -> &Safety {
-        &self.safety
+        self.core.safety()
     }
 
     /// One period: tick `index` of the grid, whose deadline is site time `now_ns`. Returns the
-    /// state to publish.
+    /// state to publish. The I/O around the core: the receive path's command and rejection,
+    /// the peer watch, the device's reading and actuation, the events.
     pub fn step(&mut self, index: u64, now_ns: u64) -> SlaveState {
-        self.take_inputs(now_ns);
-        if let Some(t) = self.safety.check_watchdog(now_ns) {
-            let ms = self.params.safety.watchdog_ns as f64 / 1e6;
-            self.note(
-                now_ns,
-                t,
-                format_args!("watchdog: no valid command for {ms} ms"),
-            );
-        }
-        let t_s = index as f64 * self.params.ts_s;
-        match self.device.sample(t_s) {
-            Ok(r) => self.reading = r,
-            Err(e) => self.device_fault(now_ns, e.message),
-        }
-        self.safety.output(now_ns, &mut self.force);
-        let applied = match self.device.actuate(&self.force) {
-            Ok(a) => a,
-            Err(e) => {
-                self.device_fault(now_ns, e.message);
-                self.force
-            }
+        let input = SlaveInput {
+            now_ns,
+            command: self.next_command(now_ns),
+            rejection: self.new_rejection(),
+            peer_lost: self.peer_lost(),
+            reading: self.device.sample(index as f64 * self.params.ts_s),
         };
-        self.seq += 1;
-        SlaveState {
-            session: self.params.session,
-            seq: self.seq,
-            slave_time_ns: now_ns,
-            applied_cmd_seq: self.safety.applied_seq(),
-            x_s: self.reading.x_s,
-            v_s: self.reading.v_s,
-            f_e: self.reading.f_e,
-            f_sa_applied: applied,
-            mode: self.safety.mode(),
-            fault: self.safety.fault(),
-        }
-    }
-
-    /// The newest rejection and the newest valid command, in their order of arrival; and the
-    /// peer's liveliness.
-    fn take_inputs(&mut self, now: u64) {
-        let cmd = self.next_command(now);
-        let rej = self
-            .inbox
-            .rejection
-            .load()
-            .filter(|(_, v)| *v != self.rejection_version);
-        let rejection_first = match (&cmd, &rej) {
-            (Some(c), Some((r, _))) => r.arrival < c.arrival,
-            _ => true,
-        };
-        if rejection_first {
-            self.take_rejection(now, rej);
-            self.take_command(now, cmd);
-        } else {
-            self.take_command(now, cmd);
-            self.take_rejection(now, rej);
-        }
-        self.check_peer(now);
+        let force = self.core.step(&input);
+        let applied = self.device.actuate(&force);
+        let state = self.core.finish(now_ns, applied);
+        self.log(now_ns);
+        state
     }
 
     /// The command to take at `now`: the newest one received, or with `--playout-ms` the
@@ -183,76 +135,66 @@ impl<'a, D: SlaveDevice> SlaveLoop<'a, D> {
             .map(|s| s.value)
     }
 
-    fn check_peer(&mut self, now: u64) {
-        let Some(peer) = self.peer else { return };
-        let losses = peer.disappearances();
-        if losses == self.peer_losses {
-            return;
-        }
-        self.peer_losses = losses;
-        if self.safety.mode() == SlaveMode::Engaged {
-            if let Some(t) = self.safety.on_fault(FaultCode::PeerLost, now) {
-                self.note(
-                    now,
-                    t,
-                    format_args!("the master's liveliness token disappeared"),
-                );
-            }
-        }
-    }
-
-    fn take_rejection(&mut self, now: u64, rej: Option<(RejectionNote, u64)>) {
-        let Some((r, version)) = rej else { return };
+    /// The newest rejection, if it is one the loop has not taken.
+    fn new_rejection(&mut self) -> Option<RejectionNote> {
+        let (r, version) = self
+            .inbox
+            .rejection
+            .load()
+            .filter(|(_, v)| *v != self.rejection_version)?;
         self.rejection_version = version;
-        if let Some(t) = self.safety.on_fault(r.reason.fault(), now) {
-            self.note(now, t, format_args!("invalid command: {}", r.reason.name()));
-        }
+        Some(r)
     }
 
-    fn take_command(&mut self, now: u64, cmd: Option<Received>) {
-        let Some(rc) = cmd else { return };
-        let age_ns = now.saturating_sub(rc.received_ns);
-        if age_ns > self.params.max_age_ns {
-            self.inbox.count(Rejection::TooOld);
-            self.events.emit(
-                now,
-                EventKind::Warning,
-                Rejection::TooOld.fault(),
-                format_args!(
-                    "rejected command (seq {}): too_old: {:.3} ms since receipt",
-                    rc.msg.seq,
-                    age_ns as f64 / 1e6
-                ),
-            );
-            if let Some(t) = self.safety.on_fault(Rejection::TooOld.fault(), now) {
-                self.note(now, t, format_args!("invalid command: too_old"));
+    /// Whether the master's token disappeared since the last tick.
+    fn peer_lost(&mut self) -> bool {
+        let Some(peer) = self.peer else { return false };
+        let losses = peer.disappearances();
+        let lost = losses != self.peer_losses;
+        self.peer_losses = losses;
+        lost
+    }
+
+    /// The core's notes of this tick as events (and a too-old command counted).
+    fn log(&self, now: u64) {
+        for note in self.core.notes().iter() {
+            match note {
+                Note::Transition(t, cause) => self.transition(now, t, cause),
+                Note::TooOld { seq, age_ns } => {
+                    self.inbox.count(Rejection::TooOld);
+                    self.events.emit(
+                        now,
+                        EventKind::Warning,
+                        Rejection::TooOld.fault(),
+                        format_args!(
+                            "rejected command (seq {seq}): too_old: {:.3} ms since receipt",
+                            age_ns as f64 / 1e6
+                        ),
+                    );
+                }
             }
-            return;
-        }
-        if let Some(t) = self.safety.on_command(&rc.msg, rc.received_ns, now) {
-            self.note(now, t, format_args!("command seq {}", rc.msg.seq));
-        }
-    }
-
-    fn device_fault(&mut self, now: u64, message: &'static str) {
-        if let Some(t) = self.safety.on_fault(FaultCode::Device, now) {
-            self.note(now, t, format_args!("device: {message}"));
         }
     }
 
     /// Records a transition as an event.
-    fn note(&self, now: u64, t: Transition, cause: std::fmt::Arguments<'_>) {
+    fn transition(&self, now: u64, t: Transition, cause: Cause) {
         let kind = if t.fault == FaultCode::None {
             EventKind::Transition
         } else {
             EventKind::Fault
         };
-        self.events.emit(
-            now,
-            kind,
-            t.fault,
-            format_args!("{} -> {}: {cause}", mode_name(t.from), mode_name(t.to)),
-        );
+        let (from, to) = (mode_name(t.from), mode_name(t.to));
+        let e = |c: std::fmt::Arguments<'_>| {
+            self.events
+                .emit(now, kind, t.fault, format_args!("{from} -> {to}: {c}"));
+        };
+        match cause {
+            Cause::Watchdog { ms } => e(format_args!("watchdog: no valid command for {ms} ms")),
+            Cause::PeerLost => e(format_args!("the master's liveliness token disappeared")),
+            Cause::Invalid(r) => e(format_args!("invalid command: {}", r.name())),
+            Cause::Command { seq } => e(format_args!("command seq {seq}")),
+            Cause::Device(m) => e(format_args!("device: {m}")),
+        }
     }
 
     /// Leaves the actuator at zero force (at the end of a run).
