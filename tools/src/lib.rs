@@ -11,9 +11,11 @@
 //! | [`demo`] | the demo's child processes and the two-site pair it runs |
 //! | [`report`] | the report and plots of a run from its recordings, streamed |
 //! | [`replay`] | a recording's inputs through the master's pure tick core again, compared bit for bit |
+//! | [`twin`] | the offline twin: both sites' tick cores and simulated devices over delay lines |
 
 pub mod cli;
 pub mod cmd;
 pub mod demo;
 pub mod replay;
 pub mod report;
+pub mod twin;

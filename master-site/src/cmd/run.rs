@@ -493,16 +493,54 @@ fn master_device_setup(args: &RunArgs) -> Result<DeviceSetup> {
     Ok(args.device.checked(args.common.axes, args.common.ts_s)?)
 }
 
-/// Runs the master site until the scenario ends or `shutdown` is requested.
-pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
+/// What the loop runs, built from the flags exactly as `run` builds it — the offline twin
+/// (`teleop_tools::twin`) takes the same, so that it runs what a run would.
+#[derive(Debug)]
+pub struct LoopParts {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// The device's flags, checked.
+    pub device_setup: DeviceSetup,
+    /// The loop's and the core's settings.
+    pub config: LoopConfig,
+    /// The controller file (H∞), if any.
+    pub file: Option<ControllerFile>,
+    /// The PD baseline's gains.
+    pub pd: PdGains,
+    /// The controllers, one per axis.
+    pub bank: ControllerBank,
+}
+
+/// Checks the flags and builds what the loop runs (designing the controller if asked for).
+pub fn loop_parts(args: &RunArgs) -> Result<LoopParts> {
     args.common.validate()?;
     let scenario = load_scenario(args.scenario.as_ref())?;
     let device_setup = master_device_setup(args)?;
-    let cfg = loop_config(args, &scenario, device_setup.choice)?;
+    let config = loop_config(args, &scenario, device_setup.choice)?;
     let file = controller_file(args)?;
-    let axes = args.common.axes;
     let pd = pd_gains(args)?;
     let bank = controller_bank(args, file.as_ref(), &scenario, pd)?;
+    Ok(LoopParts {
+        scenario,
+        device_setup,
+        config,
+        file,
+        pd,
+        bank,
+    })
+}
+
+/// Runs the master site until the scenario ends or `shutdown` is requested.
+pub fn execute(args: &RunArgs, shutdown: &Shutdown) -> Result<RunSummary> {
+    let LoopParts {
+        scenario,
+        device_setup,
+        config: cfg,
+        file,
+        pd,
+        bank,
+    } = loop_parts(args)?;
+    let axes = args.common.axes;
     let replay = Replay {
         setup: ReplaySetup {
             core: cfg.core,

@@ -1,0 +1,218 @@
+//! The offline twin (`teleop_tools::twin`): both sites' tick cores and simulated devices over
+//! delay lines, built from the sites' own flags. Checked against an oracle that is not the
+//! twin: the design-side simulator `teleop_synth::sim::simulate`, a plain closed loop written
+//! on its own (its own loop, hold and delay lines; no supervisor, limiter or detector). Where
+//! nothing limits — the engaged stretch, a rate limit out of reach — the two must give the
+//! same trajectory; where the sites' safety layer acts (a divergence), the twin shows what the
+//! sites do and the simulator cannot.
+
+// Test helpers fail by panicking, with the reason.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+
+use clap::Parser;
+use master_site::cli::{Cli, Command};
+use master_site::cmd::run::RunArgs;
+use slave_site::cli::SlaveConfig;
+use teleop_protocol::MasterMode;
+use teleop_synth::control::StateSpaceController;
+use teleop_synth::sim::{simulate, SignalLayout, SimSetup};
+use teleop_tools::twin::{self, TwinLink, TwinRun};
+
+fn dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn cache() -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR")).join("controller-cache")
+}
+
+/// The demo's free-then-wall scenario for `duration_s`, as a file both sites read.
+fn scenario_file(d: &Path, duration_s: f64) -> PathBuf {
+    let mut s = master_site::scenarios::scenario("free-then-wall").unwrap();
+    s.duration_s = duration_s;
+    let p = d.join("scenario.toml");
+    std::fs::write(&p, toml::to_string(&s).unwrap()).unwrap();
+    p
+}
+
+fn master_args(extra: &[&str]) -> RunArgs {
+    let argv = ["master-site", "run"]
+        .into_iter()
+        .chain(extra.iter().copied());
+    match Cli::try_parse_from(argv).unwrap().command {
+        Command::Run(a) => *a,
+        other => panic!("{other:?}"),
+    }
+}
+
+fn slave_config(scenario: &Path) -> SlaveConfig {
+    let cli =
+        slave_site::Cli::try_parse_from(["slave-site", "--scenario", scenario.to_str().unwrap()])
+            .unwrap();
+    SlaveConfig::from_cli(cli).unwrap()
+}
+
+fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0.0);
+    for x in v {
+        s += x * x;
+        n += 1.0;
+    }
+    (s / n).sqrt()
+}
+
+/// kappa1 (from the cache the twin's design filled) and its signal layout, for the simulator.
+fn kappa1_for_the_simulator() -> (teleop_synth::DSs, SignalLayout) {
+    let req = master_site::design_source::DesignRequest {
+        preset: "kappa1".into(),
+        ts_s: 1e-3,
+        delay_s: 0.0,
+        pade_order: 2,
+        delay_variation_s: 0.0,
+    };
+    let path = master_site::design_source::cache_path(&cache(), &req).unwrap();
+    let file = teleop_protocol::ControllerFile::load(path).unwrap();
+    let (sys, _) = master_site::controller::discrete_system(&file, 1e-3).unwrap();
+    let layout = SignalLayout::from_names(&file.inputs, &file.outputs).unwrap();
+    (sys, layout)
+}
+
+fn kappa1_twin(d: &Path, duration_s: f64, loop_delay: u64) -> TwinRun {
+    let scenario = scenario_file(d, duration_s);
+    let cache = cache();
+    let args = master_args(&[
+        "--preset",
+        "kappa1",
+        "--cache-dir",
+        cache.to_str().unwrap(),
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--rate-limit-n-per-s",
+        "1e12",
+    ]);
+    let link = TwinLink::with_loop_delay(loop_delay).unwrap();
+    twin::run(&args, &slave_config(&scenario), link).unwrap()
+}
+
+#[test]
+fn where_nothing_limits_the_twin_runs_the_simulators_loop() {
+    let d = dir("twin-vs-sim");
+    let duration_s = 4.0;
+    for loop_delay in [1, 4, 11] {
+        let run = kappa1_twin(&d, duration_s, loop_delay);
+        assert_eq!(run.stopped_by, "duration");
+        assert_eq!(run.master.divergence_trips, 0);
+        assert_eq!(run.slave_watchdog_trips, 0);
+        let k0 = run.engaged_at.expect("the twin engaged");
+        let engaged: Vec<_> = run.ticks[k0..]
+            .iter()
+            .take_while(|t| t.master_mode == MasterMode::Engaged)
+            .collect();
+        assert!(
+            engaged.len() as f64 >= 0.99 * duration_s / 1e-3,
+            "{}",
+            engaged.len()
+        );
+        let (sys, layout) = kappa1_for_the_simulator();
+        let mut scenario = master_site::scenarios::scenario("free-then-wall").unwrap();
+        scenario.duration_s = engaged.len() as f64 * 1e-3;
+        let sim = |delay: u64| {
+            let setup = SimSetup {
+                ts_s: 1e-3,
+                delay_cmd_samples: delay as usize,
+                delay_meas_samples: 0,
+                substeps: 4,
+                layout: layout.clone(),
+            };
+            let mut c = StateSpaceController::new("kappa1", sys.clone());
+            simulate(&setup, &scenario, &mut c).unwrap()
+        };
+        let same = sim(loop_delay);
+        let n = engaged.len().min(same.len());
+        let scale = rms(same.x_m_m[..n].iter().copied());
+        let diff = |x: &[f64]| rms((0..n).map(|i| engaged[i].x_m - x[i])) / scale;
+        let err = diff(&same.x_m_m);
+        // What one period of loop delay changes: the scale of a timing mistake.
+        let one_period = diff(&sim(loop_delay + 1).x_m_m);
+        eprintln!(
+            "loop delay {loop_delay}: rms(twin − sim)/rms(x_m) = {err:.2e} over {n} ticks; \
+             one period more in the twin's place {one_period:.2e}"
+        );
+        // The same loop, so the same arithmetic: bit for bit (0 measured), far inside what a
+        // timing mistake of one period would show.
+        assert!(err <= 1e-12, "loop delay {loop_delay}: {err:e}");
+        assert!(one_period > 1e-6, "{one_period:e}");
+    }
+}
+
+/// The position–position PD with k_p = 1500 N/m, k_d = 5 N·s/m at 20 ms each way: unstable
+/// (tests/tests/divergence.rs, where the networked run shows the same). The simulator's plain
+/// loop, without limits, runs away; the twin's cores catch it as the sites do — the master's
+/// divergence detector trips, fades out and disengages, the slave ramps to zero and idles.
+#[test]
+fn where_the_loop_goes_unstable_the_twin_stops_it_as_the_sites_do() {
+    let d = dir("twin-divergence");
+    let scenario = scenario_file(&d, 6.0);
+    let args = master_args(&[
+        "--controller-kind",
+        "pd",
+        "--pd-kp",
+        "1500",
+        "--pd-kd",
+        "5",
+        "--scenario",
+        scenario.to_str().unwrap(),
+    ]);
+    let loop_delay = 41;
+    let run = twin::run(
+        &args,
+        &slave_config(&scenario),
+        TwinLink::with_loop_delay(loop_delay).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(run.stopped_by, "divergence");
+    assert_eq!(run.master.divergence_trips, 1);
+    let last = run.ticks.last().unwrap();
+    assert_eq!(last.master_mode, MasterMode::Safe, "{last:?}");
+    assert_eq!(
+        last.slave_mode,
+        teleop_protocol::SlaveMode::Idle,
+        "{last:?}"
+    );
+    assert_eq!(last.f_sa_applied, 0.0, "{last:?}");
+    let worst = run
+        .ticks
+        .iter()
+        .map(|t| t.x_m.abs().max(t.x_s.abs()))
+        .fold(0.0, f64::max);
+    // The detector's workspace bound (m) is what it allows; the runaway loop leaves 1 m.
+    assert!(worst < 0.5, "positions reached {worst} m");
+    let k0 = run.engaged_at.unwrap();
+    let tripped_s = (run.ticks.len() - k0) as f64 * 1e-3;
+    // The same law, the simulator's loop, no limits: it leaves ±1 m.
+    let mut sc = master_site::scenarios::scenario("free-then-wall").unwrap();
+    sc.duration_s = 8.0;
+    sc.force_limit_n = None;
+    let layout = SignalLayout::positions_only();
+    let setup = SimSetup {
+        ts_s: 1e-3,
+        delay_cmd_samples: loop_delay as usize,
+        delay_meas_samples: 0,
+        substeps: 4,
+        layout,
+    };
+    let cutoff = master_site::controller::PdGains::default().cutoff_rad_s;
+    let mut pd =
+        teleop_synth::control::PositionPd::new(1500.0, 5.0, 10.0, 40.0, 1e-3, cutoff).unwrap();
+    let sim = simulate(&setup, &sc, &mut pd).unwrap();
+    eprintln!(
+        "twin: tripped and stopped {tripped_s:.2} s after engaging, positions within {worst:.3} m; \
+         the simulator's loop diverged at {:?} s",
+        sim.diverged_at_s
+    );
+    assert!(sim.diverged_at_s.is_some());
+}
