@@ -1,5 +1,8 @@
 //! A networked run (both binaries, loopback Zenoh, H∞ kappa1) against the deterministic
-//! simulator `teleop_synth::sim::simulate` with the same scenario, controller and delay.
+//! simulator `teleop_synth::sim::simulate` with the same scenario, controller and delay — and
+//! that simulator's fixed-delay loop against the offline twin of the run (`teleop_tools::twin`:
+//! the two sites' own tick cores and devices over delay lines, from the run's flags), which
+//! must be bit for bit the same, so the comparison is with what the sites' code does.
 //!
 //! The delay: `x_m` depends only on the total loop delay D (commands plus measurements) — the
 //! slave's response enters the master only through the measurement path — so the simulation
@@ -23,6 +26,7 @@
 
 mod common;
 
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use common::*;
@@ -42,7 +46,7 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
 /// Runs both sites for 4 s of scenario with kappa1; returns the master's recording. A run in
 /// which the host held a site beyond `SITE_STALL_LIMIT_MS` is repeated (a CI run's 35 ms VM
 /// stall let the master's state go stale: a fault that says nothing about the loop).
-fn networked_run() -> (MasterData, serde_json::Value) {
+fn networked_run() -> (MasterData, serde_json::Value, PathBuf) {
     let cache = cache_dir();
     let ((), dir) = run_unstalled("sim-agreement", |dir| {
         let (name, port) = (session("simagree"), free_port());
@@ -72,7 +76,40 @@ fn networked_run() -> (MasterData, serde_json::Value) {
     );
 
     let m = MasterData::from_recording(&read_recording(&dir.join("master.mcap")).unwrap());
-    (m, summary)
+    (m, summary, dir)
+}
+
+/// x_m of the offline twin (`teleop_tools::twin`: both sites' tick cores and simulated devices)
+/// run with the networked run's flags at a loop delay of `d` periods, from its first engage.
+fn twin_x_m(dir: &Path, d: i64) -> Vec<f64> {
+    use clap::Parser;
+    let scenario = dir.join("scenario.toml");
+    let cache = cache_dir();
+    let argv = [
+        "master-site",
+        "run",
+        "--preset",
+        "kappa1",
+        "--cache-dir",
+        cache.to_str().unwrap(),
+        "--rate-limit-n-per-s",
+        "1e12",
+        "--scenario",
+        scenario.to_str().unwrap(),
+    ];
+    let master_site::cli::Command::Run(args) =
+        master_site::cli::Cli::try_parse_from(argv).unwrap().command
+    else {
+        panic!("not run")
+    };
+    let slave =
+        slave_site::Cli::try_parse_from(["slave-site", "--scenario", scenario.to_str().unwrap()])
+            .unwrap();
+    let slave = slave_site::cli::SlaveConfig::from_cli(slave).unwrap();
+    let link = teleop_tools::twin::TwinLink::with_loop_delay(d.max(1) as u64).unwrap();
+    let run = teleop_tools::twin::run(&args, &slave, link).unwrap();
+    let k0 = run.engaged_at.unwrap();
+    run.ticks[k0..].iter().map(|t| t.x_m).collect()
 }
 
 /// The median total loop delay D in samples (see the module documentation).
@@ -127,7 +164,7 @@ fn networked_run_agrees_with_the_simulator() {
 }
 
 fn networked_run_agrees_with_the_simulator_once() {
-    let (m, summary) = networked_run();
+    let (m, summary, dir) = networked_run();
     let engaged: Vec<_> = m
         .ticks
         .iter()
@@ -159,6 +196,17 @@ fn networked_run_agrees_with_the_simulator_once() {
     let meas_mean = pattern.meas_delay_samples.iter().sum::<usize>() as f64 / span as f64;
     eprintln!("measurement age at the master: mean {meas_mean:.2} periods");
     let fixed = sim(d);
+    // Like with like: the simulator's fixed-delay loop is the sites' own cores' loop — the
+    // offline twin, built from this run's flags, gives it bit for bit.
+    let twin = twin_x_m(&dir, d);
+    let n = twin.len().min(fixed.len());
+    let twin_err =
+        rms((0..n).map(|i| twin[i] - fixed.x_m_m[i])) / rms(fixed.x_m_m[..n].iter().copied());
+    eprintln!("twin (both cores) against the fixed-delay simulation at D = {d}: {twin_err:.2e}");
+    assert!(
+        twin_err <= 1e-12,
+        "the twin's loop is not the simulator's: {twin_err:e}"
+    );
     let idx: Vec<usize> = engaged
         .iter()
         .map(|t| (t.msg.seq - k0) as usize)
