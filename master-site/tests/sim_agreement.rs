@@ -79,6 +79,19 @@ fn networked_run() -> (MasterData, serde_json::Value, PathBuf) {
     (m, summary, dir)
 }
 
+/// The offline twin, built from this run's flags, gives the fixed-delay simulation's x_m bit
+/// for bit.
+fn assert_the_twin_runs_the_simulators_loop(dir: &Path, d: i64, x_m: &[f64]) {
+    let twin = twin_x_m(dir, d);
+    let n = twin.len().min(x_m.len());
+    let err = rms((0..n).map(|i| twin[i] - x_m[i])) / rms(x_m[..n].iter().copied());
+    eprintln!("twin (both cores) against the fixed-delay simulation at D = {d}: {err:.2e}");
+    assert!(
+        err <= 1e-12,
+        "the twin's loop is not the simulator's: {err:e}"
+    );
+}
+
 /// x_m of the offline twin (`teleop_tools::twin`: both sites' tick cores and simulated devices)
 /// run with the networked run's flags at a loop delay of `d` periods, from its first engage.
 fn twin_x_m(dir: &Path, d: i64) -> Vec<f64> {
@@ -196,17 +209,8 @@ fn networked_run_agrees_with_the_simulator_once() {
     let meas_mean = pattern.meas_delay_samples.iter().sum::<usize>() as f64 / span as f64;
     eprintln!("measurement age at the master: mean {meas_mean:.2} periods");
     let fixed = sim(d);
-    // Like with like: the simulator's fixed-delay loop is the sites' own cores' loop — the
-    // offline twin, built from this run's flags, gives it bit for bit.
-    let twin = twin_x_m(&dir, d);
-    let n = twin.len().min(fixed.len());
-    let twin_err =
-        rms((0..n).map(|i| twin[i] - fixed.x_m_m[i])) / rms(fixed.x_m_m[..n].iter().copied());
-    eprintln!("twin (both cores) against the fixed-delay simulation at D = {d}: {twin_err:.2e}");
-    assert!(
-        twin_err <= 1e-12,
-        "the twin's loop is not the simulator's: {twin_err:e}"
-    );
+    // Like with like: the simulator's fixed-delay loop is the sites' own cores' loop.
+    assert_the_twin_runs_the_simulators_loop(&dir, d, &fixed.x_m_m);
     let idx: Vec<usize> = engaged
         .iter()
         .map(|t| (t.msg.seq - k0) as usize)
