@@ -367,6 +367,7 @@ impl ControllerFile {
         h.0.finalize()
             .iter()
             .fold(String::with_capacity(64), |mut s, b| {
+                // Into a String: cannot fail.
                 let _ = write!(s, "{b:02x}"); // into a String: cannot fail
                 s
             })
@@ -424,6 +425,7 @@ impl ControllerFile {
             ("beta", self.beta),
             ("design_delay_s", self.design_delay_s),
         ] {
+            // Into a String: cannot fail.
             let _ = writeln!(t, "{k} = {v:?}");
         }
         let _ = writeln!(t, "pade_order = {}", self.pade_order);
@@ -440,6 +442,7 @@ impl ControllerFile {
             ("discrete", &self.discrete),
         ] {
             let (n, m, q) = (sys.nstates(), self.inputs.len(), self.outputs.len());
+            // Into a String: cannot fail.
             let _ = writeln!(t, "\n[{name}]\n# {n} states, {m} inputs, {q} outputs");
             for (k, mat) in [("a", &sys.a), ("b", &sys.b), ("c", &sys.c), ("d", &sys.d)] {
                 emit_matrix(&mut t, k, mat);

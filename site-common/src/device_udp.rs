@@ -475,6 +475,8 @@ mod tests {
         // (RcvBufForce needs CAP_NET_ADMIN; without it the buffer may drop, checked below).
         use nix::sys::socket::{setsockopt, sockopt};
         if setsockopt(&link.socket, sockopt::RcvBufForce, &(1 << 20)).is_err() {
+            // Without CAP_NET_ADMIN the forced size is refused; the plain one is capped by
+            // rmem_max, and the default buffer still holds a device's few datagrams a tick.
             let _ = setsockopt(&link.socket, sockopt::RcvBuf, &(1 << 20));
         }
         let device = UdpSocket::bind("127.0.0.1:0").unwrap();

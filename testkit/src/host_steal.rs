@@ -309,12 +309,14 @@ mod steal_tests {
             },
         );
         assert_eq!(outcome(&spent, 1), (None, 1));
+        // A test's scratch file; absent is as good as removed.
         let _ = std::fs::remove_file(&log);
     }
 
     #[test]
     fn the_budget_adds_up_every_repeat_and_refuses_past_its_end() {
         let log = std::env::temp_dir().join(format!("retry-budget-{}", std::process::id()));
+        // A test's scratch file; absent is as good as removed.
         let _ = std::fs::remove_file(&log);
         let budget = RetryBudget {
             log: Some(log.clone()),
@@ -329,6 +331,7 @@ mod steal_tests {
         );
         assert!(budget.spend(left));
         assert!(RetryBudget { log: None }.spend(Duration::from_secs(10_000)));
+        // A test's scratch file; absent is as good as removed.
         let _ = std::fs::remove_file(&log);
     }
 

@@ -25,6 +25,7 @@ pub fn sibling(beside: &Path, name: &str, hint: &str) -> PathBuf {
 /// `root/<name>-<pid>`, emptied and created: a fresh directory for one test's files.
 pub fn fresh_dir(root: &Path, name: &str) -> PathBuf {
     let d = root.join(format!("{name}-{}", std::process::id()));
+    // Absent on a first run: nothing to remove.
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -65,6 +66,7 @@ pub fn wait_exit(child: &mut Child, limit: Duration, what: &str) -> ExitStatus {
         }
         if Instant::now() > deadline {
             let threads = thread_states(child.id());
+            // Already exited (the race with the deadline): kill and wait then just reap.
             let _ = child.kill();
             let _ = child.wait();
             panic!("{what} did not exit within {limit:?}; its threads then: {threads}");

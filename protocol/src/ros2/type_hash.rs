@@ -58,6 +58,7 @@ fn json_str(out: &mut String, s: &str) {
             c => {
                 let mut units = [0u16; 2];
                 for u in c.encode_utf16(&mut units) {
+                    // Into a String: cannot fail.
                     let _ = write!(out, "\\u{u:04x}"); // into a String: cannot fail
                 }
             }
@@ -165,6 +166,7 @@ impl Registry {
         let digest = Sha256::digest(self.description_json(name)?.as_bytes());
         let mut out = String::from("RIHS01_");
         for b in digest {
+            // Into a String: cannot fail.
             let _ = write!(out, "{b:02x}"); // into a String: cannot fail
         }
         Ok(out)

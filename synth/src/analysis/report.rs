@@ -229,6 +229,7 @@ fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<PathBuf> {
 /// The Bode data of both environments as CSV: `w_rad_s`, then magnitude (dB) and phase (deg)
 /// columns named `<case>:<output>/<input>:db` and `…:deg`.
 fn bode_csv(cases: &[(&str, &BodeData)]) -> String {
+    // Into a String: cannot fail.
     // Every `let _ = write!` here writes into a String, whose `fmt::Write` cannot fail.
     let mut s = String::from("w_rad_s");
     for (case, data) in cases {
@@ -244,6 +245,7 @@ fn bode_csv(cases: &[(&str, &BodeData)]) -> String {
     s.push('\n');
     let n = cases.first().map_or(0, |(_, d)| d.w_rad_s.len());
     for k in 0..n {
+        // Into a String: cannot fail.
         let _ = write!(s, "{}", cases[0].1.w_rad_s[k]);
         for (_, data) in cases {
             for c in &data.curves {
