@@ -40,6 +40,10 @@ pub enum Command {
     /// bit for bit, or see what another controller would have commanded (--controller).
     #[command(disable_help_flag = true)]
     Replay(ToolArgs),
+    /// Run the session offline: both sites' tick cores and simulated devices over a link of
+    /// --link-delay-ms each way, in simulated time, with the flags of `run`.
+    #[command(disable_help_flag = true)]
+    Twin(ToolArgs),
     /// Benchmarks of the runtime (loop period, round trip against a plain Zenoh ping/pong).
     #[command(hide = true, disable_help_flag = true)]
     Bench(ToolArgs),
@@ -68,6 +72,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => tools::hand_over("demo", &args),
         Command::Report(args) => tools::hand_over("report", &args),
         Command::Replay(args) => tools::hand_over("replay", &args),
+        Command::Twin(args) => tools::hand_over("twin", &args),
         Command::Bench(args) => tools::hand_over("bench", &args),
         Command::Pong(args) => tools::hand_over("pong", &args),
     }

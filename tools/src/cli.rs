@@ -34,6 +34,9 @@ pub enum Command {
     /// Feed a master recording's inputs through the tick core again: reproduce its commands
     /// bit for bit, or see what another controller would have commanded (--controller).
     Replay(cmd::replay::ReplayArgs),
+    /// Run the session offline: both sites' tick cores and simulated devices over a link of
+    /// --link-delay-ms each way, in simulated time, with the flags of `master-site run`.
+    Twin(Box<cmd::twin::TwinArgs>),
     /// Benchmarks of the runtime (loop period, round trip against a plain Zenoh ping/pong).
     #[command(hide = true)]
     Bench(cmd::bench::BenchArgs),
@@ -61,6 +64,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => cmd::demo::main(&args),
         Command::Report(args) => cmd::report::main(&args),
         Command::Replay(args) => cmd::replay::main(&args),
+        Command::Twin(args) => cmd::twin::main(&args),
         Command::Bench(args) => cmd::bench::main(&args),
         Command::Pong(args) => cmd::bench::pong(&args),
     }

@@ -95,6 +95,8 @@ pub struct TwinRun {
     pub master: CoreCounts,
     /// The slave's watchdog trips.
     pub slave_watchdog_trips: u64,
+    /// The controller's position scaling n_p (tracking is x_m − n_p·x_s).
+    pub n_p: f64,
 }
 
 /// A delay line of one direction: messages with the period they are due in.
@@ -273,6 +275,7 @@ pub fn run(master: &RunArgs, slave: &SlaveConfig, link: TwinLink) -> Result<Twin
     // engages ends with an error, not a hang.
     let limit = ((duration_s + 30.0) / ts_s).ceil() as u64;
     let ts_ns = (ts_s * 1e9).round() as u64;
+    let n_p = parts.bank.info().n_p;
     let mut m = MasterHalf::new(parts)?;
     let mut s = SlaveHalf::new(slave)?;
     let (mut cmds, mut states) = (Line::new(), Line::new());
@@ -282,6 +285,7 @@ pub fn run(master: &RunArgs, slave: &SlaveConfig, link: TwinLink) -> Result<Twin
         stopped_by: "",
         master: CoreCounts::default(),
         slave_watchdog_trips: 0,
+        n_p,
     };
     let mut stop_tick = None;
     for k in 0..limit {

@@ -216,3 +216,53 @@ fn where_the_loop_goes_unstable_the_twin_stops_it_as_the_sites_do() {
     );
     assert!(sim.diverged_at_s.is_some());
 }
+
+/// `master-site twin` (`teleop-tools twin`): the verdict, `twin.json` and the plots, exit 3 on
+/// a divergence as `demo`; a bad flag is named, exit 2.
+#[test]
+fn the_twin_command_says_the_verdict_writes_its_files_and_exits_as_demo() {
+    let out = dir("twin-cli");
+    let exe = env!("CARGO_BIN_EXE_teleop-tools");
+    let o = std::process::Command::new(exe)
+        .args([
+            "twin",
+            "--controller-kind",
+            "pd",
+            "--pd-kp",
+            "1500",
+            "--pd-kd",
+            "5",
+        ])
+        .args(["--link-delay-ms", "20", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(
+        o.status.code(),
+        Some(3),
+        "{text}{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        text.contains("DIVERGED") && text.contains("41 periods"),
+        "{text}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("twin.json")).unwrap()).unwrap();
+    assert_eq!(summary["diverged"], true, "{summary}");
+    assert_eq!(summary["stopped_by"], "divergence", "{summary}");
+    for f in [
+        "twin_positions.png",
+        "twin_positions.svg",
+        "twin_forces.png",
+        "twin_forces.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let o = std::process::Command::new(exe)
+        .args(["twin", "--link-delay-ms", "-1"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--link-delay-ms"));
+}

@@ -5,3 +5,4 @@ mod bench_floor;
 pub mod demo;
 pub mod replay;
 pub mod report;
+pub mod twin;
