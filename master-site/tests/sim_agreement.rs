@@ -32,7 +32,7 @@ use std::time::Duration;
 use common::*;
 use teleop_protocol::MasterMode;
 use teleop_synth::control::StateSpaceController;
-use teleop_synth::sim::{simulate, simulate_observed, SignalLayout, SimSetup};
+use teleop_synth::sim::{simulate, simulate_observed, SimSetup};
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
     let (mut s, mut n) = (0.0, 0.0);
@@ -140,24 +140,6 @@ fn median_loop_delay(m: &MasterData, k0: u64) -> i64 {
     panic!("no loop delay observed")
 }
 
-/// The kappa1 controller the run used (from the shared cache) and its signal layout.
-fn kappa1() -> (teleop_synth::DSs, SignalLayout) {
-    let req = master_site::design_source::DesignRequest {
-        preset: "kappa1".into(),
-        ts_s: 1e-3,
-        delay_s: 0.0,
-        pade_order: 2,
-        delay_variation_s: 0.0,
-    };
-    let path = master_site::design_source::cache_path(&cache_dir(), &req).unwrap();
-    let file = teleop_protocol::ControllerFile::load(path).unwrap();
-    let (sys, _) = master_site::controller::discrete_system(&file, 1e-3).unwrap();
-    (
-        sys,
-        SignalLayout::from_names(&file.inputs, &file.outputs).unwrap(),
-    )
-}
-
 /// Tick seq of the engaged stretch is simulator step seq − k0. Deadlines the host took (the
 /// loop held from running past them) are skipped and fed to the simulator; those the loop
 /// itself skipped (its own overrun) may be one in a hundred, no more.
@@ -190,7 +172,7 @@ fn networked_run_agrees_with_the_simulator_once() {
         .as_u64()
         .unwrap();
     assert_few_skipped_by_the_loop(engaged.len() as u64, span, machine);
-    let (sys, layout) = kappa1();
+    let (sys, layout) = testkit::sites::cached_kappa1(&cache_dir());
     let mut scenario = master_site::scenarios::scenario("free-then-wall").unwrap();
     scenario.duration_s = span as f64 * 1e-3;
     let setup = |delay: i64| SimSetup {

@@ -14,7 +14,7 @@
 
 use teleop_protocol::{Axes, MAX_AXES};
 use teleop_synth::sim::dynamics::{environment_force, Twin, TwinState};
-use teleop_synth::sim::{Device, Environment, Operator};
+use teleop_synth::sim::{Device, Environment, Operator, Scenario};
 
 /// A device failure (the loop goes to safe mode with `FaultCode::Device`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -100,6 +100,19 @@ impl SimSlave {
             state: [TwinState::default(); MAX_AXES],
             force: [0.0; MAX_AXES],
         }
+    }
+
+    /// The slave of `scenario` (its device, environment and actuator limit), as `slave-site
+    /// --device sim` and the offline twin build it.
+    pub fn for_scenario(scenario: &Scenario, axes: usize, ts_s: f64, substeps: usize) -> Self {
+        Self::new(
+            scenario.slave,
+            scenario.environment.clone(),
+            scenario.force_limit_n,
+            axes,
+            ts_s,
+            substeps,
+        )
     }
 
     fn twin(&self) -> Twin<'_> {

@@ -190,10 +190,8 @@ impl Site {
                 self.run_with(device, config, shutdown)
             }
             (DeviceChoice::Sim, Some(s)) => {
-                let device = SimSlave::new(
-                    s.slave,
-                    s.environment.clone(),
-                    s.force_limit_n,
+                let device = SimSlave::for_scenario(
+                    s,
                     common.axes,
                     common.ts_s,
                     config.cli.substeps as usize,

@@ -108,3 +108,21 @@ pub fn x_s_as_seen(trace: &Trace, pattern: &TickPattern) -> Vec<f64> {
         })
         .collect()
 }
+
+/// The delay-free kappa1 the sites design at 1 ms, loaded from `cache` (a run with
+/// `--preset kappa1 --cache-dir cache` filled it), as the simulator takes it: the discrete
+/// controller and its signal layout.
+pub fn cached_kappa1(cache: &Path) -> (teleop_synth::DSs, teleop_synth::sim::SignalLayout) {
+    let req = master_site::design_source::DesignRequest {
+        preset: "kappa1".into(),
+        ts_s: 1e-3,
+        delay_s: 0.0,
+        pade_order: 2,
+        delay_variation_s: 0.0,
+    };
+    let path = master_site::design_source::cache_path(cache, &req).unwrap();
+    let file = teleop_protocol::ControllerFile::load(path).unwrap();
+    let (sys, _) = master_site::controller::discrete_system(&file, 1e-3).unwrap();
+    let layout = teleop_synth::sim::SignalLayout::from_names(&file.inputs, &file.outputs).unwrap();
+    (sys, layout)
+}

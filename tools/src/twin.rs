@@ -149,10 +149,8 @@ impl SlaveHalf {
                 ramp_ns: config.ramp_ns,
             },
         })?;
-        let device = SimSlave::new(
-            scenario.slave,
-            scenario.environment.clone(),
-            scenario.force_limit_n,
+        let device = SimSlave::for_scenario(
+            scenario,
             common.axes,
             common.ts_s,
             config.cli.substeps as usize,

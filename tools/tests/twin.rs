@@ -65,22 +65,6 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
     (s / n).sqrt()
 }
 
-/// kappa1 (from the cache the twin's design filled) and its signal layout, for the simulator.
-fn kappa1_for_the_simulator() -> (teleop_synth::DSs, SignalLayout) {
-    let req = master_site::design_source::DesignRequest {
-        preset: "kappa1".into(),
-        ts_s: 1e-3,
-        delay_s: 0.0,
-        pade_order: 2,
-        delay_variation_s: 0.0,
-    };
-    let path = master_site::design_source::cache_path(&cache(), &req).unwrap();
-    let file = teleop_protocol::ControllerFile::load(path).unwrap();
-    let (sys, _) = master_site::controller::discrete_system(&file, 1e-3).unwrap();
-    let layout = SignalLayout::from_names(&file.inputs, &file.outputs).unwrap();
-    (sys, layout)
-}
-
 fn kappa1_twin(d: &Path, duration_s: f64, loop_delay: u64) -> TwinRun {
     let scenario = scenario_file(d, duration_s);
     let cache = cache();
@@ -117,7 +101,7 @@ fn where_nothing_limits_the_twin_runs_the_simulators_loop() {
             "{}",
             engaged.len()
         );
-        let (sys, layout) = kappa1_for_the_simulator();
+        let (sys, layout) = testkit::sites::cached_kappa1(&cache());
         let mut scenario = master_site::scenarios::scenario("free-then-wall").unwrap();
         scenario.duration_s = engaged.len() as f64 * 1e-3;
         let sim = |delay: u64| {
