@@ -29,6 +29,7 @@ fn main() {
                 delay_s: delay_ms * 1e-3,
                 pade_order: 2,
                 delay_variation_s: 0.0,
+                back_off: None,
             };
             let file = match design_now(&req) {
                 Ok(f) => f,

@@ -28,6 +28,10 @@ pub struct DesignRequest {
     /// ± range of the delay's variation designed for, s (0: a fixed delay; see
     /// `teleop_synth::plant::delay_variation`).
     pub delay_variation_s: f64,
+    /// Fraction of β_opt given up for a controller further from the feasibility edge (None:
+    /// the pipeline's default, 2 %). A delay design on soft devices needs more to hold the
+    /// exact delay (README, "Soft devices": 50 % at 30 ms).
+    pub back_off: Option<f64>,
 }
 
 /// Loads a controller file; its errors name the field and are usage errors (exit status 2).
@@ -58,6 +62,10 @@ pub fn design_now(req: &DesignRequest) -> Result<ControllerFile> {
             .then(|| DelayVariation::new(req.delay_variation_s, req.ts_s)),
         ..DesignOptions::default()
     };
+    let mut opts = opts;
+    if let Some(b) = req.back_off {
+        opts.beta.back_off = b;
+    }
     let t0 = Instant::now();
     let _ticker = crate::progress::Heartbeat::start(format!("designing {}", req.preset));
     let d = design(&config, &opts)
@@ -104,6 +112,11 @@ pub fn cache_key(req: &DesignRequest) -> Result<String> {
     if req.delay_variation_s > 0.0 {
         h.update(b"variation\0");
         h.update(req.delay_variation_s.to_bits().to_le_bytes());
+    }
+    // Likewise a back-off other than the default's.
+    if let Some(b) = req.back_off {
+        h.update(b"back-off\0");
+        h.update(b.to_bits().to_le_bytes());
     }
     h.update(concat!("teleop-synth ", env!("CARGO_PKG_VERSION")).as_bytes());
     let digest = h.finalize();
@@ -163,6 +176,7 @@ mod tests {
             delay_s: 0.02,
             pade_order: 2,
             delay_variation_s: variation_s,
+            back_off: None,
         }
     }
 

@@ -6,7 +6,11 @@ use teleop_site::SiteError;
 use teleop_synth::sim::{Environment, Scenario};
 
 /// Built-in scenario names.
-pub const SCENARIOS: [&str; 2] = ["free-then-wall", "free"];
+pub const SCENARIOS: [&str; 3] = ["free-then-wall", "free", "soft1-free-then-wall"];
+
+/// `soft1-free-then-wall`: free-then-wall on the floating devices of the soft1 preset (local
+/// loops at 3 rad/s), where the delay-free design fails at 30 ms (README, "Soft devices").
+const SOFT1_FREE_THEN_WALL: &str = include_str!("../../synth/scenarios/soft1-free-then-wall.toml");
 
 /// Where the demo puts the wall, m (slave coordinates).
 ///
@@ -33,6 +37,7 @@ pub fn scenario(name: &str) -> Result<Scenario> {
             environment: Environment::Free,
             ..Scenario::free_then_wall()
         }),
+        "soft1-free-then-wall" => Ok(Scenario::from_toml_str(SOFT1_FREE_THEN_WALL)?),
         _ => Err(SiteError::config(
             "--scenario",
             format!(

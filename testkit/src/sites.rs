@@ -119,6 +119,7 @@ pub fn cached_kappa1(cache: &Path) -> (teleop_synth::DSs, teleop_synth::sim::Sig
         delay_s: 0.0,
         pade_order: 2,
         delay_variation_s: 0.0,
+        back_off: None,
     };
     let path = master_site::design_source::cache_path(cache, &req).unwrap();
     let file = teleop_protocol::ControllerFile::load(path).unwrap();

@@ -72,6 +72,12 @@ pub struct RunArgs {
     #[arg(long, value_name = "R", default_value_t = 0.0, requires = "preset")]
     pub design_variation_ms: f64,
 
+    /// Fraction of the optimal β the preset's design gives up, 0 ≤ F < 1 (default: the
+    /// pipeline's 0.02). A controller further from the feasibility edge holds the exact delay
+    /// where the edge's does not: soft1 designed for 30 ms needs 0.5 (README, "Soft devices").
+    #[arg(long, value_name = "F", requires = "preset")]
+    pub design_back_off: Option<f64>,
+
     /// Keep preset designs in this directory, keyed by content (default: design every time).
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
@@ -275,12 +281,21 @@ fn controller_file(args: &RunArgs) -> Result<Option<ControllerFile>> {
             format!("must be ≥ 0, got {}", args.design_variation_ms),
         ));
     }
+    if let Some(b) = args.design_back_off {
+        if !(b.is_finite() && (0.0..1.0).contains(&b)) {
+            return Err(config_err(
+                "--design-back-off",
+                format!("must be a fraction 0 ≤ F < 1, got {b}"),
+            ));
+        }
+    }
     let req = DesignRequest {
         preset: preset.clone(),
         ts_s: args.common.ts_s,
         delay_s: args.delay_ms * 1e-3,
         pade_order: args.pade_order,
         delay_variation_s: args.design_variation_ms * 1e-3,
+        back_off: args.design_back_off,
     };
     design_source::cached_design(&req, args.cache_dir.as_deref()).map(Some)
 }

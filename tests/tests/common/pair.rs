@@ -124,6 +124,7 @@ impl Law {
             delay_s: design_delay_ms * 1e-3,
             pade_order: *pade_order,
             delay_variation_s: 0.0,
+            back_off: None,
         };
         Some(master_site::design_source::cached_design(&req, Some(&cache_dir())).unwrap())
     }

@@ -193,6 +193,7 @@ fn loop_run(
 ) -> Result<serde_json::Value> {
     eprintln!("bench: loop {name} ({} s)…", args.seconds);
     let c = PairConfig {
+        design_back_off: None,
         out: args.out.clone(),
         stem: format!("{name}-"),
         session: format!("bench-{name}-{}", std::process::id()),

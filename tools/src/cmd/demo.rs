@@ -142,10 +142,21 @@ pub struct DemoArgs {
     /// No status line once a second.
     #[arg(long)]
     pub quiet: bool,
+
+    /// The paper's story, one run after another over the same emulated link (default 30 ms
+    /// each way; --delay-ms for another) on the soft1 devices (floating flotors, as the
+    /// paper's): H∞ designed without delay, H∞ designed for the delay with Padé (and the
+    /// back-off that holds it), the position–position PD and the ideal law; a table,
+    /// DIR/compare.json and overlay plots, each run's files in DIR/<run>/ (README, "The story").
+    #[arg(long)]
+    pub compare: bool,
 }
 
 /// `master-site demo`.
 pub fn main(args: &DemoArgs) -> Result<()> {
+    if args.compare {
+        return crate::cmd::compare::main(args);
+    }
     let config = pair_config(args)?;
     let shutdown = Shutdown::install()?;
     let jitter = if args.jitter_ms > 0.0 {
@@ -221,7 +232,7 @@ fn session_name(args: &DemoArgs) -> String {
     format!("demo{sep}{}", std::process::id())
 }
 
-fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
+pub(crate) fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
     for (flag, v) in [
         ("--duration-s", args.duration_s),
         ("--delay-ms", args.delay_ms),
@@ -270,6 +281,7 @@ fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
         controller_kind: args.controller_kind,
         preset: (preset.to_owned(), pade),
         design_variation_ms: args.design_variation_ms,
+        design_back_off: None,
         slave_device: teleop_site::device_args::DeviceArgs {
             device: args.slave_device,
             device_config: args.slave_device_config.clone(),

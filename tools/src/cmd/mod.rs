@@ -2,6 +2,7 @@
 
 pub mod bench;
 mod bench_floor;
+mod compare;
 pub mod demo;
 pub mod replay;
 pub mod report;

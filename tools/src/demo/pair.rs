@@ -44,6 +44,8 @@ pub struct PairConfig {
     pub preset: (String, usize),
     /// ± delay variation the H∞ design accounts for, ms (0: none).
     pub design_variation_ms: f64,
+    /// The H∞ design's β back-off (None: the pipeline's default).
+    pub design_back_off: Option<f64>,
     /// The slave's device flags (`--device …` of slave-site).
     pub slave_device: DeviceArgs,
     /// The master's device flags (`--device …` of `run`).
@@ -199,6 +201,9 @@ fn master_argv(
         }
         if c.design_variation_ms > 0.0 {
             v.extend([s("--design-variation-ms"), s(c.design_variation_ms)]);
+        }
+        if let Some(b) = c.design_back_off {
+            v.extend([s("--design-back-off"), s(b)]);
         }
     }
     if let Some(m) = mcap {
