@@ -23,12 +23,14 @@ pub enum NumericsError {
     InvalidArgument(String),
 
     /// An iterative algorithm hit its iteration cap.
-    #[error("{algorithm} did not converge within {iterations} iterations")]
+    #[error("{algorithm} did not converge within {iterations} iterations ({context})")]
     NoConvergence {
         /// The algorithm that stopped (e.g. "real Schur (Francis QR)").
         algorithm: &'static str,
         /// The cap it hit.
         iterations: usize,
+        /// What it was applied to, in the caller's words (e.g. "SVD of D12").
+        context: String,
     },
 
     /// A Hamiltonian (or other matrix whose spectrum must be split by the imaginary axis) has

@@ -32,12 +32,14 @@ pub enum SynthError {
     InvalidArgument(String),
 
     /// An iterative algorithm hit its iteration cap.
-    #[error("{algorithm} did not converge within {iterations} iterations")]
+    #[error("{algorithm} did not converge within {iterations} iterations ({context})")]
     NoConvergence {
         /// The algorithm that stopped (e.g. "real Schur (Francis QR)").
         algorithm: &'static str,
         /// The cap it hit.
         iterations: usize,
+        /// What it was applied to, in the caller's words (e.g. "SVD of D12").
+        context: String,
     },
 
     /// A Hamiltonian (or other matrix whose spectrum must be split by the imaginary axis) has
@@ -91,9 +93,11 @@ impl From<NumericsError> for SynthError {
             NumericsError::NoConvergence {
                 algorithm,
                 iterations,
+                context,
             } => Self::NoConvergence {
                 algorithm,
                 iterations,
+                context,
             },
             NumericsError::ImaginaryAxis { what, min_abs_real } => {
                 Self::ImaginaryAxis { what, min_abs_real }
@@ -125,6 +129,7 @@ mod tests {
             NumericsError::NoConvergence {
                 algorithm: "QR",
                 iterations: 3,
+                context: s(),
             },
             NumericsError::ImaginaryAxis {
                 what: s(),

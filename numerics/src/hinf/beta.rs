@@ -118,6 +118,7 @@ impl Problem<'_> {
             return Err(NumericsError::NoConvergence {
                 algorithm: "β bisection",
                 iterations: self.opts.max_iterations,
+                context: "beta_opt's search for the largest feasible β".into(),
             });
         }
         let scaled = scale_outputs(self.plant, self.phi, beta)?;

@@ -84,6 +84,7 @@ impl Search<'_> {
             return Err(NumericsError::NoConvergence {
                 algorithm: "γ bisection",
                 iterations: self.opts.max_iterations,
+                context: "hinfsyn's search for the least feasible γ".into(),
             });
         }
         let verdict = self.data.test(gamma, self.opts.tol)?;

@@ -47,6 +47,7 @@ fn svd(
         NumericsError::NoConvergence {
             algorithm,
             iterations: SVD_MAX_ITER,
+            context: "normalization of D12 and D21".into(),
         },
     )
 }
@@ -60,6 +61,7 @@ fn sigma_max(m: &DMatrix<f64>) -> Result<f64> {
         NumericsError::NoConvergence {
             algorithm: "SVD (σ_max)",
             iterations: SVD_MAX_ITER,
+            context: "D11 blocks".into(),
         },
     )?;
     Ok(s.singular_values.iter().copied().fold(0.0, f64::max))
@@ -78,6 +80,7 @@ fn complement(u: &DMatrix<f64>) -> Result<DMatrix<f64>> {
         NumericsError::NoConvergence {
             algorithm: "symmetric eigen (orthogonal complement)",
             iterations: SVD_MAX_ITER,
+            context: "normalization of D12 and D21".into(),
         },
     )?;
     let mut idx: Vec<usize> = (0..k).collect();

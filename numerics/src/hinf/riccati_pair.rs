@@ -488,10 +488,11 @@ fn spectral_radius_product(root: &DMatrix<f64>, y: &DMatrix<f64>) -> Result<f64>
 
 /// Symmetric eigendecomposition with the iteration cap this crate requires.
 fn sym_eigen(m: &DMatrix<f64>) -> Result<SymmetricEigen<f64, nalgebra::Dyn>> {
-    SymmetricEigen::try_new(m.clone(), f64::EPSILON, SYM_MAX_ITER).ok_or(
+    SymmetricEigen::try_new(m.clone(), f64::EPSILON, SYM_MAX_ITER).ok_or_else(|| {
         NumericsError::NoConvergence {
-            algorithm: "symmetric eigen (Riccati solution)",
+            algorithm: "symmetric eigen",
             iterations: SYM_MAX_ITER,
-        },
-    )
+            context: "Riccati solution".into(),
+        }
+    })
 }

@@ -649,6 +649,7 @@ fn lahqr(h: &mut [f64], z: &mut [f64], n: usize) -> Result<()> {
             return Err(NumericsError::NoConvergence {
                 algorithm: "real Schur (Francis double-shift QR, dlahqr)",
                 iterations: itmax,
+                context: format!("active block {l}..={i} of a {n}×{n} Hessenberg matrix"),
             });
         }
         if l + 1 == i {

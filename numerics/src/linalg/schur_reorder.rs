@@ -92,6 +92,7 @@ pub(crate) fn standardize(rs: &mut RealSchur) -> Result<()> {
                 return Err(NumericsError::NoConvergence {
                     algorithm: "real Schur form (not quasi-triangular on exit)",
                     iterations: 0,
+                    context: format!("the Schur form to reorder, rows {j}..{}", j + 2),
                 });
             }
             standardize_block(rs, j);

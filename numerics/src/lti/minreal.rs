@@ -40,6 +40,7 @@ pub(crate) fn singular_values(m: &DMatrix<f64>, what: &str) -> Result<DVector<f6
         NumericsError::NoConvergence {
             algorithm: "SVD (nalgebra)",
             iterations: cap,
+            context: what.to_owned(),
         },
     )?;
     Ok(svd.singular_values)

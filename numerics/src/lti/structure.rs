@@ -234,6 +234,7 @@ fn pbh_sigma_min(a: &DMatrix<f64>, c: &DMatrix<f64>, w_rad_s: f64) -> Result<f64
         NumericsError::NoConvergence {
             algorithm: "complex SVD (nalgebra)",
             iterations: cap,
+            context: "PBH matrix [A − jωI; C]".into(),
         },
     )?;
     Ok(svd.singular_values.min())

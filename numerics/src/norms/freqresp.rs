@@ -237,6 +237,7 @@ pub fn largest_singular_value(g: &DMatrix<Complex64>) -> Result<f64> {
         NumericsError::NoConvergence {
             algorithm: "complex SVD (nalgebra)",
             iterations: SVD_MAX_ITER,
+            context: "frequency response G(jω)".into(),
         },
     )?;
     Ok(svd.singular_values.iter().copied().fold(0.0, f64::max))

@@ -153,6 +153,9 @@ pub fn hinf_norm(sys: &Ss, rel_tol: f64) -> Result<HinfNorm> {
         return Err(NumericsError::NoConvergence {
             algorithm: "H∞ norm (Bruinsma–Steinbuch)",
             iterations: MAX_ITERATIONS,
+            context: format!(
+                "no certified peak; best lower bound {gamma_lb:e} at {w_peak:e} rad/s"
+            ),
         });
     }
     Ok(HinfNorm {

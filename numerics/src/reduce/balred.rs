@@ -138,6 +138,7 @@ fn checked_svd(m: &DMatrix<f64>) -> Result<Svd> {
     Err(NumericsError::NoConvergence {
         algorithm: "SVD of the gramian factors (nalgebra; no accurate decomposition found)",
         iterations: SVD_MAX_ITER,
+        context: "the gramian factors L_oᵀ L_c".into(),
     })
 }
 

@@ -321,6 +321,7 @@ impl NyquistLoop {
             return Err(SynthError::NoConvergence {
                 algorithm: "Nyquist frequency walk (phase step bisection)",
                 iterations: depth,
+                context: format!("phase step between {:e} and {:e} rad/s", a.0, b.0),
             });
         }
         let wm = 0.5 * (a.0 + b.0);
