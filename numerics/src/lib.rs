@@ -4,7 +4,10 @@
 //!
 //! Layout: [`types`] holds the data types (state space, transfer functions); every algorithm
 //! lives in a file of its own under [`linalg`], [`lti`], [`norms`], [`reduce`], [`discretize`]
-//! and [`hinf`], opening with the paper or report it follows. `teleop-synth` builds the
+//! and [`hinf`], opening with the paper or report it follows. Every singular value decomposition
+//! and SVD-based rank decision goes through one boundary, [`linalg::svd`] (one iteration cap, one
+//! convergence error naming the caller's context, one rank rule, a backward-error check on every
+//! factorization); no other file calls nalgebra's SVD. `teleop-synth` builds the
 //! teleoperation plant, the design pipeline, the analysis and the CLI on top, and re-exports
 //! these modules at their old paths (`teleop_synth::lti`, …).
 
