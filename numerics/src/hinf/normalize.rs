@@ -12,15 +12,18 @@
 //!
 //! so that `D̃12 = [0; I]` and `D̃21 = [0 I]`. A controller ũ = K̃ ỹ of the normalized problem is
 //! the controller `K = Tu K̃ Ty` of the original one. The rank tests use the reciprocal condition
-//! numbers σ_min/σ_max, as SB10PD does (default tolerance √ε).
+//! numbers σ_min/σ_max, as SB10PD does (default tolerance √ε), through the crate's one rank
+//! rule [`crate::linalg::svd::is_full_rank`].
 
-use nalgebra::{DMatrix, SymmetricEigen, SVD};
+use nalgebra::{DMatrix, SymmetricEigen};
 
 use super::plant::PartitionedPlant;
 use crate::error::{NumericsError, Result};
+use crate::linalg::svd;
 
-/// SVD sweeps allowed (the matrices here are at most a few dozen wide).
-const SVD_MAX_ITER: usize = 1000;
+/// Sweep cap of the symmetric eigensolver of [`complement`] (an orthogonal projector, whose
+/// eigenvalues are 0 and 1: it converges in a few sweeps).
+const SYM_MAX_ITER: usize = 1000;
 
 /// A plant with `D12 = [0; I]`, `D21 = [0 I]`, and the transformations that got it there.
 #[derive(Clone, Debug)]
@@ -38,33 +41,12 @@ pub struct Normalized {
     pub d21_rcond: f64,
 }
 
-/// Singular values and vectors of a small matrix, with the iteration cap this crate requires.
-fn svd(
-    m: &DMatrix<f64>,
-    algorithm: &'static str,
-) -> Result<SVD<f64, nalgebra::Dyn, nalgebra::Dyn>> {
-    SVD::try_new(m.clone(), true, true, f64::EPSILON, SVD_MAX_ITER).ok_or(
-        NumericsError::NoConvergence {
-            algorithm,
-            iterations: SVD_MAX_ITER,
-            context: "normalization of D12 and D21".into(),
-        },
-    )
-}
-
 /// The largest singular value of `m` (0 for an empty matrix).
-fn sigma_max(m: &DMatrix<f64>) -> Result<f64> {
-    if m.is_empty() {
-        return Ok(0.0);
-    }
-    let s = SVD::try_new(m.clone(), false, false, f64::EPSILON, SVD_MAX_ITER).ok_or(
-        NumericsError::NoConvergence {
-            algorithm: "SVD (σ_max)",
-            iterations: SVD_MAX_ITER,
-            context: "D11 blocks".into(),
-        },
-    )?;
-    Ok(s.singular_values.iter().copied().fold(0.0, f64::max))
+fn sigma_max(m: &DMatrix<f64>, context: &str) -> Result<f64> {
+    Ok(svd::singular_values(m, context)?
+        .iter()
+        .copied()
+        .fold(0.0, f64::max))
 }
 
 /// An orthonormal basis of the orthogonal complement of the orthonormal columns `u` (k×r):
@@ -76,31 +58,21 @@ fn complement(u: &DMatrix<f64>) -> Result<DMatrix<f64>> {
         return Ok(DMatrix::zeros(k, 0));
     }
     let proj = DMatrix::identity(k, k) - u * u.transpose();
-    let eig = SymmetricEigen::try_new(proj, f64::EPSILON, SVD_MAX_ITER).ok_or(
+    let eig = SymmetricEigen::try_new(proj, f64::EPSILON, SYM_MAX_ITER).ok_or_else(|| {
         NumericsError::NoConvergence {
-            algorithm: "symmetric eigen (orthogonal complement)",
-            iterations: SVD_MAX_ITER,
-            context: "normalization of D12 and D21".into(),
-        },
-    )?;
+            algorithm: "symmetric eigen",
+            iterations: SYM_MAX_ITER,
+            context: "projector onto an orthogonal complement".into(),
+        }
+    })?;
     let mut idx: Vec<usize> = (0..k).collect();
     idx.sort_by(|&i, &j| eig.eigenvalues[j].total_cmp(&eig.eigenvalues[i]));
     Ok(eig.eigenvectors.select_columns(&idx[..k - r]))
 }
 
-/// σ_min/σ_max of a singular-value list (0 when all vanish).
-fn rcond(s: &[f64]) -> f64 {
-    let max = s.iter().copied().fold(0.0, f64::max);
-    let min = s.iter().copied().fold(f64::INFINITY, f64::min);
-    if max > 0.0 {
-        min / max
-    } else {
-        0.0
-    }
-}
-
 /// Normalize `plant` (see the module documentation). Fails with an `Assumption` error naming
-/// D12 or D21 when its reciprocal condition number is below `rank_tol`.
+/// D12 or D21 when it is not of full rank by the relative threshold `rank_tol`
+/// ([`svd::is_full_rank`]: some σᵢ ≤ rank_tol·σ_max, i.e. σ_min/σ_max ≤ rank_tol).
 pub fn normalize(plant: &PartitionedPlant, rank_tol: f64) -> Result<Normalized> {
     let (m1, m2, p1, p2) = (plant.m1(), plant.m2(), plant.p1(), plant.p2());
     if p1 < m2 {
@@ -114,37 +86,31 @@ pub fn normalize(plant: &PartitionedPlant, rank_tol: f64) -> Result<Normalized> 
         )));
     }
     // D12 = U1 Σ Vᵀ: Tu = V Σ⁻¹, U12 = [U⊥ U1].
-    let s12 = svd(&plant.d12, "SVD of D12")?;
+    let s12 = svd::svd(&plant.d12, "D12")?;
     let sv12: Vec<f64> = s12.singular_values.iter().copied().collect();
-    let d12_rcond = rcond(&sv12);
-    if d12_rcond < rank_tol {
+    let d12_rcond = svd::rcond(&sv12);
+    if !svd::is_full_rank(&sv12, rank_tol)? {
         return Err(NumericsError::Assumption(format!(
             "D12 ({p1}×{m2}) does not have full column rank: singular values {sv12:?}, \
-             σ_min/σ_max = {d12_rcond:e} < {rank_tol:e}"
+             σ_min/σ_max = {d12_rcond:e} ≤ {rank_tol:e}"
         )));
     }
-    let (u1, vt) = (
-        s12.u.ok_or_else(no_vectors)?,
-        s12.v_t.ok_or_else(no_vectors)?,
-    );
+    let (u1, vt) = (s12.u, s12.v_t);
     let inv_s12 = DMatrix::from_diagonal(&s12.singular_values.map(|s| 1.0 / s));
     let tu = vt.transpose() * inv_s12;
     let u12 = super::plant::hcat(&complement(&u1)?, &u1);
 
     // D21 = U2 Σ V2ᵀ: Ty = Σ⁻¹ U2ᵀ, V21 = [V⊥ V2].
-    let s21 = svd(&plant.d21, "SVD of D21")?;
+    let s21 = svd::svd(&plant.d21, "D21")?;
     let sv21: Vec<f64> = s21.singular_values.iter().copied().collect();
-    let d21_rcond = rcond(&sv21);
-    if d21_rcond < rank_tol {
+    let d21_rcond = svd::rcond(&sv21);
+    if !svd::is_full_rank(&sv21, rank_tol)? {
         return Err(NumericsError::Assumption(format!(
             "D21 ({p2}×{m1}) does not have full row rank: singular values {sv21:?}, \
-             σ_min/σ_max = {d21_rcond:e} < {rank_tol:e}"
+             σ_min/σ_max = {d21_rcond:e} ≤ {rank_tol:e}"
         )));
     }
-    let (u2, v2t) = (
-        s21.u.ok_or_else(no_vectors)?,
-        s21.v_t.ok_or_else(no_vectors)?,
-    );
+    let (u2, v2t) = (s21.u, s21.v_t);
     let inv_s21 = DMatrix::from_diagonal(&s21.singular_values.map(|s| 1.0 / s));
     let ty = inv_s21 * u2.transpose();
     let v2 = v2t.transpose();
@@ -169,10 +135,6 @@ pub fn normalize(plant: &PartitionedPlant, rank_tol: f64) -> Result<Normalized> 
         d12_rcond,
         d21_rcond,
     })
-}
-
-fn no_vectors() -> NumericsError {
-    NumericsError::Singular("SVD returned no singular vectors".into())
 }
 
 /// `[0; I]`, p×m with p ≥ m.
@@ -223,6 +185,6 @@ impl D11Blocks {
     pub fn lower_bound(&self) -> Result<f64> {
         let top = super::plant::hcat(&self.d1111, &self.d1112);
         let left = super::plant::vcat(&self.d1111, &self.d1121);
-        Ok(sigma_max(&top)?.max(sigma_max(&left)?))
+        Ok(sigma_max(&top, "[D1111 D1112]")?.max(sigma_max(&left, "[D1111; D1121]")?))
     }
 }

@@ -31,8 +31,9 @@ use nalgebra::DMatrix;
 
 use crate::error::{NumericsError, Result};
 use crate::linalg::balance::balance_scaling;
+use crate::linalg::svd::singular_values;
 use crate::lti::interconnect::WELL_POSED_RCOND;
-use crate::lti::minreal::{range_basis, singular_values};
+use crate::lti::minreal::range_basis;
 use crate::types::{StateSpace, TimeDomain};
 
 /// Components of a loop's null vector at least this fraction of its largest one name the

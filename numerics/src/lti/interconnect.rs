@@ -9,7 +9,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::{NumericsError, Result};
-use crate::lti::minreal::singular_values;
+use crate::linalg::svd::{self, singular_values};
 use crate::types::{StateSpace, TimeDomain};
 
 /// An algebraic loop `I − X` whose reciprocal condition number (σ_min/σ_max) is below this is
@@ -49,9 +49,7 @@ pub(crate) fn rcond(m: &DMatrix<f64>, what: &str) -> Result<f64> {
     if m.is_empty() {
         return Ok(1.0);
     }
-    let s = singular_values(m, what)?;
-    let (max, min) = (s.max(), s.min());
-    Ok(if max > 0.0 { min / max } else { 0.0 })
+    Ok(svd::rcond(singular_values(m, what)?.as_slice()))
 }
 
 /// The inverse of the loop matrix `m` (`I − D₁D₂` or similar), or [`NumericsError::Singular`]

@@ -11,40 +11,17 @@
 //! The rank of each staircase block is decided, as in SLICOT (`MB03OY`), by a Householder QR with
 //! column pivoting; SLICOT also estimates the condition of the leading triangle incrementally,
 //! here a block's rank is the number of pivots taken before the largest remaining column norm
-//! falls to the threshold. The tolerance is relative, as SLICOT's (see [`minreal`]).
+//! falls to the threshold. The tolerance is relative, as SLICOT's (see [`minreal`]). Subspaces
+//! come from that QR and not from an SVD: nalgebra 0.35 returns inaccurate singular *vectors* for
+//! rank-deficient matrices (`U Σ Vᵀ ≠ W`, dimforge/nalgebra issues #1072 and #1172), which is
+//! exactly the case rank decisions meet (the crate's SVD, [`crate::linalg::svd`], checks and
+//! refuses such factorizations rather than repairing them).
 
-use nalgebra::{DMatrix, DVector, SVD};
+use nalgebra::DMatrix;
 
 use crate::error::{NumericsError, Result};
 use crate::types::state_space::check_finite;
 use crate::types::{StateSpace, TimeDomain};
-
-/// Total SVD iterations allowed per row+column of the matrix (nalgebra counts iterations over
-/// the whole bidiagonal; well-conditioned problems need a handful per singular value).
-const SVD_ITERATIONS_PER_DIM: usize = 100;
-
-/// The singular values of `m`, in descending order, from an SVD with an iteration cap
-/// ([`NumericsError::NoConvergence`] instead of looping); empty for an empty matrix; non-finite input
-/// is refused (nalgebra panics on it).
-///
-/// Only the values are computed: nalgebra 0.35 returns inaccurate singular *vectors* for
-/// rank-deficient matrices (`U Σ Vᵀ ≠ W`, dimforge/nalgebra issues #1072 and #1172), which is
-/// exactly the case rank decisions meet, so subspaces here come from `range_basis` instead.
-pub(crate) fn singular_values(m: &DMatrix<f64>, what: &str) -> Result<DVector<f64>> {
-    if m.is_empty() {
-        return Ok(DVector::zeros(0));
-    }
-    check_finite(what, m)?;
-    let cap = SVD_ITERATIONS_PER_DIM * (m.nrows() + m.ncols()).max(10);
-    let svd = SVD::try_new(m.clone(), false, false, f64::EPSILON, cap).ok_or(
-        NumericsError::NoConvergence {
-            algorithm: "SVD (nalgebra)",
-            iterations: cap,
-            context: what.to_owned(),
-        },
-    )?;
-    Ok(svd.singular_values)
-}
 
 /// The controllability staircase form of `(A, B)`: `Ã = ZᵀAZ`, `B̃ = ZᵀB` with `Z` orthogonal and
 ///

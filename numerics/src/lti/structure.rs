@@ -18,7 +18,8 @@ use num_complex::Complex64;
 
 use crate::error::{NumericsError, Result};
 use crate::linalg::eig::eigenvalues;
-use crate::lti::minreal::{controllability_staircase, singular_values};
+use crate::linalg::svd;
+use crate::lti::minreal::controllability_staircase;
 use crate::types::state_space::{check_finite, check_shape};
 use crate::types::{StateSpace, TimeDomain};
 
@@ -79,17 +80,11 @@ pub fn is_detectable(a: &DMatrix<f64>, c: &DMatrix<f64>, tol: Option<f64>) -> Re
     is_stabilizable(&a.transpose(), &c.transpose(), tol)
 }
 
-/// Whether `d` (p×m) has full column rank: σ_min > tol·σ_max. An empty set of columns counts.
+/// Whether `d` (p×m) has full column rank: `m` singular values above tol·σ_max (the crate's one
+/// rank rule, [`svd::numerical_rank`]). An empty set of columns counts.
 fn full_column_rank(d: &DMatrix<f64>, tol: f64) -> Result<bool> {
-    let (p, m) = d.shape();
-    if m == 0 {
-        return Ok(true);
-    }
-    if p < m {
-        return Ok(false);
-    }
-    let s = singular_values(d, "D")?;
-    Ok(s.max() > 0.0 && s.min() > tol * s.max())
+    let s = svd::singular_values(d, "D")?;
+    Ok(svd::numerical_rank(s.as_slice(), tol)? == d.ncols())
 }
 
 /// The frequencies `ω ≥ 0` (rad/s) at which `[A − jωI, B; C, D]` loses rank, for `D` of full
@@ -229,13 +224,6 @@ fn pbh_sigma_min(a: &DMatrix<f64>, c: &DMatrix<f64>, w_rad_s: f64) -> Result<f64
             Complex64::new(c[(i - n, j)], 0.0)
         }
     });
-    let cap = 100 * (2 * n + p).max(10);
-    let svd = nalgebra::SVD::try_new(m, false, false, f64::EPSILON, cap).ok_or(
-        NumericsError::NoConvergence {
-            algorithm: "complex SVD (nalgebra)",
-            iterations: cap,
-            context: "PBH matrix [A − jωI; C]".into(),
-        },
-    )?;
-    Ok(svd.singular_values.min())
+    let s = svd::singular_values(&m, "PBH matrix [A − jωI; C]")?;
+    Ok(s.min())
 }

@@ -13,14 +13,12 @@
 //! is bidiagonal with entries of modulus ≤ 1, so a small pivot does mean `sI − H` is nearly
 //! singular.
 
-use nalgebra::{DMatrix, Hessenberg, SVD};
+use nalgebra::{DMatrix, Hessenberg};
 use num_complex::Complex64;
 
 use crate::error::{NumericsError, Result};
+use crate::linalg::svd;
 use crate::types::{StateSpace, TimeDomain};
-
-/// Iteration cap for the SVD of a (small) frequency-response matrix.
-const SVD_MAX_ITER: usize = 200;
 
 /// A system reduced once to Hessenberg form, evaluated at many frequencies without further
 /// O(n³) work (Laub 1981). Holds its own scratch space, so evaluation allocates only the
@@ -221,7 +219,9 @@ fn check_pivot(pivot: Complex64, tol: f64, s: Complex64) -> Result<()> {
     Ok(())
 }
 
-/// The largest singular value of a complex matrix (0 for an empty one).
+/// The largest singular value of a complex matrix (0 for an empty one). Vectors and matrices
+/// with two rows or columns take closed forms (this is the inner loop of the H∞ norm); the
+/// rest go through the crate's one SVD, [`crate::linalg::svd::singular_values`].
 pub fn largest_singular_value(g: &DMatrix<Complex64>) -> Result<f64> {
     if g.is_empty() {
         return Ok(0.0);
@@ -233,14 +233,8 @@ pub fn largest_singular_value(g: &DMatrix<Complex64>) -> Result<f64> {
     if g.nrows() == 2 || g.ncols() == 2 {
         return Ok(largest_singular_value_rank2(g));
     }
-    let svd = SVD::try_new(g.clone(), false, false, f64::EPSILON, SVD_MAX_ITER).ok_or(
-        NumericsError::NoConvergence {
-            algorithm: "complex SVD (nalgebra)",
-            iterations: SVD_MAX_ITER,
-            context: "frequency response G(jω)".into(),
-        },
-    )?;
-    Ok(svd.singular_values.iter().copied().fold(0.0, f64::max))
+    let s = svd::singular_values(g, "frequency response G(jω)")?;
+    Ok(s.iter().copied().fold(0.0, f64::max))
 }
 
 /// σ̄ of a matrix with two rows or two columns: the square root of the larger eigenvalue of

@@ -26,35 +26,19 @@
 //! stable part) the stable part is non-minimal there and those states are dropped as well (SLICOT
 //! `AB09AD`'s `NMINR` rule), so `system` may have fewer states than `order`.
 
-use nalgebra::{DMatrix, DVector, SVD};
+use nalgebra::DMatrix;
 
 use crate::error::{NumericsError, Result};
 use crate::linalg::eig::real_schur;
 use crate::linalg::hammarling::hammarling_quasi_triangular;
 use crate::linalg::lyapunov::flip_transpose;
 use crate::linalg::schur_reorder::reorder_schur;
+use crate::linalg::svd;
 use crate::linalg::sylvester::solve_quasi_triangular;
 use crate::Ss;
 
 /// Eigenvalues with `Re λ ≥ −STABILITY_MARGIN_RTOL · ‖A‖_F` belong to the unstable part.
 pub const STABILITY_MARGIN_RTOL: f64 = 1e-8;
-
-/// Iteration cap of the SVD (nalgebra's `try_new`).
-const SVD_MAX_ITER: usize = 1000;
-
-/// Convergence threshold passed to nalgebra's SVD: its own default (5ε). With a smaller one
-/// nalgebra 0.35 can return a wrong decomposition (seen: backward error 1.6e-6, small singular
-/// values 5% off), hence also the backward-error check in [`checked_svd`].
-const SVD_EPS: f64 = 5.0 * f64::EPSILON;
-
-/// Largest accepted `‖U Σ Vᵀ − M‖_F / ‖M‖_F` of the SVD. nalgebra usually reaches 1e-15 but
-/// on these structured products (single-input factors) sometimes only 1e-11, which perturbs the
-/// Hankel singular values by at most that times σ₁; the wrong decompositions it can return
-/// with a small threshold are off by 1e-6 and more.
-const SVD_BACKWARD_RTOL: f64 = 1e-10;
-
-/// An SVD `(U, Σ, Vᵀ)`.
-type Svd = (DMatrix<f64>, DVector<f64>, DMatrix<f64>);
 
 /// A realization `(A, B, C)`.
 type Realization = (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>);
@@ -116,32 +100,6 @@ fn split_stable(sys: &Ss) -> Result<Split> {
     })
 }
 
-/// The SVD `M = U Σ Vᵀ` (descending Σ), checked by its backward error; on failure retried on
-/// `Mᵀ = V Σ Uᵀ`.
-fn checked_svd(m: &DMatrix<f64>) -> Result<Svd> {
-    let attempt = |mat: &DMatrix<f64>| -> Option<Svd> {
-        let svd = SVD::try_new(mat.clone(), true, true, SVD_EPS, SVD_MAX_ITER)?;
-        let (u, vt) = (svd.u?, svd.v_t?);
-        let rebuilt = &u * DMatrix::from_diagonal(&svd.singular_values) * &vt;
-        ((rebuilt - mat).norm() <= SVD_BACKWARD_RTOL * mat.norm()).then_some((
-            u,
-            svd.singular_values,
-            vt,
-        ))
-    };
-    if let Some(found) = attempt(m) {
-        return Ok(found);
-    }
-    if let Some((u, s, vt)) = attempt(&m.transpose()) {
-        return Ok((vt.transpose(), s, u.transpose()));
-    }
-    Err(NumericsError::NoConvergence {
-        algorithm: "SVD of the gramian factors (nalgebra; no accurate decomposition found)",
-        iterations: SVD_MAX_ITER,
-        context: "the gramian factors L_oᵀ L_c".into(),
-    })
-}
-
 /// Steps 2–3 on the stable part: Hankel singular values (descending) and the reduced part of
 /// order at most `r`.
 fn reduce_stable(
@@ -157,10 +115,13 @@ fn reduce_stable(
     let c1t_flipped = DMatrix::from_fn(k, c1.nrows(), |i, j| c1[(j, k - 1 - i)]);
     let uo = hammarling_quasi_triangular(&flip_transpose(t11), &c1t_flipped)?;
     let lo = DMatrix::from_fn(k, k, |i, j| uo[(k - 1 - i, j)]);
-    let (u, hsv_vec, vt) = checked_svd(&(lo.transpose() * &lc))?;
-    let hsv: Vec<f64> = hsv_vec.iter().copied().collect();
-    let tol = k as f64 * f64::EPSILON * hsv.first().copied().unwrap_or(0.0);
-    let n_min = hsv.iter().filter(|s| **s > tol).count();
+    // The crate's SVD checks its backward error and retries on the transpose (nalgebra can
+    // return a wrong factorization on these structured products).
+    let f = svd::svd(&(lo.transpose() * &lc), "the gramian factors L_oᵀ L_c")?;
+    let (u, vt) = (f.u, f.v_t);
+    let hsv: Vec<f64> = f.singular_values.iter().copied().collect();
+    // AB09AD's NMINR rule `σᵢ > k·ε·σ₁` is the crate's default rank rule for this k×k product.
+    let n_min = svd::numerical_rank(&hsv, svd::default_rank_rtol(k, k))?;
     let r = r.min(n_min);
     let mut tl = u.columns(0, r).transpose() * lo.transpose();
     let mut tr = &lc * vt.rows(0, r).transpose();
