@@ -57,11 +57,12 @@ const MIN_SWEEPS: usize = 1000;
 /// leave the polynomial `p(m, n)` unspecified ("modest"); measured on nalgebra 0.35 (the test
 /// suites of numerics and synth, and 60,000 random balanced truncations of order 2–31, see
 /// `BENCHMARKS.md`, "One SVD boundary"), the first factorization has `c` at median 0.24 and
-/// 99th percentile 2.3, then a tail of a few in a thousand up to 1e11 (wrong answers) that the
-/// retries in [`svd`] bring back below 60. 1e4 (a relative bound of 2.2e-12 per dimension, under
-/// the 1e-10 balanced truncation accepted before for every order below 45) accepts nothing
-/// that moves a singular value by more than about 1e-11·σ₁ and refuses the wrong answers
-/// (relative errors of 1e-8 and more) by three orders of magnitude.
+/// 99th percentile 2.3, then a tail up to 2e11 (wrong answers): about one in a thousand above
+/// 1e4, every one of which a retry in [`svd`] brought below it. With c = 1e4 the relative bound
+/// is 2.2e-12·max(m, n), under the fixed 1e-10 balanced truncation accepted before for every
+/// order below 45; what it accepts moves no singular value by more than that times ‖A‖_F
+/// (Weyl), and the wrong answers (relative errors of 1e-8 and more) are refused by orders of
+/// magnitude.
 pub const BACKWARD_ERROR_FACTOR: f64 = 1e4;
 
 /// A thin SVD `A = U Σ Vᴴ`: `U` m×k, `Σ` descending, `Vᴴ` k×n, `k = min(m, n)`.
