@@ -45,7 +45,8 @@ proptest! {
     ) {
         let a = real(m, n, &v) * 10f64.powi(scale_exp);
         let f = svd(&a, "random").unwrap();
-        prop_assert!(f.singular_values.iter().zip(f.singular_values.iter().skip(1)).all(|(x, y)| x >= y));
+        let sv = f.singular_values.as_slice();
+        prop_assert!(sv.windows(2).all(|w| w[0] >= w[1]), "not descending: {sv:?}");
         prop_assert!(check_backward_error(&a, &f, "random").is_ok());
         let s = singular_values(&a, "random").unwrap();
         prop_assert!(check_singular_values(&a, &s, "random").is_ok());
@@ -108,7 +109,8 @@ proptest! {
         let a = &x * y.transpose();
         let s = singular_values(&a, "X·Yᵀ").unwrap();
         prop_assert_eq!(numerical_rank(s.as_slice(), default_rank_rtol(m, n)).unwrap(), r);
-        prop_assert_eq!(is_full_rank(s.as_slice(), default_rank_rtol(m, n)).unwrap(), r == m.min(n));
+        let full = is_full_rank(s.as_slice(), default_rank_rtol(m, n)).unwrap();
+        prop_assert_eq!(full, r == m.min(n));
     }
 
     /// freqresp's closed form for two rows or columns agrees with the shared SVD.
