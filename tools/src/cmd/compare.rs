@@ -173,7 +173,7 @@ fn config_for(base: &PairConfig, law: &Law) -> PairConfig {
     c.out = base.out.join(law.name);
     c.session = format!("{}-{}", base.session, law.name);
     c.controller_kind = law.kind;
-    c.design_back_off = law.back_off;
+    c.design_back_off = law.back_off.or(base.design_back_off);
     if !law.for_delay {
         c.design_delay_ms = 0.0;
         c.preset.1 = 0;

@@ -101,6 +101,11 @@ pub struct DemoArgs {
     #[arg(long, value_name = "R", default_value_t = 0.0)]
     pub design_variation_ms: f64,
 
+    /// Fraction of the optimal β the H∞ design gives up, 0 ≤ F < 1 (as `run
+    /// --design-back-off`; default the pipeline's 0.02).
+    #[arg(long, value_name = "F")]
+    pub design_back_off: Option<f64>,
+
     /// The slave's device: `sim` (default), or `udp:IP:PORT` — slave-site listens there for a
     /// device process on the teleop device link (docs/device-link.md), e.g.
     /// `deploy/devices/example_device --site 127.0.0.1:9100 --wall-m 0.0002 --wall-stiffness
@@ -281,7 +286,7 @@ pub(crate) fn pair_config(args: &DemoArgs) -> Result<PairConfig> {
         controller_kind: args.controller_kind,
         preset: (preset.to_owned(), pade),
         design_variation_ms: args.design_variation_ms,
-        design_back_off: None,
+        design_back_off: args.design_back_off,
         slave_device: teleop_site::device_args::DeviceArgs {
             device: args.slave_device,
             device_config: args.slave_device_config.clone(),
