@@ -69,7 +69,10 @@ fn jw(w: f64) -> C {
 fn presets_match_reference_plants() {
     assert_eq!(
         plant::preset_names(),
-        ["kappa1", "kappa2", "kappa3", "kappa4", "kappa5", "soft1"]
+        [
+            "kappa1", "kappa2", "kappa3", "kappa4", "kappa5", "soft1", "paper1", "paper2",
+            "paper3", "paper4", "paper5"
+        ]
     );
     // The paper's presets have python-control fixtures; soft1 is checked in soft_devices.rs.
     for name in plant::preset_names()

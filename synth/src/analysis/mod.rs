@@ -28,6 +28,7 @@
 pub mod bode;
 pub mod delay_sweep;
 pub mod nyquist;
+pub mod paper_claims;
 pub mod progress;
 #[cfg(feature = "tools")]
 pub mod report;

@@ -10,6 +10,7 @@
 //! | `kappa4` | disturbances ten times larger                             | 0.25          |
 //! | `kappa5` | environment spring E = 10 N/m in the plant                | 0.402         |
 //! | `soft1`  | floating devices: both local PD loops at 3 rad/s, ζ = 0.7  | —             |
+//! | `paper1` … `paper5` | κ₁ … κ₅ on the devices identified from the paper's results | as κ₁ … κ₅ |
 //!
 //! `soft1` is not one of the paper's designs: it is κ₁ on devices closer to the paper's maglev
 //! flotors (rigid bodies in free space, eq. 4, held only by a weak local PD loop), under which
@@ -19,20 +20,29 @@
 //! slave `0.2 kg, 8.4 N·s/m, 180 N/m` (mass ratio 4 so that `n_f = n_m n_p`, both PD loops at
 //! 30 rad/s with damping ratio 0.7).
 //!
+//! `paper1` … `paper5` are κ₁ … κ₅ on device parameters *identified* from the paper's published
+//! results (its β, contact stability and force scaling) by `synth/examples/fit_paper.rs`: the
+//! set that reproduces most of Section III together (README, "Results beside the paper").
+//!
 //! Each preset is a TOML file under `synth/presets/`, compiled in with `include_str!`, so the
 //! presets are also the documentation of the configuration format (`kappa1.toml` is annotated).
 
 /// The presets: name and TOML text.
-const PRESETS: [(&str, &str); 6] = [
+const PRESETS: [(&str, &str); 11] = [
     ("kappa1", include_str!("../../presets/kappa1.toml")),
     ("kappa2", include_str!("../../presets/kappa2.toml")),
     ("kappa3", include_str!("../../presets/kappa3.toml")),
     ("kappa4", include_str!("../../presets/kappa4.toml")),
     ("kappa5", include_str!("../../presets/kappa5.toml")),
     ("soft1", include_str!("../../presets/soft1.toml")),
+    ("paper1", include_str!("../../presets/paper1.toml")),
+    ("paper2", include_str!("../../presets/paper2.toml")),
+    ("paper3", include_str!("../../presets/paper3.toml")),
+    ("paper4", include_str!("../../presets/paper4.toml")),
+    ("paper5", include_str!("../../presets/paper5.toml")),
 ];
 
-/// Names of the built-in presets, in order (`kappa1` … `kappa5`, `soft1`).
+/// Names of the built-in presets, in order (`kappa1` … `kappa5`, `soft1`, `paper1` … `paper5`).
 pub fn preset_names() -> Vec<&'static str> {
     PRESETS.iter().map(|(name, _)| *name).collect()
 }

@@ -1,0 +1,158 @@
+//! Section III of Yan & Salcudean (1996) as checkable claims (issue 13): for a device set, the
+//! figures the paper reports — β of κ₁…κ₅, the spring stiffness at which κ₁'s and κ₅'s
+//! continuous loops lose stability, κ₁'s static force scaling, κ₃'s loop with neither device
+//! held — and one objective over their residuals, which `synth/examples/fit_paper.rs` minimizes
+//! to identify the devices the paper's copy lost.
+//!
+//! The objective J = Σ_κ ln²(β_κ/β_κ^paper) + ln²(E₁/50) + max(0, ln(3000/E₅))² +
+//! max(0, ln(20/s₁))² + [κ₃ unheld stable]: ratios in log so that every claim weighs alike
+//! whatever its unit, one-sided where the paper gives a bound ("beyond 3000 N/m", "more than
+//! 20×"), and 1 for the qualitative claim when missed.
+
+use crate::analysis::{
+    force_scaling, stiffness_sweep, Boundary, ContinuousChecker, Delays, PadeOptions, Progress,
+    StiffnessSweepOptions, TeleopSystem,
+};
+use crate::design::{design, Design, DesignOptions};
+use crate::error::Result;
+use crate::plant::{Device, Impedance, PlantConfig};
+use crate::sim::SignalLayout;
+
+/// β of κ₁…κ₅ as the paper prints them.
+pub const PAPER_BETA: [f64; 5] = [0.320, 0.082, 2.4, 0.25, 0.402];
+/// κ₁ loses stability against a spring of about this stiffness, N/m ("Hard Contact").
+pub const PAPER_E1_N_PER_M: f64 = 50.0;
+/// κ₅ stays stable beyond this stiffness, N/m.
+pub const PAPER_E5_AT_LEAST: f64 = 3000.0;
+/// κ₁'s force scaling is "roughly more than" this.
+pub const PAPER_SCALING_AT_LEAST: f64 = 20.0;
+/// The stiffest spring tried, N/m (an E of this means stable up to it).
+pub const E_MAX: f64 = 1e4;
+/// What one device set gives for every claim.
+#[derive(Clone, Debug)]
+pub struct Claims {
+    /// β_opt of κ₁…κ₅.
+    pub beta: [f64; 5],
+    /// First unstable spring of κ₁, N/m.
+    pub e1: f64,
+    /// First unstable spring of κ₅, N/m.
+    pub e5: f64,
+    /// κ₁'s static force scaling with a 10 N/m spring.
+    pub scaling1: f64,
+    /// κ₃'s loop is stable with a zero hand impedance in free space.
+    pub kappa3_unheld_stable: bool,
+}
+
+impl Claims {
+    /// The objective J (module documentation).
+    pub fn objective(&self) -> f64 {
+        let beta: f64 = self
+            .beta
+            .iter()
+            .zip(PAPER_BETA)
+            .map(|(b, p)| (b / p).ln().powi(2))
+            .sum();
+        let hinge = |x: f64| x.max(0.0).powi(2);
+        beta + (self.e1 / PAPER_E1_N_PER_M).ln().powi(2)
+            + hinge((PAPER_E5_AT_LEAST / self.e5).ln())
+            + hinge((PAPER_SCALING_AT_LEAST / self.scaling1).ln())
+            + f64::from(u8::from(self.kappa3_unheld_stable))
+    }
+
+    /// One line with every claim.
+    pub fn line(&self) -> String {
+        format!(
+            "β κ₁…κ₅ {:.3} {:.3} {:.3} {:.3} {:.3} | E₁ {:.0} N/m | E₅ {} | s₁ {:.1}× | κ₃ unheld {} | J {:.3}",
+            self.beta[0],
+            self.beta[1],
+            self.beta[2],
+            self.beta[3],
+            self.beta[4],
+            self.e1,
+            if self.e5 >= E_MAX { format!("≥ {E_MAX:.0}") } else { format!("{:.0}", self.e5) },
+            self.scaling1,
+            if self.kappa3_unheld_stable { "stable" } else { "unstable" },
+            self.objective()
+        )
+    }
+}
+
+/// Preset `name` with its devices replaced by `devs`.
+pub fn preset_with(name: &str, devs: Option<(Device, Device)>) -> Result<PlantConfig> {
+    let mut c = PlantConfig::preset(name)?;
+    if let Some((m, s)) = devs {
+        c.master = m;
+        c.slave = s;
+    }
+    Ok(c)
+}
+
+fn layout(d: &Design) -> Result<SignalLayout> {
+    SignalLayout::from_names(&d.plant.y_names, &d.plant.u_names)
+}
+
+/// The first unstable spring stiffness of `d`'s continuous loop without delay (E_MAX if none).
+pub fn first_unstable_e(d: &Design) -> Result<f64> {
+    let sys = TeleopSystem::from_config(&d.config)?;
+    let opts = StiffnessSweepOptions {
+        points_per_decade: 6,
+        rel_tol: 1e-2,
+        ..StiffnessSweepOptions::default()
+    };
+    let sweep = stiffness_sweep(
+        &sys,
+        &d.controller,
+        None,
+        &layout(d)?,
+        &opts,
+        Progress::quiet(),
+    )?;
+    Ok(match sweep.continuous.boundary {
+        Boundary::StableThroughout { .. } => E_MAX,
+        Boundary::UnstableAtStart { .. } => 0.0,
+        Boundary::Lost { first_unstable, .. } => first_unstable,
+    })
+}
+
+/// Whether `d`'s continuous loop is stable with neither device held (no hand, free space).
+pub fn unheld_stable(d: &Design) -> Result<bool> {
+    let mut sys = TeleopSystem::from_config(&d.config)?.with_environment_spring(0.0)?;
+    sys.hand = Impedance {
+        stiffness_n_per_m: 0.0,
+        damping_n_s_per_m: 0.0,
+        mass_kg: 0.0,
+    };
+    let l = layout(d)?;
+    let mut c = ContinuousChecker::new(&sys, &d.controller, &l, PadeOptions::default(), false)?;
+    Ok(c.check(&Delays::none())?.stable)
+}
+
+/// The claims of the κ presets on devices `devs` (their own devices with `None`).
+pub fn claims(devs: Option<(Device, Device)>) -> Result<Claims> {
+    let opts = DesignOptions::default();
+    let mut beta = [0.0; 5];
+    let mut designs = Vec::with_capacity(5);
+    for (i, b) in beta.iter_mut().enumerate() {
+        let d = design(
+            &preset_with(&format!("kappa{}", i + 1), devs.clone())?,
+            &opts,
+        )?;
+        *b = d.beta.beta;
+        designs.push(d);
+    }
+    let k1 = &designs[0];
+    let spring10 = TeleopSystem::from_config(&k1.config)?.with_environment_spring(10.0)?;
+    Ok(Claims {
+        beta,
+        e1: first_unstable_e(k1)?,
+        e5: first_unstable_e(&designs[4])?,
+        scaling1: force_scaling(
+            &spring10,
+            &k1.controller,
+            &layout(k1)?,
+            &Delays::none(),
+            0.0,
+        )?,
+        kappa3_unheld_stable: unheld_stable(&designs[2])?,
+    })
+}
