@@ -53,7 +53,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "FILE", conflicts_with = "preset")]
     pub controller: Option<PathBuf>,
 
-    /// Design the controller at start-up from this plant preset (kappa1 … kappa5, soft1).
+    /// Design the controller at start-up from this plant preset (kappa1 … kappa5, soft1,
+    /// paper1 … paper5).
     #[arg(long, value_name = "NAME")]
     pub preset: Option<String>,
 

@@ -89,9 +89,10 @@ pub struct DemoArgs {
     #[arg(long, value_enum, default_value_t = ControllerKind::Hinf)]
     pub controller_kind: ControllerKind,
 
-    /// Plant preset of the H∞ design (kappa1 … kappa5, soft1); default kappa1, the design that
-    /// tolerates the delay variation a pausing host makes (kappa5 is more transparent to force
-    /// but tolerates ±1–3 ms: `teleop-synth analyze`). Designed with a second-order Padé
+    /// Plant preset of the H∞ design (kappa1 … kappa5, soft1, paper1 … paper5); default kappa1,
+    /// the design that tolerates the delay variation a pausing host makes (kappa5 is more
+    /// transparent to force but tolerates ±1–3 ms: `teleop-synth analyze`). Designed with a
+    /// second-order Padé
     /// approximant of the delay when there is one.
     #[arg(long, value_name = "NAME")]
     pub preset: Option<String>,
