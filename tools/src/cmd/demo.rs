@@ -92,8 +92,7 @@ pub struct DemoArgs {
     /// Plant preset of the H∞ design (kappa1 … kappa5, soft1, paper1 … paper5); default kappa1,
     /// the design that tolerates the delay variation a pausing host makes (kappa5 is more
     /// transparent to force but tolerates ±1–3 ms: `teleop-synth analyze`). Designed with a
-    /// second-order Padé
-    /// approximant of the delay when there is one.
+    /// second-order Padé approximant of the delay when there is one.
     #[arg(long, value_name = "NAME")]
     pub preset: Option<String>,
 
