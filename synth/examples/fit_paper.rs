@@ -12,9 +12,10 @@
 //! where E_κ is the first spring stiffness at which the continuous closed loop (no delay) of
 //! κ's design is unstable (10⁴ N/m when none up to there), s₁ κ₁'s static force scaling
 //! |f_ma|/|f_e| with a 10 N/m spring (as `teleop-synth analyze` reports it), and "unheld" the
-//! loop with a zero hand impedance in free space. Every claim's residual is printed for the
-//! best set, the runner-up and the presets' own devices (stiff κ and soft1), so that no claim
-//! is bought silently with another.
+//! loop with a zero hand impedance in free space, its controller Tustin-discretized at the
+//! paper's experimental 5 ms (the oscillation was seen in an experiment). Every claim's
+//! residual is printed for the best set, the runner-up and the presets' own devices (stiff κ,
+//! soft1 and the identified paper1 … paper5), so that no claim is bought silently with another.
 //!
 //! Two searches: free, and with n_m = m_m/m_s = n_f/n_p (= 4, the paper's n_f = n_m·n_p). Each:
 //! `SAMPLES` log-uniform samples (default 80), then `NM_ITERATIONS` of Nelder–Mead from the best two.

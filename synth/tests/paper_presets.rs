@@ -2,7 +2,7 @@
 //! paper's published results (`synth/examples/fit_paper.rs`). Checked against the paper's own
 //! figures (Section III), claim by claim, with the residuals the identification reported — so a
 //! change to the pipeline, the analysis or the presets that moves a claim fails here, and the
-//! claims it does not reproduce are pinned as not reproduced.
+//! claim it does not reproduce (κ₄'s β) is pinned as not reproduced.
 
 // Test helpers fail by panicking, with the reason.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -12,7 +12,7 @@ use teleop_synth::design::{design, DesignOptions};
 use teleop_synth::plant::PlantConfig;
 
 #[test]
-fn the_identified_devices_reproduce_section_iii_but_kappa4_and_kappa3_unheld() {
+fn the_identified_devices_reproduce_section_iii_but_kappa4() {
     let p = PlantConfig::preset("paper1").unwrap();
     let c = claims(Some((p.master, p.slave))).unwrap();
     eprintln!("paper1…5: {}", c.line());
@@ -36,10 +36,10 @@ fn the_identified_devices_reproduce_section_iii_but_kappa4_and_kappa3_unheld() {
     assert!(c.e5 >= E_MAX, "E₅ = {}", c.e5);
     // "Roughly more than 20×" of n_f = 40.
     assert!(c.scaling1 > 20.0 && c.scaling1 < 40.0, "{}", c.scaling1);
-    // Not reproduced: κ₃'s oscillation with neither device held.
-    assert!(c.kappa3_unheld_stable);
+    // κ₃ unstable with neither device held, its controller sampled at the experiments' 5 ms.
+    assert!(!c.kappa3_unheld_stable);
     assert!(
-        (c.objective() - 1.051).abs() < 0.01,
+        (c.objective() - 0.051).abs() < 0.01,
         "J = {}",
         c.objective()
     );

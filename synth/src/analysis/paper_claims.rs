@@ -1,7 +1,7 @@
 //! Section III of Yan & Salcudean (1996) as checkable claims (issue 13): for a device set, the
 //! figures the paper reports — β of κ₁…κ₅, the spring stiffness at which κ₁'s and κ₅'s
 //! continuous loops lose stability, κ₁'s static force scaling, κ₃'s loop with neither device
-//! held — and one objective over their residuals, which `synth/examples/fit_paper.rs` minimizes
+//! held at the experiments' 5 ms sampling — and one objective over their residuals, which `synth/examples/fit_paper.rs` minimizes
 //! to identify the devices the paper's copy lost.
 //!
 //! The objective J = Σ_κ ln²(β_κ/β_κ^paper) + ln²(E₁/50) + max(0, ln(3000/E₅))² +
@@ -10,7 +10,7 @@
 //! 20×"), and 1 for the qualitative claim when missed.
 
 use crate::analysis::{
-    force_scaling, stiffness_sweep, Boundary, ContinuousChecker, Delays, PadeOptions, Progress,
+    force_scaling, stiffness_sweep, Boundary, Delays, DiscreteChecker, Progress,
     StiffnessSweepOptions, TeleopSystem,
 };
 use crate::design::{design, Design, DesignOptions};
@@ -39,7 +39,7 @@ pub struct Claims {
     pub e5: f64,
     /// κ₁'s static force scaling with a 10 N/m spring.
     pub scaling1: f64,
-    /// κ₃'s loop is stable with a zero hand impedance in free space.
+    /// κ₃'s loop at the experiments' 5 ms is stable with a zero hand impedance in free space.
     pub kappa3_unheld_stable: bool,
 }
 
@@ -114,7 +114,12 @@ pub fn first_unstable_e(d: &Design) -> Result<f64> {
     })
 }
 
-/// Whether `d`'s continuous loop is stable with neither device held (no hand, free space).
+/// The sampling period of the paper's experiments (its controllers Tustin-discretized at 5 ms),
+/// where κ₃ "was unstable when neither manipulator was held".
+pub const EXPERIMENT_TS_S: f64 = 0.005;
+
+/// Whether `d`'s loop, its controller Tustin-discretized at the experiments' 5 ms, is stable
+/// with neither device held (no hand, free space).
 pub fn unheld_stable(d: &Design) -> Result<bool> {
     let mut sys = TeleopSystem::from_config(&d.config)?.with_environment_spring(0.0)?;
     sys.hand = Impedance {
@@ -122,9 +127,10 @@ pub fn unheld_stable(d: &Design) -> Result<bool> {
         damping_n_s_per_m: 0.0,
         mass_kg: 0.0,
     };
-    let l = layout(d)?;
-    let mut c = ContinuousChecker::new(&sys, &d.controller, &l, PadeOptions::default(), false)?;
-    Ok(c.check(&Delays::none())?.stable)
+    let kd = crate::discretize::tustin::tustin(&d.controller, EXPERIMENT_TS_S, None)?;
+    Ok(DiscreteChecker::new(&sys, &kd, &layout(d)?)?
+        .check((0, 0))?
+        .stable)
 }
 
 /// The claims of the κ presets on devices `devs` (their own devices with `None`).
