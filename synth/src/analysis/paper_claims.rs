@@ -162,3 +162,35 @@ pub fn claims(devs: Option<(Device, Device)>) -> Result<Claims> {
         kappa3_unheld_stable: unheld_stable(&designs[2])?,
     })
 }
+
+/// The claims table (Markdown) of named device sets, the paper's own figures first: what
+/// `teleop-synth paper` writes as `claims.md` and the README's "Results beside the paper" shows.
+pub fn markdown_table(rows: &[(&str, &Claims)]) -> String {
+    let mut t = String::from(
+        "| device set | β κ₁ | κ₂ | κ₃ | κ₄ | κ₅ | κ₁ unstable from | κ₅ stable to | force scaling \
+         s₁ | κ₃ unheld at 5 ms | J |\n|---|---|---|---|---|---|---|---|---|---|---|\n\
+         | paper | 0.320 | 0.082 | 2.4 | 0.25 | 0.402 | ~50 N/m | > 3000 N/m | > 20× | oscillates | 0 |\n",
+    );
+    for (name, c) in rows {
+        let e1 = if c.e1 >= E_MAX {
+            "stable to 10⁴".to_owned()
+        } else {
+            format!("{:.0} N/m", c.e1)
+        };
+        let e5 = if c.e5 >= E_MAX {
+            "≥ 10⁴".to_owned()
+        } else {
+            format!("{:.0} N/m", c.e5)
+        };
+        let unheld = if c.kappa3_unheld_stable {
+            "stable"
+        } else {
+            "oscillates"
+        };
+        t.push_str(&format!(
+            "| {name} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {e1} | {e5} | {:.1}× | {unheld} | {:.3} |\n",
+            c.beta[0], c.beta[1], c.beta[2], c.beta[3], c.beta[4], c.scaling1, c.objective()
+        ));
+    }
+    t
+}

@@ -10,6 +10,7 @@ mod hinfnorm;
 mod hinfsyn;
 mod output;
 mod pade;
+mod paper;
 mod simulate;
 
 use std::process::ExitCode;
@@ -47,6 +48,8 @@ enum Command {
     Simulate(simulate::Args),
     /// Closed-loop Bode data, stiffness and delay stability sweeps, plots (PNG + SVG).
     Analyze(analyze::Args),
+    /// The paper's Section III for device sets: the claims table and its Figs. 8, 10, 11, 13.
+    Paper(paper::Args),
 }
 
 /// Parse the arguments, run the subcommand, map errors to exit codes.
@@ -61,6 +64,7 @@ pub fn run() -> ExitCode {
         Command::Design(a) => design::run(&a),
         Command::Simulate(a) => simulate::run(&a),
         Command::Analyze(a) => analyze::run(&a),
+        Command::Paper(a) => paper::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
