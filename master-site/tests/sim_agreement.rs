@@ -33,15 +33,7 @@ use common::*;
 use teleop_protocol::MasterMode;
 use teleop_synth::control::StateSpaceController;
 use teleop_synth::sim::{simulate, simulate_observed, SimSetup};
-
-fn rms(v: impl Iterator<Item = f64>) -> f64 {
-    let (mut s, mut n) = (0.0, 0.0);
-    for x in v {
-        s += x * x;
-        n += 1.0;
-    }
-    (s / n).sqrt()
-}
+use testkit::sites::rms;
 
 /// Runs both sites for 4 s of scenario with kappa1; returns the master's recording. A run in
 /// which the host held a site beyond `SITE_STALL_LIMIT_MS` is repeated (a CI run's 35 ms VM

@@ -127,3 +127,13 @@ pub fn cached_kappa1(cache: &Path) -> (teleop_synth::DSs, teleop_synth::sim::Sig
     let layout = teleop_synth::sim::SignalLayout::from_names(&file.inputs, &file.outputs).unwrap();
     (sys, layout)
 }
+
+/// Root mean square of `v` (NaN when empty).
+pub fn rms(v: impl Iterator<Item = f64>) -> f64 {
+    let (mut s, mut n) = (0.0, 0.0);
+    for x in v {
+        s += x * x;
+        n += 1.0;
+    }
+    (s / n).sqrt()
+}

@@ -19,6 +19,7 @@ use teleop_protocol::MasterMode;
 use teleop_synth::control::StateSpaceController;
 use teleop_synth::sim::{simulate, SignalLayout, SimSetup};
 use teleop_tools::twin::{self, TwinLink, TwinRun};
+use testkit::sites::rms;
 
 fn dir(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
@@ -54,15 +55,6 @@ fn slave_config(scenario: &Path) -> SlaveConfig {
         slave_site::Cli::try_parse_from(["slave-site", "--scenario", scenario.to_str().unwrap()])
             .unwrap();
     SlaveConfig::from_cli(cli).unwrap()
-}
-
-fn rms(v: impl Iterator<Item = f64>) -> f64 {
-    let (mut s, mut n) = (0.0, 0.0);
-    for x in v {
-        s += x * x;
-        n += 1.0;
-    }
-    (s / n).sqrt()
 }
 
 fn kappa1_twin(d: &Path, duration_s: f64, loop_delay: u64) -> TwinRun {

@@ -209,17 +209,7 @@ fn one_run(cfg: &PairConfig, law: &Law, shutdown: &Shutdown) -> Result<(Row, Mas
         anyhow::bail!("internal: the comparison records both sites");
     };
     let (rep, _) = report::write_report(master_mcap, Some(slave_mcap), &cfg.out)?;
-    let summaries = serde_json::json!({
-        "master": run.master,
-        "slave": run.slave,
-        "slave_exit_status": run.slave_status,
-        "slave_killed": run.slave_killed,
-        "link": run.link_stats,
-    });
-    std::fs::write(
-        cfg.out.join("run-summaries.json"),
-        serde_json::to_string_pretty(&summaries)?,
-    )?;
+    run.write_summaries(&cfg.out)?;
     let data = MasterData::from_recording(&report::read_recording(master_mcap)?);
     let first = |a: &teleop_protocol::Axes| axis0(a).unwrap_or(0.0);
     let peak = |f: &dyn Fn(&teleop_protocol::MasterState) -> f64| {

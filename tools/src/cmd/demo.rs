@@ -10,7 +10,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
 use teleop_site::args::CpuLatencyBound;
 use teleop_site::live::LiveArgs;
@@ -189,16 +189,7 @@ pub fn main(args: &DemoArgs) -> Result<()> {
         anyhow::bail!("internal: the demo records both sites");
     };
     let (rep, files) = report::write_report(master_mcap, Some(slave_mcap), &args.out)?;
-    let summaries = serde_json::json!({
-        "master": run.master,
-        "slave": run.slave,
-        "slave_exit_status": run.slave_status,
-        "slave_killed": run.slave_killed,
-        "link": run.link_stats,
-    });
-    let path = args.out.join("run-summaries.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&summaries)?)
-        .with_context(|| format!("writing {}", path.display()))?;
+    run.write_summaries(&args.out)?;
     master_site::cli::print_stdout(&report::human(&rep, &args.out, &files))?;
     match run.master.run.divergence {
         Some(d) => Err(master_site::divergence::Diverged(d).into()),

@@ -2,7 +2,7 @@
 //! emulator in between for a delay), the master loop in this process. Used by the demo and by
 //! the benchmarks.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{Context, Result};
@@ -87,6 +87,23 @@ pub struct PairOutcome {
     pub link: String,
     /// The link emulator's counters (its stdout JSON at exit), when it ran.
     pub link_stats: Option<serde_json::Value>,
+}
+
+impl PairOutcome {
+    /// Writes `out/run-summaries.json`: both sites' summaries, the slave's exit, the link's
+    /// counters (what the demo and each run of a comparison keep beside the recordings).
+    pub fn write_summaries(&self, out: &Path) -> Result<()> {
+        let summaries = serde_json::json!({
+            "master": self.master,
+            "slave": self.slave,
+            "slave_exit_status": self.slave_status,
+            "slave_killed": self.slave_killed,
+            "link": self.link_stats,
+        });
+        let path = out.join("run-summaries.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&summaries)?)
+            .with_context(|| format!("writing {}", path.display()))
+    }
 }
 
 fn s(v: impl ToString) -> String {
