@@ -456,7 +456,7 @@ impl ControllerFile {
         let path = path.as_ref();
         let text = std::fs::read_to_string(path).map_err(|source| ProtocolError::Io {
             context: format!("reading controller file {}", path.display()),
-            source,
+            error: source,
         })?;
         Self::from_toml_str(&text)
     }
@@ -467,7 +467,7 @@ impl ControllerFile {
         let text = self.to_toml_string()?;
         std::fs::write(path, text).map_err(|source| ProtocolError::Io {
             context: format!("writing controller file {}", path.display()),
-            source,
+            error: source,
         })
     }
 }

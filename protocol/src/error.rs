@@ -135,13 +135,13 @@ pub enum ProtocolError {
     #[error("controller file: {0}")]
     Toml(String),
     /// Reading or writing a file failed.
-    #[error("{context}: {source}")]
+    #[error("{context}: {error}")]
     Io {
         /// What was being done, with the path.
         context: String,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        /// The underlying error, in the message (not a `source` too: a chain printed with
+        /// `{:#}` would say it twice).
+        error: std::io::Error,
     },
     /// The MCAP library reported an error.
     #[cfg(feature = "recorder")]

@@ -93,7 +93,7 @@ impl McapReader {
         let path = path.as_ref();
         File::open(path).map_err(|source| ProtocolError::Io {
             context: format!("reading recording {}", path.display()),
-            source,
+            error: source,
         })?;
         Ok(Self {
             source: Source::File(path.to_path_buf()),
@@ -352,7 +352,7 @@ impl Iterator for Messages<'_> {
                 Scanned::Unreadable(source) => {
                     return Some(Err(ProtocolError::Io {
                         context: "reading the recording".into(),
-                        source,
+                        error: source,
                     }))
                 }
             }

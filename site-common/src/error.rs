@@ -35,13 +35,13 @@ pub enum SiteError {
         source: zenoh::Error,
     },
     /// An I/O operation failed.
-    #[error("{context}: {source}")]
+    #[error("{context}: {error}")]
     Io {
         /// What was being done, with the path.
         context: String,
-        /// The underlying error.
-        #[source]
-        source: std::io::Error,
+        /// The underlying error, in the message (not a `source` too: a chain printed with
+        /// `{:#}` would say it twice).
+        error: std::io::Error,
     },
     /// The protocol crate reported an error (recorder, names, decoding).
     #[error(transparent)]

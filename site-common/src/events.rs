@@ -106,7 +106,7 @@ impl EventLogger {
             .spawn(move || drain(&queue, publisher, &thread_stop))
             .map_err(|source| SiteError::Io {
                 context: "spawning the event logger".into(),
-                source,
+                error: source,
             })?;
         Ok(Self {
             stop,

@@ -44,7 +44,7 @@ impl Shutdown {
         for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
             let io = |source| SiteError::Io {
                 context: format!("installing the handler of signal {sig}"),
-                source,
+                error: source,
             };
             // Order matters: the shutdown check must run before the flag is set.
             signal_hook::flag::register_conditional_shutdown(sig, EXIT_FORCED, s.flag())
@@ -74,7 +74,7 @@ impl Shutdown {
             .map(|_| ())
             .map_err(|source| SiteError::Io {
                 context: "spawning the stdin watcher".into(),
-                source,
+                error: source,
             })
     }
 

@@ -310,7 +310,7 @@ impl Recorder<BufWriter<File>> {
 fn create_file(path: &Path) -> Result<BufWriter<File>> {
     let file = File::create(path).map_err(|source| ProtocolError::Io {
         context: format!("creating recording {}", path.display()),
-        source,
+        error: source,
     })?;
     Ok(BufWriter::new(file))
 }
@@ -355,7 +355,7 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
             .spawn(move || run_writer(writer, &thread_shared, &config))
             .map_err(|source| ProtocolError::Io {
                 context: "spawning the recorder thread".into(),
-                source,
+                error: source,
             })?;
         Ok(Self {
             handle: RecorderHandle {

@@ -24,13 +24,13 @@ pub enum LinkemError {
         reason: String,
     },
     /// A socket or thread operation failed.
-    #[error("{context}: {source}")]
+    #[error("{context}: {error}")]
     Io {
         /// What was being done (`bind udp/127.0.0.1:17447`, `spawn release thread`, ...).
         context: String,
-        /// The underlying error.
-        #[source]
-        source: io::Error,
+        /// The underlying error, in the message (not a `source` too: a chain printed with
+        /// `{:#}` would say it twice).
+        error: io::Error,
     },
     /// A control-port line could not be understood or applied.
     #[error("bad control command: {0}")]
@@ -54,7 +54,7 @@ impl LinkemError {
     pub fn io(context: impl Into<String>, source: io::Error) -> Self {
         Self::Io {
             context: context.into(),
-            source,
+            error: source,
         }
     }
 }

@@ -39,8 +39,7 @@ use teleop_protocol::McapReader;
 
 /// Reads a recording, tolerating a truncated end (a killed process); says which file failed.
 pub fn read_recording(path: &Path) -> Result<Recording> {
-    let reader =
-        McapReader::open(path).with_context(|| format!("opening recording {}", path.display()))?;
+    let reader = McapReader::open(path)?; // its error names the file
     let rec = reader.read_recovering();
     if rec.messages.is_empty() {
         anyhow::bail!(
@@ -145,7 +144,7 @@ impl<'a> Stream<'a> {
 /// next — so the round trips wait for their dwells only as long as the files are apart.
 pub fn accumulate_files(master: &Path, slave: Option<&Path>) -> Result<Accumulated> {
     let open = |p: &Path| {
-        McapReader::open(p).with_context(|| format!("opening recording {}", p.display()))
+        McapReader::open(p).map_err(anyhow::Error::from) // its error names the file
     };
     let m_reader = open(master)?;
     let s_reader = slave.map(open).transpose()?;
