@@ -63,6 +63,8 @@ fn a_tools_error_and_exit_status_reach_the_user_through_master_site() {
         "{}",
         text(&o)
     );
+    // The operating system's reason once, not once per layer of context.
+    assert_eq!(text(&o).matches("os error 2").count(), 1, "{}", text(&o));
     // A bad flag is a usage error (2), named.
     let o = run(&master_site(), &["demo", "--duration-s", "soon"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
