@@ -35,6 +35,19 @@ use teleop_synth::control::StateSpaceController;
 use teleop_synth::sim::{simulate, simulate_observed, SimSetup};
 use testkit::sites::rms;
 
+/// The master's flags of the run (and of its twin): kappa1 from the shared cache, the rate limit
+/// out of reach.
+fn master_flags(cache: &Path) -> [&str; 6] {
+    [
+        "--preset",
+        "kappa1",
+        "--cache-dir",
+        cache.to_str().unwrap(),
+        "--rate-limit-n-per-s",
+        "1e12",
+    ]
+}
+
 /// Runs both sites for 4 s of scenario with kappa1; returns the master's recording. A run in
 /// which the host held a site beyond `SITE_STALL_LIMIT_MS` is repeated (a CI run's 35 ms VM
 /// stall let the master's state go stale: a fault that says nothing about the loop).
@@ -44,19 +57,7 @@ fn networked_run() -> (MasterData, serde_json::Value, PathBuf) {
         let (name, port) = (session("simagree"), free_port());
         scenario_file(dir, 4.0);
         let mut slave = spawn_slave(&name, port, dir, &[]);
-        let mut master = spawn_master(
-            &name,
-            port,
-            dir,
-            &[
-                "--preset",
-                "kappa1",
-                "--cache-dir",
-                cache.to_str().unwrap(),
-                "--rate-limit-n-per-s",
-                "1e12",
-            ],
-        );
+        let mut master = spawn_master(&name, port, dir, &master_flags(&cache));
         assert!(wait_exit(&mut master, Duration::from_secs(30), "master-site run").success());
         assert!(interrupt(&mut slave, Duration::from_secs(5), "slave-site").success());
     });
@@ -90,18 +91,10 @@ fn twin_x_m(dir: &Path, d: i64) -> Vec<f64> {
     use clap::Parser;
     let scenario = dir.join("scenario.toml");
     let cache = cache_dir();
-    let argv = [
-        "master-site",
-        "run",
-        "--preset",
-        "kappa1",
-        "--cache-dir",
-        cache.to_str().unwrap(),
-        "--rate-limit-n-per-s",
-        "1e12",
-        "--scenario",
-        scenario.to_str().unwrap(),
-    ];
+    let argv = ["master-site", "run"]
+        .into_iter()
+        .chain(master_flags(&cache))
+        .chain(["--scenario", scenario.to_str().unwrap()]);
     let master_site::cli::Command::Run(args) =
         master_site::cli::Cli::try_parse_from(argv).unwrap().command
     else {

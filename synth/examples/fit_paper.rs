@@ -48,12 +48,19 @@ fn devices(p: &Point) -> (Device, Device) {
     (dev(p[0], p[2], p[3]), dev(p[1], p[4], p[5]))
 }
 
-/// J of a point (a failed design or analysis costs 1e3: infeasible there).
-fn cost(p: &Point, tied: bool) -> f64 {
+/// The point searched: with `tied`, the master's mass is not free but n_f/n_p = 4 times the
+/// slave's (the paper's n_f = n_m·n_p).
+fn untied(p: &Point, tied: bool) -> Point {
     let mut q = *p;
     if tied {
         q[0] = q[1] + (40.0f64 / 10.0).ln();
     }
+    q
+}
+
+/// J of a point (a failed design or analysis costs 1e3: infeasible there).
+fn cost(p: &Point, tied: bool) -> f64 {
+    let q = untied(p, tied);
     if q.iter()
         .zip(LOWER.iter().zip(UPPER))
         .any(|(x, (l, u))| *x < *l || *x > u)
@@ -113,10 +120,7 @@ fn nelder_mead(start: Point, tied: bool, iters: usize) -> (Point, f64) {
 }
 
 fn describe(p: &Point, tied: bool) -> String {
-    let mut q = *p;
-    if tied {
-        q[0] = q[1] + 4.0f64.ln();
-    }
+    let q = untied(p, tied);
     let (m, s) = devices(&q);
     format!(
         "master m {:.3} kg, k {:.2} N/m, b {:.2} N·s/m (ω {:.2} rad/s, ζ {:.2}); slave m {:.3} kg, \
@@ -158,11 +162,7 @@ fn search(samples: usize, tied: bool) -> Result<()> {
         t0.elapsed().as_secs_f64()
     );
     for (rank, (p, j)) in refined.iter().enumerate() {
-        let mut q = *p;
-        if tied {
-            q[0] = q[1] + 4.0f64.ln();
-        }
-        let c = claims(Some(devices(&q)))?;
+        let c = claims(Some(devices(&untied(p, tied))))?;
         println!(
             "{}: J = {j:.3}: {}\n   {}",
             ["best", "runner-up"][rank],

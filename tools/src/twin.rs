@@ -111,6 +111,11 @@ impl<M> Line<M> {
         }
     }
 
+    /// Sends `m`, due in period `due`.
+    fn push(&mut self, due: u64, m: M) {
+        self.queue.push_back((due, m));
+    }
+
     /// The newest message due by period `k` (older ones due too are superseded, as the sites'
     /// latest-value delivery does).
     fn take(&mut self, k: u64) -> Option<M> {
@@ -190,7 +195,7 @@ impl SlaveHalf {
 struct MasterHalf {
     core: MasterCore,
     device: SimMaster,
-    parts_session: teleop_protocol::SessionName,
+    session: teleop_protocol::SessionName,
     axes: usize,
     samples: [MasterSample; MAX_AXES],
     current: Option<StateReceived>,
@@ -215,7 +220,7 @@ impl MasterHalf {
         Ok(Self {
             core: MasterCore::new(parts.config.core, parts.bank)?,
             device,
-            parts_session: parts.config.session,
+            session: parts.config.session,
             axes,
             samples: [MasterSample::default(); MAX_AXES],
             current: None,
@@ -247,7 +252,7 @@ impl MasterHalf {
             *f = self.device.limit_n(i, out.f_ma[i]);
         }
         let command = SlaveCommand {
-            session: self.parts_session,
+            session: self.session,
             seq: k + 1,
             send_time_ns: now_ns,
             mode: out.command,
@@ -289,7 +294,7 @@ pub fn run(master: &RunArgs, slave: &SlaveConfig, link: TwinLink) -> Result<Twin
     for k in 0..limit {
         let now_ns = (k + 1) * ts_ns;
         let state = s.tick(k, now_ns, cmds.take(k));
-        states.queue.push_back((k + link.state_delay_ticks, state));
+        states.push(k + link.state_delay_ticks, state);
         if let Some(st) = states.take(k) {
             m.current = Some(StateReceived {
                 state: st,
@@ -300,8 +305,7 @@ pub fn run(master: &RunArgs, slave: &SlaveConfig, link: TwinLink) -> Result<Twin
         if step.engaged_now {
             run.engaged_at = Some(run.ticks.len());
         }
-        cmds.queue
-            .push_back((k + 1 + link.cmd_delay_ticks, step.command));
+        cmds.push(k + 1 + link.cmd_delay_ticks, step.command);
         run.ticks.push(trace_tick(&m, &step, &state));
         if stop_tick.is_none() {
             let diverged = m.core.counts().divergence_trips > 0;

@@ -135,17 +135,19 @@ pub fn unheld_stable(d: &Design) -> Result<bool> {
 
 /// The claims of the κ presets on devices `devs` (their own devices with `None`).
 pub fn claims(devs: Option<(Device, Device)>) -> Result<Claims> {
+    claims_of(&designs(devs)?)
+}
+
+/// The designs of κ₁…κ₅ on devices `devs` (the presets' own with `None`), in order.
+pub fn designs(devs: Option<(Device, Device)>) -> Result<[Design; 5]> {
     let opts = DesignOptions::default();
-    let mut beta = [0.0; 5];
-    let mut designs = Vec::with_capacity(5);
-    for (i, b) in beta.iter_mut().enumerate() {
-        let d = design(
-            &preset_with(&format!("kappa{}", i + 1), devs.clone())?,
-            &opts,
-        )?;
-        *b = d.beta.beta;
-        designs.push(d);
-    }
+    let one = |k: usize| design(&preset_with(&format!("kappa{k}"), devs.clone())?, &opts);
+    Ok([one(1)?, one(2)?, one(3)?, one(4)?, one(5)?])
+}
+
+/// The claims of the designs of κ₁…κ₅ ([`designs`]).
+pub fn claims_of(designs: &[Design; 5]) -> Result<Claims> {
+    let beta = designs.each_ref().map(|d| d.beta.beta);
     let k1 = &designs[0];
     let spring10 = TeleopSystem::from_config(&k1.config)?.with_environment_spring(10.0)?;
     Ok(Claims {

@@ -12,9 +12,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use serde_json::json;
-use teleop_synth::analysis::paper_claims::{claims, markdown_table, preset_with, Claims};
+use teleop_synth::analysis::paper_claims::{claims_of, designs, markdown_table, Claims};
 use teleop_synth::analysis::{closed_loop_bode, Delays, TeleopSystem};
-use teleop_synth::design::{design, DesignOptions};
+use teleop_synth::design::Design;
 use teleop_synth::norms::freqresp::logspace;
 use teleop_synth::plant::{Device, PlantConfig};
 use teleop_synth::plot::{line_plot, LinePlot, Series};
@@ -81,8 +81,9 @@ pub fn run(args: &Args) -> Result<()> {
     let mut rows: Vec<(&str, &str, Claims)> = Vec::new();
     for (key, name, devs) in sets(args.devices)? {
         eprintln!("paper: {name}: designs, stability, force scaling, unheld loop, figures");
-        let c = claims(devs.clone()).with_context(|| format!("the claims of {name}"))?;
-        figures(&args.out.join(key), name, devs.as_ref())?;
+        let designs = designs(devs).with_context(|| format!("the designs of {name}"))?;
+        let c = claims_of(&designs).with_context(|| format!("the claims of {name}"))?;
+        figures(&args.out.join(key), name, &designs)?;
         rows.push((key, name, c));
     }
     let table = markdown_table(&rows.iter().map(|(_, n, c)| (*n, c)).collect::<Vec<_>>());
@@ -112,15 +113,12 @@ fn write(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
-/// The tracking Bode magnitudes of κ₁…κ₄ on `devs`, as Figs. 8, 10, 11 and 13.
-fn figures(dir: &Path, name: &str, devs: Option<&(Device, Device)>) -> Result<()> {
+/// The tracking Bode magnitudes of κ₁…κ₄ (of the set's `designs`), as Figs. 8, 10, 11 and 13.
+fn figures(dir: &Path, name: &str, designs: &[Design; 5]) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let w = logspace(-1.0, 4.0, 200);
     for (fig, kappa) in FIGURES {
-        let d = design(
-            &preset_with(&format!("kappa{kappa}"), devs.cloned())?,
-            &DesignOptions::default(),
-        )?;
+        let d = &designs[kappa - 1];
         let sys = TeleopSystem::from_config(&d.config)?.with_environment_spring(10.0)?;
         let layout = SignalLayout::from_names(&d.plant.y_names, &d.plant.u_names)?;
         let bode = closed_loop_bode(&sys, &d.controller, &layout, &Delays::none(), &w)?;
