@@ -114,6 +114,7 @@ fn received(mode: SlaveMode, recv_ns: u64) -> Received {
     let a = |v: f64| Axes::from_slice(&[v]).expect("axes");
     Received {
         state: SlaveState {
+            energy: teleop_protocol::PortEnergy::default(),
             session: SessionName::new("bench").expect("name"),
             seq: recv_ns / 1_000_000,
             slave_time_ns: recv_ns,

@@ -1,6 +1,8 @@
 //! The controllers the loop runs, one per axis, behind `teleop_synth::control::Controller`:
-//! the H∞ state-space controller of a controller file, and the two baselines on the same
-//! runtime — the ideal law of the paper's eq. (5) and a position–position PD.
+//! the H∞ state-space controller of a controller file, and the baselines on the same
+//! runtime — the ideal law of the paper's eq. (5), a position–position PD, and that PD with
+//! time-domain passivity (TDPA: the observers and controllers are the sites' own, at each
+//! device port, `teleop_site::tdpa`; the law here is the PD's).
 //!
 //! The controller file names its inputs and outputs (`y = [f̃_h?, f̃_e?, x̃_m, x̃_s]`,
 //! `u = [f_ma, f_sa]`, DESIGN.md's convention `u = K y`); [`SignalLayout`] maps them to the
@@ -29,6 +31,10 @@ pub enum ControllerKind {
     Ideal,
     /// Position–position PD coupling.
     Pd,
+    /// The same PD with time-domain passivity at both device ports (`teleop_site::tdpa`):
+    /// each site's passivity observer and controller keep the network between the devices
+    /// passive, whatever the delay.
+    Tdpa,
 }
 
 /// Gains of the position–position PD baseline.
@@ -153,7 +159,7 @@ pub fn build(
                 Box::new(move || Ok(Box::new(law.clone()) as Box<dyn Controller>));
             (layout, info, make)
         }
-        ControllerKind::Pd => {
+        ControllerKind::Pd | ControllerKind::Tdpa => {
             let law = PositionPd::new(
                 pd.kp_n_per_m,
                 pd.kd_n_s_per_m,
@@ -162,14 +168,12 @@ pub fn build(
                 ts_s,
                 pd.cutoff_rad_s,
             )?;
-            let info = baseline_info(
-                kind,
-                "position-position PD",
-                file,
-                n_p,
-                n_f,
-                &["x_m", "x_s"],
-            );
+            let name = if kind == ControllerKind::Tdpa {
+                "position-position PD with time-domain passivity"
+            } else {
+                "position-position PD"
+            };
+            let info = baseline_info(kind, name, file, n_p, n_f, &["x_m", "x_s"]);
             let make: Box<MakeController> =
                 Box::new(move || Ok(Box::new(law.clone()) as Box<dyn Controller>));
             (SignalLayout::positions_only(), info, make)

@@ -331,6 +331,8 @@ impl<'a> MasterLoop<'a> {
         let n = self.n;
         let send_ns = clock::now_ns();
         let cmd = SlaveCommand {
+            passivity: out.passivity,
+            energy: out.energy,
             session: self.cfg.session,
             seq,
             send_time_ns: send_ns,
@@ -348,7 +350,7 @@ impl<'a> MasterLoop<'a> {
         if let Some(r) = &self.recorder {
             r.push(send_ns, cmd);
         }
-        let state = master_state(self.cfg.session, seq, input, out.mode, &self.f_ma[..n])?;
+        let state = master_state(self.cfg.session, seq, input, out, &self.f_ma[..n])?;
         // An observer's copy: a failed put is the observer's loss, not the loop's — counted.
         if self.io.master.put(&state).is_err() {
             self.summary.master_puts_failed += 1;
@@ -564,12 +566,12 @@ impl<'a> MasterLoop<'a> {
 }
 
 /// The recorded state of tick `seq`: what the core took in (`input`) and what it decided
-/// (`mode`, and `f_ma` as the device is sent it).
+/// (`out`: its mode and the port's energy; `f_ma` as the device is sent it).
 pub fn master_state(
     session: SessionName,
     seq: u64,
     input: &TickInput<'_>,
-    mode: MasterMode,
+    out: &TickOutput,
     f_ma: &[f64],
 ) -> Result<MasterState> {
     let n = f_ma.len();
@@ -582,13 +584,14 @@ pub fn master_state(
     let now_ns = input.now_ns;
     let (device, device_axis) = input.device.to_status();
     Ok(MasterState {
+        energy: out.energy,
         session,
         seq,
         master_time_ns: now_ns,
         x_m: axes_of(&x_m[..n])?,
         f_h: axes_of(&f_h[..n])?,
         f_ma: axes_of(f_ma)?,
-        mode,
+        mode: out.mode,
         slave_state: input.received.map(|r| r.state),
         slave_state_age_ns: input
             .received

@@ -20,10 +20,11 @@
 
 use anyhow::Result;
 use serde::{Deserialize, Serialize};
-use teleop_protocol::{CommandMode, FaultCode, MasterMode, MAX_AXES};
+use teleop_protocol::{CommandMode, FaultCode, MasterMode, Passivity, PortEnergy, MAX_AXES};
 use teleop_site::device_port::DeviceCondition;
+use teleop_site::tdpa::PassivityPort;
 
-use crate::controller::ControllerBank;
+use crate::controller::{ControllerBank, ControllerKind};
 use crate::device::MasterSample;
 use crate::divergence::{Divergence, DivergenceConfig, DivergenceDetector};
 use crate::io::Received;
@@ -112,6 +113,10 @@ pub struct TickOutput {
     pub catch_up_gap: Option<(u64, u64)>,
     /// What the supervisor saw in the tick's inputs.
     pub health: Health,
+    /// Whether the slave's passivity controller acts (the command says so).
+    pub passivity: Passivity,
+    /// The master port's energy after this tick (`teleop_site::tdpa`).
+    pub energy: PortEnergy,
 }
 
 impl TickOutput {
@@ -171,6 +176,12 @@ pub struct MasterCore {
     axes: [Axis; MAX_AXES],
     n: usize,
     counts: CoreCounts,
+    /// The master port's passivity observer (always) and controller (with TDPA).
+    passivity: PassivityPort,
+    /// TDPA: the passivity controllers act (the master's here, the slave's by the command).
+    tdpa: bool,
+    /// The slave port's input energy, the largest received, J.
+    remote_in_j: f64,
 }
 
 impl MasterCore {
@@ -188,7 +199,14 @@ impl MasterCore {
             lim_ma: limiter(),
             lim_sa: limiter(),
         };
+        let info = bank.info();
+        // Slave-equivalent units at the master's port (teleop_site::tdpa, "Scaling").
+        let passivity = PassivityPort::new(1.0 / (info.n_f * info.n_p))?;
+        let tdpa = info.kind == ControllerKind::Tdpa;
         Ok(Self {
+            passivity,
+            tdpa,
+            remote_in_j: 0.0,
             supervisor: Supervisor::new(config.safety),
             detector: DivergenceDetector::new(config.divergence, config.ts_s),
             n_p: bank.info().n_p,
@@ -251,6 +269,12 @@ impl MasterCore {
             divergence: None,
             catch_up_gap: None,
             health,
+            passivity: if self.tdpa {
+                Passivity::Control
+            } else {
+                Passivity::Observe
+            },
+            energy: PortEnergy::default(),
         };
         if decision.reset_controller {
             self.bank.reset();
@@ -264,6 +288,7 @@ impl MasterCore {
             out.catch_up_gap = self.catch_up(input.skipped)?;
         }
         let tripped = self.control(input, run, decision.feedback_gain, &mut out)?;
+        self.passivity_step(input, &mut out);
         if let Some(d) = tripped {
             if self.counts.divergence_trips == 0 {
                 out.transitions
@@ -319,6 +344,29 @@ impl MasterCore {
             tripped = self.detector.end_tick();
         }
         Ok(tripped)
+    }
+
+    /// The master port's passivity observer, and with TDPA its controller, on the limited
+    /// `f_ma`: the controller comes last, since a limit after it could undo its cut (a rate
+    /// limit holds a force it dropped). The device's own force limit, after the core, only
+    /// shortens the force: it can lower the port's output, never raise it.
+    fn passivity_step(&mut self, input: &TickInput<'_>, out: &mut TickOutput) {
+        if let Some(r) = input.received {
+            self.remote_in_j = self.remote_in_j.max(r.state.energy.in_j);
+        }
+        let n = self.n;
+        let mut x = [0.0; MAX_AXES];
+        for (xi, s) in x.iter_mut().zip(input.samples) {
+            *xi = s.x_m;
+        }
+        let taken = if self.tdpa {
+            self.passivity
+                .control(&x[..n], &mut out.f_ma[..n], self.remote_in_j)
+        } else {
+            0.0
+        };
+        self.passivity.observe(&x[..n], &out.f_ma[..n], taken);
+        out.energy = self.passivity.energy();
     }
 
     /// Catch-up: `skipped` deadlines passed without a tick, so the controller — a difference

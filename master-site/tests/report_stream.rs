@@ -59,6 +59,8 @@ type Msgs = Vec<(u64, Message)>;
 
 fn command(seq: u64, t: u64) -> Message {
     Message::SlaveCommand(SlaveCommand {
+        passivity: teleop_protocol::Passivity::Observe,
+        energy: teleop_protocol::PortEnergy::default(),
         session: SessionName::new("s").unwrap(),
         seq,
         send_time_ns: t,
@@ -101,6 +103,7 @@ fn slave_states(rng: &mut Lcg, at_slave: &[(u64, u64)]) -> (Msgs, Vec<(u64, Slav
         }
         let x = 0.01 * (tick as f64 * 1e-3).sin();
         let st = SlaveState {
+            energy: teleop_protocol::PortEnergy::default(),
             session: SessionName::new("s").unwrap(),
             seq: tick,
             slave_time_ns: t,
@@ -140,6 +143,7 @@ fn master_states(sent: &Msgs, received: &[(u64, SlaveState)]) -> Msgs {
         out.push((
             t + 50_000,
             Message::MasterState(MasterState {
+                energy: teleop_protocol::PortEnergy::default(),
                 session: SessionName::new("s").unwrap(),
                 seq: c.seq,
                 master_time_ns: *t,

@@ -61,6 +61,7 @@ fn core() -> MasterCore {
 fn slave_state(seq: u64, x_s: f64, mode: SlaveMode) -> SlaveState {
     let a = |v: f64| Axes::from_slice(&[v]).unwrap();
     SlaveState {
+        energy: teleop_protocol::PortEnergy::default(),
         session: SessionName::new("core").unwrap(),
         seq,
         slave_time_ns: seq * MS,
@@ -130,12 +131,14 @@ fn run(core: &mut MasterCore) -> MasterData {
         let input = world.input(k, &s);
         let out = core.tick(&input).unwrap();
         world.engaged = out.mode == MasterMode::Engaged || out.mode == MasterMode::Fading;
-        let state = master_state(session, k, &input, out.mode, &out.f_ma[..1]).unwrap();
+        let state = master_state(session, k, &input, &out, &out.f_ma[..1]).unwrap();
         m.ticks.push(Logged {
             log_ns: k * MS,
             msg: state,
         });
         let cmd = SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe,
+            energy: teleop_protocol::PortEnergy::default(),
             session,
             seq: k,
             send_time_ns: k * MS,

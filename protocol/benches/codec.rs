@@ -21,6 +21,7 @@ fn six(scale: f64) -> Axes {
 fn messages() -> (SlaveCommand, SlaveState, MasterState, Event) {
     let session = SessionName::new("bench-session").unwrap();
     let state = SlaveState {
+        energy: teleop_protocol::PortEnergy::default(),
         session,
         seq: 123_456,
         slave_time_ns: 9_876_543_210,
@@ -33,6 +34,8 @@ fn messages() -> (SlaveCommand, SlaveState, MasterState, Event) {
         fault: FaultCode::None,
     };
     let cmd = SlaveCommand {
+        passivity: teleop_protocol::Passivity::Observe,
+        energy: teleop_protocol::PortEnergy::default(),
         session,
         seq: 123_456,
         send_time_ns: 9_876_543_210,
@@ -40,6 +43,7 @@ fn messages() -> (SlaveCommand, SlaveState, MasterState, Event) {
         f_sa: six(2.0),
     };
     let master = MasterState {
+        energy: teleop_protocol::PortEnergy::default(),
         session,
         seq: 123_456,
         master_time_ns: 9_876_543_210,

@@ -36,6 +36,7 @@ fn record(session: SessionName, i: u64) -> Record {
     let k = i / 3;
     let t = k * 1_000_000;
     let state = SlaveState {
+        energy: teleop_protocol::PortEnergy::default(),
         session,
         seq: k,
         slave_time_ns: t + 77,
@@ -49,6 +50,8 @@ fn record(session: SessionName, i: u64) -> Record {
     };
     let message = match i % 3 {
         0 => Message::SlaveCommand(SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe,
+            energy: teleop_protocol::PortEnergy::default(),
             session,
             seq: k,
             send_time_ns: t,
@@ -57,6 +60,7 @@ fn record(session: SessionName, i: u64) -> Record {
         }),
         1 => Message::SlaveState(state),
         _ => Message::MasterState(MasterState {
+            energy: teleop_protocol::PortEnergy::default(),
             session,
             seq: k,
             master_time_ns: t,

@@ -23,7 +23,7 @@ use crate::error::{ProtocolError, Result};
 use crate::keys::{SessionName, SiteName};
 use crate::messages::{
     Axes, CommandMode, DeviceStatus, Event, EventKind, FaultCode, MasterMode, MasterState, Message,
-    Reason, SlaveCommand, SlaveMode, SlaveState, MAX_AXES,
+    Passivity, PortEnergy, Reason, SlaveCommand, SlaveMode, SlaveState, MAX_AXES,
 };
 use crate::schema;
 use crate::text::InlineStr;
@@ -130,6 +130,13 @@ impl<'a> Writer<'a> {
         self.buf.push(0);
     }
 
+    /// A [`PortEnergy`] as its three `float64` fields.
+    fn energy(&mut self, e: &PortEnergy) {
+        self.f64(e.in_j);
+        self.f64(e.out_j);
+        self.f64(e.dissipated_j);
+    }
+
     fn axes(&mut self, a: &Axes) {
         self.u32(a.len() as u32);
         self.align(8);
@@ -205,6 +212,18 @@ impl<'a> Reader<'a> {
 
     pub(crate) fn u64(&mut self, field: &'static str) -> Result<u64> {
         self.array::<8>(field).map(u64::from_le_bytes)
+    }
+
+    fn f64(&mut self, field: &'static str) -> Result<f64> {
+        self.u64(field).map(f64::from_bits)
+    }
+
+    fn energy(&mut self) -> Result<PortEnergy> {
+        Ok(PortEnergy {
+            in_j: self.f64("energy_in_j")?,
+            out_j: self.f64("energy_out_j")?,
+            dissipated_j: self.f64("energy_dissipated_j")?,
+        })
     }
 
     /// A CDR string without its NUL, as bytes; the length is checked before slicing.
@@ -290,6 +309,14 @@ fn first_non_finite(arrays: &[(&'static str, &Axes)]) -> Option<NonFiniteField> 
     })
 }
 
+/// The first non-finite energy (axis 0: the energies are one number per port).
+fn first_non_finite_energy(e: &PortEnergy) -> Option<NonFiniteField> {
+    e.named()
+        .into_iter()
+        .find(|(_, v)| !v.is_finite())
+        .map(|(field, _)| NonFiniteField { field, axis: 0 })
+}
+
 impl CdrMessage for SlaveCommand {
     const SCHEMA_NAME: &'static str = schema::SLAVE_COMMAND_NAME;
     const SCHEMA: &'static str = schema::SLAVE_COMMAND;
@@ -301,6 +328,8 @@ impl CdrMessage for SlaveCommand {
         w.u64(self.send_time_ns);
         w.u8(self.mode.to_u8());
         w.axes(&self.f_sa);
+        w.u8(self.passivity.to_u8());
+        w.energy(&self.energy);
     }
 
     fn decode_allow_non_finite(bytes: &[u8]) -> Result<Self> {
@@ -311,13 +340,15 @@ impl CdrMessage for SlaveCommand {
             send_time_ns: r.u64("send_time_ns")?,
             mode: CommandMode::from_u8(r.u8("mode")?)?,
             f_sa: r.axes("f_sa")?,
+            passivity: Passivity::from_u8(r.u8("passivity")?)?,
+            energy: r.energy()?,
         };
         r.finish()?;
         Ok(msg)
     }
 
     fn first_non_finite(&self) -> Option<NonFiniteField> {
-        first_non_finite(&[("f_sa", &self.f_sa)])
+        first_non_finite(&[("f_sa", &self.f_sa)]).or_else(|| first_non_finite_energy(&self.energy))
     }
 }
 
@@ -332,6 +363,7 @@ fn write_slave_state(w: &mut Writer<'_>, s: &SlaveState) {
     w.axes(&s.f_sa_applied);
     w.u8(s.mode.to_u8());
     w.u8(s.fault.to_u8());
+    w.energy(&s.energy);
 }
 
 fn read_slave_state(r: &mut Reader<'_>) -> Result<SlaveState> {
@@ -346,6 +378,7 @@ fn read_slave_state(r: &mut Reader<'_>) -> Result<SlaveState> {
         f_sa_applied: r.axes("f_sa_applied")?,
         mode: SlaveMode::from_u8(r.u8("mode")?)?,
         fault: FaultCode::from_u8(r.u8("fault")?)?,
+        energy: r.energy()?,
     };
     same_axes(
         &s.x_s,
@@ -384,6 +417,7 @@ impl CdrMessage for SlaveState {
 
     fn first_non_finite(&self) -> Option<NonFiniteField> {
         first_non_finite(&slave_state_arrays(self))
+            .or_else(|| first_non_finite_energy(&self.energy))
     }
 }
 
@@ -413,6 +447,7 @@ impl CdrMessage for MasterState {
         w.u8(u8::from(self.peer_alive));
         w.u32(self.deadlines_skipped);
         w.u8(u8::from(self.stopping));
+        w.energy(&self.energy);
     }
 
     fn decode_allow_non_finite(bytes: &[u8]) -> Result<Self> {
@@ -450,6 +485,7 @@ impl CdrMessage for MasterState {
             peer_alive: r.bool("peer_alive")?,
             deadlines_skipped: r.u32("deadlines_skipped")?,
             stopping: r.bool("stopping")?,
+            energy: r.energy()?,
         };
         r.finish()?;
         same_axes(&msg.x_m, &[("f_h", &msg.f_h), ("f_ma", &msg.f_ma)])?;
@@ -460,7 +496,8 @@ impl CdrMessage for MasterState {
     }
 
     fn first_non_finite(&self) -> Option<NonFiniteField> {
-        let own = first_non_finite(&[("x_m", &self.x_m), ("f_h", &self.f_h), ("f_ma", &self.f_ma)]);
+        let own = first_non_finite(&[("x_m", &self.x_m), ("f_h", &self.f_h), ("f_ma", &self.f_ma)])
+            .or_else(|| first_non_finite_energy(&self.energy));
         own.or_else(|| {
             let s = self.slave_state.as_ref()?;
             let nested = [
@@ -469,8 +506,22 @@ impl CdrMessage for MasterState {
                 ("slave_state.f_e", &s.f_e),
                 ("slave_state.f_sa_applied", &s.f_sa_applied),
             ];
-            first_non_finite(&nested)
+            first_non_finite(&nested).or_else(|| {
+                first_non_finite_energy(&s.energy).map(|f| NonFiniteField {
+                    field: nested_energy_field(f.field),
+                    ..f
+                })
+            })
         })
+    }
+}
+
+/// The name of a nested slave state's energy field.
+fn nested_energy_field(field: &'static str) -> &'static str {
+    match field {
+        "energy_in_j" => "slave_state.energy_in_j",
+        "energy_out_j" => "slave_state.energy_out_j",
+        _ => "slave_state.energy_dissipated_j",
     }
 }
 

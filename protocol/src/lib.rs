@@ -35,7 +35,7 @@ pub use error::{ProtocolError, Result};
 pub use keys::{SessionName, SiteName, Topic};
 pub use messages::{
     Axes, CommandMode, DeviceStatus, Event, EventKind, FaultCode, MasterMode, MasterState, Message,
-    Reason, SlaveCommand, SlaveMode, SlaveState, MAX_AXES,
+    Passivity, PortEnergy, Reason, SlaveCommand, SlaveMode, SlaveState, MAX_AXES,
 };
 pub use plot::{MasterPlot, Plot, SlavePlot};
 pub use qos::{CongestionControl, Priority, QosProfile};

@@ -238,6 +238,45 @@ wire_enum!(
     }
 );
 
+wire_enum!(
+    /// What the slave's passivity controller does (time-domain passivity, issue 14; see
+    /// [`PortEnergy`]).
+    Passivity, "passivity" {
+        /// The slave observes its port's energy and reports it; its force is not changed.
+        Observe = 0,
+        /// The slave's passivity controller also dissipates what its port would put out beyond
+        /// what the master's port has put in (TDPA; `teleop_site::tdpa`).
+        Control = 1,
+    }
+);
+
+/// The energy one site's device port has exchanged with the network since the site started,
+/// as its passivity observer counts it (`teleop_site::tdpa`): the network is everything
+/// between the two devices' actuators — the controller and the link. Master-side energies are
+/// in slave-equivalent units (the master's force divided by n_f, its displacement by n_p), so
+/// the two ports' energies add up. All in J, all non-decreasing.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PortEnergy {
+    /// Energy that flowed from the device into the network.
+    pub in_j: f64,
+    /// Energy that flowed from the network into the device.
+    pub out_j: f64,
+    /// Energy the site's passivity controller took out of what the network would have put
+    /// out (0 while it only observes).
+    pub dissipated_j: f64,
+}
+
+impl PortEnergy {
+    /// The fields with their names, for validation.
+    pub const fn named(&self) -> [(&'static str, f64); 3] {
+        [
+            ("energy_in_j", self.in_j),
+            ("energy_out_j", self.out_j),
+            ("energy_dissipated_j", self.dissipated_j),
+        ]
+    }
+}
+
 /// Master → slave, every master tick, on `teleop/<session>/cmd`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SlaveCommand {
@@ -251,6 +290,10 @@ pub struct SlaveCommand {
     pub mode: CommandMode,
     /// Slave actuator force per axis, N.
     pub f_sa: Axes,
+    /// Whether the slave's passivity controller acts.
+    pub passivity: Passivity,
+    /// The master port's energy at this tick (the slave's controller uses `in_j`).
+    pub energy: PortEnergy,
 }
 
 /// Slave → master, every slave tick, on `teleop/<session>/state`.
@@ -277,6 +320,8 @@ pub struct SlaveState {
     pub mode: SlaveMode,
     /// Current fault (`None` when healthy).
     pub fault: FaultCode,
+    /// The slave port's energy after this tick (the master's controller uses `in_j`).
+    pub energy: PortEnergy,
 }
 
 /// Master site state, every master tick: recorded, and published on `teleop/<session>/master`
@@ -314,6 +359,8 @@ pub struct MasterState {
     /// The loop has been asked to stop (the scenario's end, a stop request or a divergence
     /// trip) by this tick: it fades out and disengages.
     pub stopping: bool,
+    /// The master port's energy after this tick.
+    pub energy: PortEnergy,
 }
 
 /// A site's state transition, warning or fault, on `teleop/<session>/events`.

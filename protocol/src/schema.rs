@@ -29,11 +29,17 @@ pub const SLAVE_COMMAND: &str = "\
 # Arrays hold one value per axis, 1 to 6 axes.
 uint8 MODE_DISENGAGE=0
 uint8 MODE_ENGAGE=1
+uint8 PASSIVITY_OBSERVE=0
+uint8 PASSIVITY_CONTROL=1
 string session # at most 64 characters of [A-Za-z0-9_-]
 uint64 seq # one per master tick, from 1
 uint64 send_time_ns # master clock at send
 uint8 mode # MODE_*
 float64[] f_sa # slave actuator force, N
+uint8 passivity # PASSIVITY_*: whether the slave's passivity controller acts
+float64 energy_in_j # master port: energy into the network so far, J (slave-equivalent)
+float64 energy_out_j # master port: energy out of the network so far, J
+float64 energy_dissipated_j # master port: taken out by its passivity controller, J
 ";
 
 /// Schema text of [`SlaveState`](crate::SlaveState) (without the header comment it is also the
@@ -66,6 +72,9 @@ float64[] f_e # measured contact force, N
 float64[] f_sa_applied # actuator force applied, N
 uint8 mode # MODE_*
 uint8 fault # FAULT_*
+float64 energy_in_j # slave port: energy into the network so far, J
+float64 energy_out_j # slave port: energy out of the network so far, J
+float64 energy_dissipated_j # slave port: taken out by its passivity controller, J
 ";
 
 /// Schema text of [`MasterState`](crate::MasterState), with the nested `SlaveState`.
@@ -97,6 +106,9 @@ uint8 device_axis # the axis DEVICE_OUTSIDE_WORKSPACE names, 0 otherwise
 bool peer_alive # the slave's liveliness token was present
 uint32 deadlines_skipped # deadlines skipped just before this tick (caught up over)
 bool stopping # the loop was asked to stop by this tick (it fades out and disengages)
+float64 energy_in_j # master port: energy into the network so far, J (slave-equivalent)
+float64 energy_out_j # master port: energy out of the network so far, J
+float64 energy_dissipated_j # master port: taken out by its passivity controller, J
 ================================================================================
 MSG: teleop_msgs/SlaveState
 ",
@@ -126,6 +138,9 @@ float64[] f_e
 float64[] f_sa_applied
 uint8 mode
 uint8 fault
+float64 energy_in_j
+float64 energy_out_j
+float64 energy_dissipated_j
 "
 );
 

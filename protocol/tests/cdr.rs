@@ -34,6 +34,12 @@ fn golden_command() -> (SlaveCommand, Vec<u8>) {
         send_time_ns: 2,
         mode: CommandMode::Engage,
         f_sa: axes(&[1.5]),
+        passivity: Passivity::Control,
+        energy: PortEnergy {
+            in_j: 0.5,
+            out_j: 0.25,
+            dissipated_j: 2.0,
+        },
     };
     let bytes = hex("
         00 01 00 00                 # CDR_LE encapsulation
@@ -45,6 +51,11 @@ fn golden_command() -> (SlaveCommand, Vec<u8>) {
         00 00 00                    # pad to 4
         01 00 00 00                 # f_sa: 1 element
         00 00 00 00 00 00 f8 3f     # 1.5
+        01                          # passivity = CONTROL
+        00 00 00 00 00 00 00        # pad to 8
+        00 00 00 00 00 00 e0 3f     # energy_in_j = 0.5
+        00 00 00 00 00 00 d0 3f     # energy_out_j = 0.25
+        00 00 00 00 00 00 00 40     # energy_dissipated_j = 2
     ");
     (msg, bytes)
 }
@@ -61,6 +72,11 @@ fn golden_state() -> (SlaveState, Vec<u8>) {
         f_sa_applied: axes(&[-1.0, 0.25]),
         mode: SlaveMode::Engaged,
         fault: FaultCode::None,
+        energy: PortEnergy {
+            in_j: 1.0,
+            out_j: 3.0,
+            dissipated_j: 0.5,
+        },
     };
     let bytes = hex("
         00 01 00 00
@@ -77,6 +93,10 @@ fn golden_state() -> (SlaveState, Vec<u8>) {
         02 00 00 00 00 00 00 00     # f_sa_applied
         00 00 00 00 00 00 f0 bf  00 00 00 00 00 00 d0 3f
         01 00                       # mode = ENGAGED, fault = NONE
+        00 00 00 00 00 00           # pad to 8
+        00 00 00 00 00 00 f0 3f     # energy_in_j = 1
+        00 00 00 00 00 00 08 40     # energy_out_j = 3
+        00 00 00 00 00 00 e0 3f     # energy_dissipated_j = 0.5
     ");
     (msg, bytes)
 }
@@ -93,6 +113,11 @@ fn golden_master() -> (MasterState, Vec<u8>) {
         f_sa_applied: axes(&[-4.0]),
         mode: SlaveMode::Engaged,
         fault: FaultCode::None,
+        energy: PortEnergy {
+            in_j: 0.5,
+            out_j: 0.0,
+            dissipated_j: 0.0,
+        },
     };
     let msg = MasterState {
         session: session("m"),
@@ -109,6 +134,11 @@ fn golden_master() -> (MasterState, Vec<u8>) {
         peer_alive: true,
         deadlines_skipped: 3,
         stopping: true,
+        energy: PortEnergy {
+            in_j: 0.0,
+            out_j: 0.25,
+            dissipated_j: 1.0,
+        },
     };
     let bytes = hex("
         00 01 00 00
@@ -129,12 +159,19 @@ fn golden_master() -> (MasterState, Vec<u8>) {
         01 00 00 00 00 00 00 00  00 00 00 00 00 00 10 40   # f_e
         01 00 00 00 00 00 00 00  00 00 00 00 00 00 10 c0   # f_sa_applied
         01 00                       #   mode, fault
-        00 00 00 00 00 00           # pad to 8
+        00 00 00 00 00 00           #   pad to 8
+        00 00 00 00 00 00 e0 3f     #   energy_in_j = 0.5
+        00 00 00 00 00 00 00 00     #   energy_out_j
+        00 00 00 00 00 00 00 00     #   energy_dissipated_j
         e8 03 00 00 00 00 00 00     # slave_state_age_ns = 1000
         02 00 01                    # device = STALE, device_axis, peer_alive = true
         00                          # pad to 4
         03 00 00 00                 # deadlines_skipped
         01                          # stopping = true
+        00 00 00 00 00 00 00        # pad to 8
+        00 00 00 00 00 00 00 00     # energy_in_j
+        00 00 00 00 00 00 d0 3f     # energy_out_j = 0.25
+        00 00 00 00 00 00 f0 3f     # energy_dissipated_j = 1
     ");
     (msg, bytes)
 }
@@ -186,10 +223,11 @@ fn master_state_without_slave_state() {
     let b = m.encode();
     // After mode (payload offset 72) and its padding: a zero count, then the age at offset 80,
     // then the core's inputs: device, device_axis, peer_alive, a pad byte, deadlines_skipped
-    // (offset 92) and stopping.
+    // (offset 92) and stopping, then the energies from offset 104.
     assert_eq!(&b[4 + 76..4 + 80], &[0, 0, 0, 0]);
     assert_eq!(&b[4 + 92..4 + 96], &3u32.to_le_bytes());
-    assert_eq!(b.len(), 4 + 97);
+    assert_eq!(&b[4 + 112..4 + 120], &0.25f64.to_le_bytes());
+    assert_eq!(b.len(), 4 + 128);
     assert_eq!(MasterState::decode(&b).unwrap(), m);
 }
 
@@ -291,14 +329,17 @@ fn trailing_garbage() {
             "{extra:?}: {err}"
         );
     }
-    // DDS pads payloads to 4 bytes with zeros: the 134-byte state may carry 2 zero bytes.
-    let (state, mut b) = golden_state();
-    b.extend_from_slice(&[0, 0]);
-    assert_eq!(SlaveState::decode(&b).unwrap(), state);
+    // DDS pads payloads to 4 bytes with zeros: an event of 47 bytes may carry 1 zero byte.
+    let (mut event, _) = golden_event();
+    event.reason = Reason::new("to").unwrap();
+    let mut b = event.encode();
+    assert_eq!(b.len(), 47);
+    b.push(0);
+    assert_eq!(Event::decode(&b).unwrap(), event);
     b.push(0);
     assert!(matches!(
-        SlaveState::decode(&b),
-        Err(ProtocolError::TrailingBytes { count: 3 })
+        Event::decode(&b),
+        Err(ProtocolError::TrailingBytes { count: 2 })
     ));
 }
 
@@ -480,6 +521,7 @@ fn max_encoded_len_bounds_the_largest_message() {
     let name = "a".repeat(64);
     let six = axes(&[1.0; 6]);
     let slave = SlaveState {
+        energy: teleop_protocol::PortEnergy::default(),
         session: session(&name),
         seq: u64::MAX,
         slave_time_ns: u64::MAX,
@@ -492,6 +534,7 @@ fn max_encoded_len_bounds_the_largest_message() {
         fault: FaultCode::StateTimeout,
     };
     let master = MasterState {
+        energy: teleop_protocol::PortEnergy::default(),
         session: session(&name),
         seq: 1,
         master_time_ns: 1,
@@ -605,7 +648,9 @@ fn schema_constants_match_the_enums() {
         modes,
         [
             ("MODE_DISENGAGE".to_owned(), CommandMode::Disengage.to_u8()),
-            ("MODE_ENGAGE".into(), CommandMode::Engage.to_u8())
+            ("MODE_ENGAGE".into(), CommandMode::Engage.to_u8()),
+            ("PASSIVITY_OBSERVE".into(), Passivity::Observe.to_u8()),
+            ("PASSIVITY_CONTROL".into(), Passivity::Control.to_u8())
         ]
     );
     let kinds: Vec<_> = constants(Event::SCHEMA)
@@ -641,7 +686,7 @@ fn nested_slave_state_matches_its_own_schema() {
         .unwrap();
     assert_eq!(fields(nested), fields(SlaveState::SCHEMA));
     assert_eq!(constants(nested), constants(SlaveState::SCHEMA));
-    assert_eq!(fields(SlaveCommand::SCHEMA).len(), 5);
+    assert_eq!(fields(SlaveCommand::SCHEMA).len(), 9);
     assert_eq!(fields(Event::SCHEMA).len(), 6);
 }
 
@@ -665,6 +710,7 @@ fn arb_slave_state(n: usize, name: String) -> impl Strategy<Value = SlaveState> 
     )
         .prop_map(
             move |(t, x_s, v_s, f_e, f_sa_applied, mode, fault)| SlaveState {
+                energy: teleop_protocol::PortEnergy::default(),
                 session: SessionName::new(&name).unwrap(),
                 seq: t[0],
                 slave_time_ns: t[1],
@@ -686,6 +732,7 @@ proptest! {
     fn command_round_trip(name in arb_name(), n in 1usize..=6, seq: u64, t: u64, engage: bool,
                           f in proptest::collection::vec(-1e3f64..1e3, 6)) {
         let m = SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe, energy: teleop_protocol::PortEnergy::default(),
             session: SessionName::new(&name).unwrap(),
             seq,
             send_time_ns: t,
@@ -708,6 +755,7 @@ proptest! {
         mode in 0u8..4, device in 0u8..6, seq: u64, age: u64,
     ) {
         let m = MasterState {
+            energy: teleop_protocol::PortEnergy::default(),
             session: SessionName::new("obs").unwrap(),
             seq,
             master_time_ns: seq / 2,

@@ -326,6 +326,8 @@ fn child_recording_process() {
     for seq in 1..=60_000u64 {
         let t = start.elapsed().as_nanos() as u64;
         let cmd = SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe,
+            energy: teleop_protocol::PortEnergy::default(),
             session: session(),
             seq,
             send_time_ns: t,

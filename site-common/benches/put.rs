@@ -46,6 +46,7 @@ fn main() {
     let mut publisher = TopicPublisher::declare(&tx, &name, Topic::State).unwrap();
     let axes = Axes::from_slice(&[0.1, 0.2, 0.3]).unwrap();
     let mut state = SlaveState {
+        energy: teleop_protocol::PortEnergy::default(),
         session: name,
         seq: 0,
         slave_time_ns: 0,

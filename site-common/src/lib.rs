@@ -21,6 +21,8 @@
 //! - [`rxstamp`]: UDP datagrams with the kernel's arrival stamp (the device link, linkem);
 //! - [`ros2_mirror::Ros2Mirror`]: a session's topics published to ROS 2 (`--ros2`);
 //! - [`router`]: the `teleop-router` binary's Zenoh router (routed multi-site operation).
+//! - [`tdpa::PassivityPort`]: time-domain passivity, the observer and controller of one device
+//!   port (`--controller tdpa`).
 //!
 //! The loops of both sites follow one rule: after start-up they never allocate, lock or block
 //! on I/O. Zenoh callbacks run on Zenoh's threads and write into [`slot::LatestSlot`]s; the loop
@@ -57,6 +59,7 @@ pub mod session;
 pub mod slot;
 pub mod stations;
 pub mod tap_thread;
+pub mod tdpa;
 pub mod ticker;
 
 pub use args::CommonArgs;

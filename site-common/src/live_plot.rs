@@ -202,6 +202,7 @@ mod tests {
 
     fn state(seq: u64, applied: u64) -> SlaveState {
         SlaveState {
+            energy: teleop_protocol::PortEnergy::default(),
             session: SessionName::new("p").unwrap(),
             seq,
             slave_time_ns: seq * MS,
@@ -217,6 +218,7 @@ mod tests {
 
     fn master(seq: u64, t_ns: u64) -> MasterState {
         MasterState {
+            energy: teleop_protocol::PortEnergy::default(),
             session: SessionName::new("p").unwrap(),
             seq,
             master_time_ns: t_ns,
@@ -236,6 +238,8 @@ mod tests {
 
     fn command(seq: u64) -> SlaveCommand {
         SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe,
+            energy: teleop_protocol::PortEnergy::default(),
             session: SessionName::new("p").unwrap(),
             seq,
             send_time_ns: seq * MS,

@@ -57,6 +57,8 @@ fn two_sites_see_each_other_and_exchange_commands() {
     let got = eventually(Duration::from_secs(5), || {
         seq += 1;
         let cmd = SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe,
+            energy: teleop_protocol::PortEnergy::default(),
             session: name,
             seq,
             send_time_ns: 0,

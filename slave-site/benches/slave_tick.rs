@@ -29,6 +29,8 @@ fn round(lp: &mut SlaveLoop<'_, SimSlave>, inbox: &Inbox, session: SessionName, 
         let now = 1_000 * MS + k * MS;
         let received = Received {
             msg: SlaveCommand {
+                passivity: teleop_protocol::Passivity::Observe,
+                energy: teleop_protocol::PortEnergy::default(),
                 session,
                 seq: k + 1,
                 send_time_ns: now - 3 * MS,

@@ -11,7 +11,8 @@
 //! the notes into events. The offline twin (`teleop_tools::twin`) drives this same core with
 //! the simulated device and delay lines in place of Zenoh.
 
-use teleop_protocol::{Axes, FaultCode, SessionName, SlaveMode, SlaveState};
+use teleop_protocol::{Axes, FaultCode, Passivity, SessionName, SlaveMode, SlaveState};
+use teleop_site::tdpa::PassivityPort;
 
 use crate::device::{DeviceError, SlaveReading};
 use crate::inbox::{Received, RejectionNote};
@@ -108,7 +109,8 @@ impl Notes {
     }
 }
 
-/// The slave's core: the mode machine, the last reading and the state's counter.
+/// The slave's core: the mode machine, the last reading, the state's counter and the port's
+/// passivity observer and controller.
 #[derive(Clone, Debug)]
 pub struct SlaveCore {
     params: CoreParams,
@@ -117,6 +119,15 @@ pub struct SlaveCore {
     force: Axes,
     seq: u64,
     notes: Notes,
+    /// The slave port's passivity observer (always) and controller (when the master's
+    /// command says `Control`: TDPA, `teleop_site::tdpa`).
+    passivity: PassivityPort,
+    /// The newest command asked for the passivity controller.
+    control: bool,
+    /// The master port's input energy, the largest received, J.
+    remote_in_j: f64,
+    /// What the controller took out of this tick's force, J.
+    taken_j: f64,
 }
 
 impl SlaveCore {
@@ -134,6 +145,10 @@ impl SlaveCore {
             force: zeros,
             seq: 0,
             notes: Notes::default(),
+            passivity: PassivityPort::unscaled(),
+            control: false,
+            remote_in_j: 0.0,
+            taken_j: 0.0,
         })
     }
 
@@ -169,6 +184,13 @@ impl SlaveCore {
             Err(e) => self.fault(now, FaultCode::Device, Cause::Device(e.message)),
         }
         self.safety.output(now, &mut self.force);
+        self.taken_j = if self.control {
+            let x = self.reading.x_s;
+            self.passivity
+                .control(x.as_slice(), self.force.as_mut_slice(), self.remote_in_j)
+        } else {
+            0.0
+        };
         self.force
     }
 
@@ -180,7 +202,13 @@ impl SlaveCore {
             self.force
         });
         self.seq += 1;
+        self.passivity.observe(
+            self.reading.x_s.as_slice(),
+            applied.as_slice(),
+            self.taken_j,
+        );
         SlaveState {
+            energy: self.passivity.energy(),
             session: self.params.session,
             seq: self.seq,
             slave_time_ns: now_ns,
@@ -223,6 +251,8 @@ impl SlaveCore {
             self.fault(now, too_old.fault(), Cause::Invalid(too_old));
             return;
         }
+        self.control = rc.msg.passivity == Passivity::Control;
+        self.remote_in_j = self.remote_in_j.max(rc.msg.energy.in_j);
         if let Some(t) = self.safety.on_command(&rc.msg, rc.received_ns, now) {
             self.notes
                 .push(Note::Transition(t, Cause::Command { seq: rc.msg.seq }));
@@ -263,6 +293,8 @@ mod tests {
     fn engage(seq: u64, f: f64, received_ns: u64, arrival: u64) -> Received {
         Received {
             msg: SlaveCommand {
+                passivity: teleop_protocol::Passivity::Observe,
+                energy: teleop_protocol::PortEnergy::default(),
                 session: "s".parse().unwrap(),
                 seq,
                 send_time_ns: 0,

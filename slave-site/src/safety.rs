@@ -221,6 +221,8 @@ mod tests {
 
     fn cmd(seq: u64, mode: CommandMode, f: f64) -> SlaveCommand {
         SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe,
+            energy: teleop_protocol::PortEnergy::default(),
             session: "s".parse().unwrap(),
             seq,
             send_time_ns: 0,

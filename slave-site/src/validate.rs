@@ -226,6 +226,8 @@ mod tests {
 
     fn cmd(seq: u64, f: [f64; 2]) -> SlaveCommand {
         SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe,
+            energy: teleop_protocol::PortEnergy::default(),
             session: "s1".parse().unwrap(),
             seq,
             send_time_ns: 0,

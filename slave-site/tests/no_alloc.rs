@@ -67,6 +67,8 @@ fn run_script(
             let f = 10.0 + (k % 7) as f64;
             let received = Received {
                 msg: SlaveCommand {
+                    passivity: teleop_protocol::Passivity::Observe,
+                    energy: teleop_protocol::PortEnergy::default(),
                     session,
                     seq,
                     // The master's clock, 7 s ahead; 3 ms of transit.

@@ -228,6 +228,8 @@ fn ping_pong(mode: Mode, round: usize, out: &Path, etc: &Path) -> Value {
     for k in 0..PINGS + warmup {
         let seq = k + 1;
         let cmd = SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe,
+            energy: teleop_protocol::PortEnergy::default(),
             session: s,
             seq,
             send_time_ns: 0,

@@ -68,6 +68,8 @@ fn write_recording(path: &Path, seconds: u64) {
         push(
             t,
             Message::SlaveCommand(SlaveCommand {
+                passivity: teleop_protocol::Passivity::Observe,
+                energy: teleop_protocol::PortEnergy::default(),
                 session,
                 seq,
                 send_time_ns: t,
@@ -76,6 +78,7 @@ fn write_recording(path: &Path, seconds: u64) {
             }),
         );
         let state = SlaveState {
+            energy: teleop_protocol::PortEnergy::default(),
             session,
             seq,
             slave_time_ns: t,
@@ -91,6 +94,7 @@ fn write_recording(path: &Path, seconds: u64) {
         push(
             t + 50_000,
             Message::MasterState(MasterState {
+                energy: teleop_protocol::PortEnergy::default(),
                 session,
                 seq,
                 master_time_ns: t,

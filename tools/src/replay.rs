@@ -23,7 +23,9 @@ use master_site::device::MasterSample;
 use master_site::io::Received;
 use master_site::tick::{MasterCore, TickInput};
 use serde::Serialize;
-use teleop_protocol::{CommandMode, MasterMode, MasterState, SlaveCommand, MAX_AXES};
+use teleop_protocol::{
+    CommandMode, MasterMode, MasterState, Passivity, PortEnergy, SlaveCommand, MAX_AXES,
+};
 use teleop_site::device_map::DeviceMap;
 use teleop_site::device_port::DeviceCondition;
 
@@ -48,6 +50,10 @@ pub struct Replayed {
     pub f_ma: [f64; MAX_AXES],
     /// `f_sa`.
     pub f_sa: [f64; MAX_AXES],
+    /// Whether the slave's passivity controller was asked to act.
+    pub passivity: Passivity,
+    /// The master port's energy decided.
+    pub energy: PortEnergy,
 }
 
 /// How the replay compares with the recording.
@@ -133,6 +139,8 @@ pub fn replay(m: &MasterData, mut core: MasterCore, device: &DeviceMap) -> Resul
             command: decided.command,
             f_ma,
             f_sa: decided.f_sa,
+            passivity: decided.passivity,
+            energy: decided.energy,
         });
     }
     Ok(out)
@@ -140,6 +148,11 @@ pub fn replay(m: &MasterData, mut core: MasterCore, device: &DeviceMap) -> Resul
 
 fn same_bits(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+fn same_energy(a: &PortEnergy, b: &PortEnergy) -> bool {
+    let bits = |e: &PortEnergy| e.named().map(|(_, v)| v.to_bits());
+    bits(a) == bits(b)
 }
 
 fn max_diff(a: &[f64], b: &[f64]) -> f64 {
@@ -159,15 +172,20 @@ pub fn compare(replayed: &[Replayed]) -> Comparison {
         c.ticks += 1;
         let f_ma = &r.f_ma[..n];
         c.max_f_ma_diff_n = c.max_f_ma_diff_n.max(max_diff(f_ma, state.f_ma.as_slice()));
-        if r.mode != state.mode || !same_bits(f_ma, state.f_ma.as_slice()) {
+        if r.mode != state.mode
+            || !same_bits(f_ma, state.f_ma.as_slice())
+            || !same_energy(&r.energy, &state.energy)
+        {
             c.ticks_differing += 1;
             c.first_difference.get_or_insert_with(|| {
                 format!(
-                    "tick {seq}: recorded mode {:?}, f_ma {:?}; replayed {:?}, {:?}",
+                    "tick {seq}: recorded mode {:?}, f_ma {:?}, {:?}; replayed {:?}, {:?}, {:?}",
                     state.mode,
                     state.f_ma.as_slice(),
+                    state.energy,
                     r.mode,
-                    f_ma
+                    f_ma,
+                    r.energy
                 )
             });
         }
@@ -178,7 +196,10 @@ pub fn compare(replayed: &[Replayed]) -> Comparison {
         c.commands += 1;
         let f_sa = &r.f_sa[..n];
         c.max_f_sa_diff_n = c.max_f_sa_diff_n.max(max_diff(f_sa, cmd.f_sa.as_slice()));
-        if r.command != cmd.mode || !same_bits(f_sa, cmd.f_sa.as_slice()) {
+        if r.command != cmd.mode
+            || r.passivity != cmd.passivity
+            || !same_bits(f_sa, cmd.f_sa.as_slice())
+        {
             c.commands_differing += 1;
             c.first_difference.get_or_insert_with(|| {
                 format!(

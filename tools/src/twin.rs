@@ -252,6 +252,8 @@ impl MasterHalf {
             *f = self.device.limit_n(i, out.f_ma[i]);
         }
         let command = SlaveCommand {
+            passivity: out.passivity,
+            energy: out.energy,
             session: self.session,
             seq: k + 1,
             send_time_ns: now_ns,

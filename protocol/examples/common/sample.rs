@@ -37,7 +37,18 @@ fn tick(
     last_state: Option<SlaveState>,
 ) -> Result<[(u64, Message); 3], ProtocolError> {
     let t = k * 1_000_000;
+    let energy = |scale: f64| PortEnergy {
+        in_j: scale * k as f64,
+        out_j: 0.5 * scale * k as f64,
+        dissipated_j: 0.25 * scale * k as f64,
+    };
     let cmd = SlaveCommand {
+        passivity: if k.is_multiple_of(2) {
+            Passivity::Control
+        } else {
+            Passivity::Observe
+        },
+        energy: energy(1e-3),
         session,
         seq: k,
         send_time_ns: t,
@@ -49,6 +60,7 @@ fn tick(
         f_h.as_mut_slice()[0] = f64::NAN; // recorded as it was, read back as NaN
     }
     let master = MasterState {
+        energy: energy(1e-3),
         session,
         seq: k,
         master_time_ns: t + 10,
@@ -65,6 +77,7 @@ fn tick(
         stopping: false,
     };
     let state = SlaveState {
+        energy: energy(2e-3),
         session,
         seq: k + 1000,
         slave_time_ns: 5_000_000_000 + t,
@@ -183,6 +196,8 @@ fn slave_state_json(s: &SlaveState) -> Value {
         "applied_cmd_seq": s.applied_cmd_seq, "x_s": floats(&s.x_s), "v_s": floats(&s.v_s),
         "f_e": floats(&s.f_e), "f_sa_applied": floats(&s.f_sa_applied),
         "mode": s.mode.to_u8(), "fault": s.fault.to_u8(),
+        "energy_in_j": s.energy.in_j, "energy_out_j": s.energy.out_j,
+        "energy_dissipated_j": s.energy.dissipated_j,
     })
 }
 
@@ -192,6 +207,8 @@ pub fn ros_json(m: &Message) -> Value {
         Message::SlaveCommand(c) => json!({
             "session": c.session.as_str(), "seq": c.seq, "send_time_ns": c.send_time_ns,
             "mode": c.mode.to_u8(), "f_sa": floats(&c.f_sa),
+            "passivity": c.passivity.to_u8(), "energy_in_j": c.energy.in_j,
+            "energy_out_j": c.energy.out_j, "energy_dissipated_j": c.energy.dissipated_j,
         }),
         Message::SlaveState(s) => slave_state_json(s),
         Message::MasterState(s) => json!({
@@ -202,7 +219,8 @@ pub fn ros_json(m: &Message) -> Value {
             "slave_state_age_ns": s.slave_state_age_ns,
             "device": s.device.to_u8(), "device_axis": s.device_axis,
             "peer_alive": s.peer_alive, "deadlines_skipped": s.deadlines_skipped,
-            "stopping": s.stopping,
+            "stopping": s.stopping, "energy_in_j": s.energy.in_j,
+            "energy_out_j": s.energy.out_j, "energy_dissipated_j": s.energy.dissipated_j,
         }),
         Message::Event(e) => json!({
             "session": e.session.as_str(), "site": e.site.as_str(), "time_ns": e.time_ns,

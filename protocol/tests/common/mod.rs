@@ -33,6 +33,7 @@ pub fn axes(r: &mut StdRng, n: usize) -> Axes {
 
 pub fn slave_state(r: &mut StdRng, n: usize) -> SlaveState {
     SlaveState {
+        energy: teleop_protocol::PortEnergy::default(),
         session: SessionName::new(&name(r)).unwrap(),
         seq: r.gen(),
         slave_time_ns: r.gen(),
@@ -51,6 +52,8 @@ pub fn message(r: &mut StdRng) -> Message {
     let n = r.gen_range(1..=MAX_AXES);
     match r.gen_range(0..4) {
         0 => Message::SlaveCommand(SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe,
+            energy: teleop_protocol::PortEnergy::default(),
             session: SessionName::new(&name(r)).unwrap(),
             seq: r.gen(),
             send_time_ns: r.gen(),
@@ -59,6 +62,7 @@ pub fn message(r: &mut StdRng) -> Message {
         }),
         1 => Message::SlaveState(slave_state(r, n)),
         2 => Message::MasterState(MasterState {
+            energy: teleop_protocol::PortEnergy::default(),
             session: SessionName::new(&name(r)).unwrap(),
             seq: r.gen(),
             master_time_ns: r.gen(),

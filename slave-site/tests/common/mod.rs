@@ -244,6 +244,8 @@ impl Drop for Master {
 
 pub fn command(name: SessionName, seq: u64, mode: CommandMode, f: &[f64]) -> SlaveCommand {
     SlaveCommand {
+        passivity: teleop_protocol::Passivity::Observe,
+        energy: teleop_protocol::PortEnergy::default(),
         session: name,
         seq,
         send_time_ns: clock::now_ns(),

@@ -181,6 +181,8 @@ fn check(args: &Args) -> Result<()> {
 
 fn baseline_command(session: SessionName, axes: usize, k: u64) -> Result<Vec<u8>> {
     Ok(SlaveCommand {
+        passivity: teleop_protocol::Passivity::Observe,
+        energy: teleop_protocol::PortEnergy::default(),
         session,
         seq: BASELINE_SEQ + k,
         send_time_ns: teleop_site::clock::now_ns(),

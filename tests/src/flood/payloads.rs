@@ -110,6 +110,8 @@ impl Generator {
     fn command(&mut self, f_sa: &[f64], session: SessionName) -> Result<SlaveCommand> {
         self.fresh_seq += 1;
         Ok(SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe,
+            energy: teleop_protocol::PortEnergy::default(),
             session,
             seq: self.fresh_seq,
             send_time_ns: teleop_site::clock::now_ns(),

@@ -148,6 +148,8 @@ pub fn put_engage_commands(z: &zenoh::Session, session: &SessionName, n: u64) {
     let mut buf = Vec::new();
     for seq in 1..=n {
         let cmd = SlaveCommand {
+            passivity: teleop_protocol::Passivity::Observe,
+            energy: teleop_protocol::PortEnergy::default(),
             session: *session,
             seq,
             send_time_ns: unix_ns(),

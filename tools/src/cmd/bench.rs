@@ -99,6 +99,19 @@ enum PingWait {
 }
 
 /// Plain ping/pong: `n` pings paced at 1 kHz, each waiting for its pong as `wait` says; RTT µs.
+/// The ping: a one-axis zero command (the size of a real one).
+fn ping_command(session: SessionName, seq: u64) -> Result<SlaveCommand> {
+    Ok(SlaveCommand {
+        passivity: teleop_protocol::Passivity::Observe,
+        energy: teleop_protocol::PortEnergy::default(),
+        session,
+        seq,
+        send_time_ns: 0,
+        mode: CommandMode::Engage,
+        f_sa: Axes::zeros(1)?,
+    })
+}
+
 fn ping_pong(n: usize, wait: PingWait) -> Result<Vec<f64>> {
     let session = SessionName::new(&format!("bench-pp-{}", std::process::id()))?;
     let port = free_port()?;
@@ -140,14 +153,7 @@ fn ping_pong(n: usize, wait: PingWait) -> Result<Vec<f64>> {
     let start = Instant::now();
     for k in 0..(n + warmup) as u64 {
         let seq = k + 1;
-        let cmd = SlaveCommand {
-            session,
-            seq,
-            send_time_ns: 0,
-            mode: CommandMode::Engage,
-            f_sa: Axes::zeros(1)?,
-        };
-        cmd.encode_into(&mut buf);
+        ping_command(session, seq)?.encode_into(&mut buf);
         let t0 = Instant::now();
         publisher
             .put(buf.as_slice())

@@ -231,6 +231,8 @@ fn write_mcap(path: &Path, m: &MasterData, replayed: &[Replayed], r: &ReplayRepo
             .recorded_command
             .map_or((t.log_ns, t.log_ns), |c| (c.log_ns, c.msg.send_time_ns));
         let cmd = SlaveCommand {
+            passivity: rp.passivity,
+            energy: rp.energy,
             session,
             seq: t.msg.seq,
             send_time_ns: send_ns,

@@ -24,3 +24,6 @@ uint8 device_axis # the axis DEVICE_OUTSIDE_WORKSPACE names, 0 otherwise
 bool peer_alive # the slave's liveliness token was present
 uint32 deadlines_skipped # deadlines skipped just before this tick (caught up over)
 bool stopping # the loop was asked to stop by this tick (it fades out and disengages)
+float64 energy_in_j # master port: energy into the network so far, J (slave-equivalent)
+float64 energy_out_j # master port: energy out of the network so far, J
+float64 energy_dissipated_j # master port: taken out by its passivity controller, J

@@ -25,3 +25,6 @@ float64[] f_e # measured contact force, N
 float64[] f_sa_applied # actuator force applied, N
 uint8 mode # MODE_*
 uint8 fault # FAULT_*
+float64 energy_in_j # slave port: energy into the network so far, J
+float64 energy_out_j # slave port: energy out of the network so far, J
+float64 energy_dissipated_j # slave port: taken out by its passivity controller, J
