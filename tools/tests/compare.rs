@@ -1,8 +1,11 @@
 //! `master-site demo --compare` (issue 14): the paper's story over one emulated link — real
 //! sites, real linkem at 30 ms each way, the soft1 devices. The delay-free H∞ design is caught
 //! by the divergence detector (the slave disengaged to idle, the run's exit status 3 recorded)
-//! and the comparison goes on; the design for the delay with Padé holds; every run keeps its
-//! own files; the table, compare.json and the overlay plots are written.
+//! and the comparison goes on; the design for the delay with Padé holds; the PD with
+//! time-domain passivity holds, and the network's energy — recomputed from the two
+//! recordings by `tests/python/net_energy.py` with the `mcap` and `mcap-ros2-support`
+//! readers — never goes below zero in its run; every run keeps its own files; the table,
+//! compare.json and the overlay plots are written.
 
 // Test helpers fail by panicking, with the reason.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -11,6 +14,64 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use testkit::procs::retry_if_host_stole;
+use testkit::python;
+
+/// The network's energy of one run from its recordings, by the independent script; `None`
+/// without a Python with the mcap readers (outside CI).
+fn net_energy(run: &serde_json::Value) -> Option<serde_json::Value> {
+    let python = python::mcap_python()?;
+    let dir = PathBuf::from(run["dir"].as_str().unwrap());
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/net_energy.py");
+    let o = Command::new(python)
+        .arg(script)
+        .arg(dir.join("master.mcap"))
+        .arg(dir.join("slave.mcap"))
+        .arg("--n-p")
+        .arg(run["n_p"].to_string())
+        .arg("--n-f")
+        .arg(run["n_f"].to_string())
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "net_energy.py on {}: {}",
+        run["name"],
+        String::from_utf8_lossy(&o.stderr)
+    );
+    Some(serde_json::from_slice(&o.stdout).unwrap())
+}
+
+/// What TDPA guarantees, from the recordings: the network's energy stays ≥ 0 in its run
+/// (to 1e-9 J of rounding: its energies are of order 1e-4 J); a run that diverged drew its
+/// energy from the network (below zero: so the check can fail). The project's own
+/// recomputation in compare.json agrees with the script's.
+fn check_energy(c: &serde_json::Value) {
+    let tdpa = run(c, "tdpa");
+    assert!(
+        tdpa["energy"]["dissipated_j"].as_f64().unwrap() > 0.0,
+        "TDPA's controllers never acted at 30 ms: {tdpa}"
+    );
+    for r in c["runs"].as_array().unwrap() {
+        let Some(e) = net_energy(r) else { return };
+        let min = e["min_net_j"].as_f64().unwrap();
+        let ours = r["energy"]["min_net_j"].as_f64().unwrap();
+        assert!(
+            (min - ours).abs() <= 1e-12,
+            "{}: {e} against {r}",
+            r["name"]
+        );
+        if r["name"] == "tdpa" {
+            assert!(min >= -1e-9, "TDPA's network put out energy: {e}");
+        }
+        if r["verdict"] == "diverged" {
+            assert!(
+                min < 0.0,
+                "{} diverged on a passive network? {e}",
+                r["name"]
+            );
+        }
+    }
+}
 
 fn out_dir(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
@@ -63,6 +124,10 @@ fn verdicts(out: &Path) -> Vec<String> {
     assert_eq!(pade["verdict"], "stable", "{pade}");
     assert_eq!(pade["exit_status"], 0, "{pade}");
     assert!(pade["engaged_s"].as_f64().unwrap() > 4.5, "{pade}");
+    let tdpa = run(&c, "tdpa");
+    assert_eq!(tdpa["verdict"], "stable", "{tdpa}");
+    assert!(tdpa["engaged_s"].as_f64().unwrap() > 4.5, "{tdpa}");
+    check_energy(&c);
     for r in c["runs"].as_array().unwrap() {
         let dir = PathBuf::from(r["dir"].as_str().unwrap());
         for f in [
@@ -74,7 +139,13 @@ fn verdicts(out: &Path) -> Vec<String> {
             assert!(dir.join(f).is_file(), "{}: no {f}", r["name"]);
         }
     }
-    for stem in ["compare_x_m", "compare_x_s", "compare_f_ma", "compare_f_e"] {
+    for stem in [
+        "compare_x_m",
+        "compare_x_s",
+        "compare_f_ma",
+        "compare_f_e",
+        "compare_energy",
+    ] {
         for ext in ["png", "svg"] {
             assert!(out.join(format!("{stem}.{ext}")).is_file(), "{stem}.{ext}");
         }
@@ -92,7 +163,7 @@ fn verdicts(out: &Path) -> Vec<String> {
 }
 
 #[test]
-fn the_delay_free_design_is_caught_and_the_pade_design_holds_over_one_link() {
+fn the_delay_free_design_is_caught_and_the_pade_design_and_tdpa_hold_over_one_link() {
     retry_if_host_stole("compare", |_| {
         verdicts(&out_dir("compare"));
     });

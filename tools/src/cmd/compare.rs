@@ -9,11 +9,16 @@
 //! 2. H∞ designed for the delay with a second-order Padé approximant and the β back-off that
 //!    holds the exact delay (50 %: at the pipeline's 2 % the central controller sits on the
 //!    feasibility edge and holds only the Padé loop);
-//! 3. the position–position PD baseline and 4. the ideal law of eq. (5), on the same runtime.
+//! 3. the position–position PD baseline and 4. the ideal law of eq. (5), on the same runtime;
+//! 5. that PD with time-domain passivity (TDPA, `teleop_site::tdpa`): a passivity observer and
+//!    controller at each device port, the energies exchanged in the command and the state.
 //!
 //! A run that diverges is a result, not a failure: the comparison goes on and the table says
 //! what stopped it. The comparison exits 1 only if a run could not be made at all.
-//! Time-domain passivity (TDPA), the issue's fifth run, is not built yet.
+//!
+//! Every run's network energy is recomputed from its two recordings
+//! ([`report::network_energy`]): its lowest value says whether the network between the devices
+//! stayed passive (≥ 0), and the energy TDPA's controllers dissipated is its price.
 
 use std::path::{Path, PathBuf};
 
@@ -25,7 +30,7 @@ use teleop_synth::plot::{line_plot, LinePlot, Series};
 
 use crate::cmd::demo::{pair_config, DemoArgs};
 use crate::demo::pair::{run_pair, PairConfig};
-use crate::report::{self, MasterData};
+use crate::report::{self, MasterData, NetworkEnergy, SlaveData};
 
 /// The one-way delay of a comparison asked for without one, ms.
 pub const DEFAULT_DELAY_MS: f64 = 30.0;
@@ -42,7 +47,7 @@ struct Law {
     back_off: Option<f64>,
 }
 
-const LAWS: [Law; 4] = [
+const LAWS: [Law; 5] = [
     Law {
         name: "hinf-delay-free",
         title: "H∞ designed without delay",
@@ -71,6 +76,13 @@ const LAWS: [Law; 4] = [
         for_delay: false,
         back_off: None,
     },
+    Law {
+        name: "tdpa",
+        title: "PD with time-domain passivity",
+        kind: ControllerKind::Tdpa,
+        for_delay: false,
+        back_off: None,
+    },
 ];
 
 /// One run's line of the comparison.
@@ -90,13 +102,25 @@ struct Row {
     engaged_s: f64,
     tracking_rms_m: Option<f64>,
     force_scale_achieved: Option<f64>,
+    n_p: f64,
     n_f: f64,
     peak_f_ma_n: f64,
     peak_f_e_n: f64,
     rtt_p50_ms: f64,
     rtt_p99_ms: f64,
     deadline_misses: u64,
+    /// The network's energy from the recordings (`None` when it could not be recomputed:
+    /// `energy_note` says why).
+    energy: Option<NetworkEnergy>,
+    energy_note: Option<String>,
     dir: PathBuf,
+}
+
+/// What the plots need of one run: its master recording and the network's energy in time.
+struct Trace {
+    data: MasterData,
+    /// `E_net(t)`: (site clock ns, J).
+    net: Vec<(u64, f64)>,
 }
 
 /// `DIR/compare.json`.
@@ -145,8 +169,8 @@ pub fn main(args: &DemoArgs) -> Result<()> {
         let cfg = config_for(&base, law);
         eprintln!("compare: {} ({})", law.title, cfg.out.display());
         match one_run(&cfg, law, &shutdown) {
-            Ok((row, data)) => {
-                traces.push((law.name, data));
+            Ok((row, trace)) => {
+                traces.push((law.name, trace));
                 rows.push(row);
             }
             Err(e) => rows.push(failed(law, &cfg.out, &e)),
@@ -192,18 +216,21 @@ fn failed(law: &Law, dir: &Path, e: &anyhow::Error) -> Row {
         engaged_s: 0.0,
         tracking_rms_m: None,
         force_scale_achieved: None,
+        n_p: f64::NAN,
         n_f: f64::NAN,
         peak_f_ma_n: f64::NAN,
         peak_f_e_n: f64::NAN,
         rtt_p50_ms: f64::NAN,
         rtt_p99_ms: f64::NAN,
         deadline_misses: 0,
+        energy: None,
+        energy_note: None,
         dir: dir.to_path_buf(),
     }
 }
 
 /// Runs one law as a demo does and reads back what the table and the plots need.
-fn one_run(cfg: &PairConfig, law: &Law, shutdown: &Shutdown) -> Result<(Row, MasterData)> {
+fn one_run(cfg: &PairConfig, law: &Law, shutdown: &Shutdown) -> Result<(Row, Trace)> {
     let run = run_pair(cfg, shutdown)?;
     let (Some(master_mcap), Some(slave_mcap)) = (&run.master_mcap, &run.slave_mcap) else {
         anyhow::bail!("internal: the comparison records both sites");
@@ -211,6 +238,12 @@ fn one_run(cfg: &PairConfig, law: &Law, shutdown: &Shutdown) -> Result<(Row, Mas
     let (rep, _) = report::write_report(master_mcap, Some(slave_mcap), &cfg.out)?;
     run.write_summaries(&cfg.out)?;
     let data = MasterData::from_recording(&report::read_recording(master_mcap)?);
+    let slave = SlaveData::from_recording(&report::read_recording(slave_mcap)?);
+    let (energy, energy_note, net_series) =
+        match report::network_energy(&data, &slave, rep.n_p, rep.n_f) {
+            Ok((e, series)) => (Some(e), None, series),
+            Err(e) => (None, Some(format!("{e:#}")), Vec::new()),
+        };
     let first = |a: &teleop_protocol::Axes| axis0(a).unwrap_or(0.0);
     let peak = |f: &dyn Fn(&teleop_protocol::MasterState) -> f64| {
         data.ticks
@@ -241,15 +274,24 @@ fn one_run(cfg: &PairConfig, law: &Law, shutdown: &Shutdown) -> Result<(Row, Mas
         engaged_s: rep.engaged_s,
         tracking_rms_m: rep.position_tracking_rms_m,
         force_scale_achieved: rep.force_scale_achieved,
+        n_p: rep.n_p,
         n_f: rep.n_f,
         peak_f_ma_n: peak(&|m| first(&m.f_ma)),
         peak_f_e_n: peak(&|m| m.slave_state.map_or(0.0, |s| first(&s.f_e))),
         rtt_p50_ms: rep.rtt_ms.p50,
         rtt_p99_ms: rep.rtt_ms.p99,
         deadline_misses: rep.deadline_misses,
+        energy,
+        energy_note,
         dir: cfg.out.clone(),
     };
-    Ok((row, data))
+    Ok((
+        row,
+        Trace {
+            data,
+            net: net_series,
+        },
+    ))
 }
 
 fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
@@ -259,13 +301,13 @@ fn opt(v: Option<f64>, scale: f64, digits: usize) -> String {
 fn table(c: &Comparison<'_>, json: &Path, plots: &[PathBuf]) -> String {
     let mut t = format!(
         "teleop comparison: {} over {} ms each way\n\n| run | verdict | engaged s | tracking \
-         rms mm | force scale | peak f_ma N | peak f_e N | RTT p50 / p99 ms | misses |\n|---|---|\
-         ---|---|---|---|---|---|---|\n",
+         rms mm | force scale | peak f_ma N | peak f_e N | RTT p50 / p99 ms | misses | network \
+         energy min J | dissipated J |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
         c.scenario, c.delay_ms
     );
     for r in c.runs {
         t.push_str(&format!(
-            "| {} | {} | {:.2} | {} | {} (n_f {}) | {:.1} | {:.1} | {:.1} / {:.1} | {} |\n",
+            "| {} | {} | {:.2} | {} | {} (n_f {}) | {:.1} | {:.1} | {:.1} / {:.1} | {} | {} | {} |\n",
             r.title,
             r.verdict,
             r.engaged_s,
@@ -276,7 +318,9 @@ fn table(c: &Comparison<'_>, json: &Path, plots: &[PathBuf]) -> String {
             r.peak_f_e_n,
             r.rtt_p50_ms,
             r.rtt_p99_ms,
-            r.deadline_misses
+            r.deadline_misses,
+            opt(r.energy.map(|e| e.min_net_j), 1.0, 4),
+            opt(r.energy.map(|e| e.dissipated_j), 1.0, 4),
         ));
     }
     for r in c
@@ -285,6 +329,11 @@ fn table(c: &Comparison<'_>, json: &Path, plots: &[PathBuf]) -> String {
         .filter_map(|r| r.stopped_by.as_ref().map(|s| (r.title, s)))
     {
         t.push_str(&format!("\n{}: stopped by {}", r.0, r.1));
+    }
+    for r in c.runs.iter().filter(|r| r.verdict != "failed") {
+        if let Some(note) = &r.energy_note {
+            t.push_str(&format!("\n{}: no network energy: {note}", r.title));
+        }
     }
     let names: Vec<String> = plots
         .iter()
@@ -302,7 +351,7 @@ fn table(c: &Comparison<'_>, json: &Path, plots: &[PathBuf]) -> String {
 
 /// One figure per signal (master and slave position, the forces on the master and on the
 /// slave), every run on it, against time since the run's first engaged tick.
-fn overlay_plots(out: &Path, traces: &[(&str, MasterData)]) -> Result<Vec<PathBuf>> {
+fn overlay_plots(out: &Path, traces: &[(&str, Trace)]) -> Result<Vec<PathBuf>> {
     type Signal = fn(&teleop_protocol::MasterState) -> Option<f64>;
     let figures: [(&str, &str, &str, Signal); 4] = [
         ("compare_x_m", "Master position x_m", "position (m)", |m| {
@@ -331,9 +380,9 @@ fn overlay_plots(out: &Path, traces: &[(&str, MasterData)]) -> Result<Vec<PathBu
     for (stem, title, y_label, signal) in figures {
         let series: Vec<Series> = traces
             .iter()
-            .map(|(name, d)| Series {
+            .map(|(name, t)| Series {
                 name: (*name).into(),
-                points: engaged_points(d, signal),
+                points: engaged_points(&t.data, signal),
             })
             .collect();
         files.extend(line_plot(
@@ -347,7 +396,46 @@ fn overlay_plots(out: &Path, traces: &[(&str, MasterData)]) -> Result<Vec<PathBu
             },
         )?);
     }
+    files.extend(energy_plot(out, traces)?);
     Ok(files)
+}
+
+/// The network's energy against time, every run on it: a passive network stays at or above
+/// zero; below it, the network has put out energy nobody put in.
+fn energy_plot(out: &Path, traces: &[(&str, Trace)]) -> Result<Vec<PathBuf>> {
+    let series: Vec<Series> = traces
+        .iter()
+        .map(|(name, t)| {
+            let t0 = engaged_t0(&t.data).unwrap_or(0);
+            Series {
+                name: (*name).into(),
+                points: t
+                    .net
+                    .iter()
+                    .filter(|(ns, _)| *ns >= t0)
+                    .map(|(ns, e)| ((ns - t0) as f64 * 1e-9, *e))
+                    .collect(),
+            }
+        })
+        .collect();
+    Ok(line_plot(
+        &out.join("compare_energy"),
+        &LinePlot {
+            title: "Energy stored in the network between the devices (from the recordings)",
+            x_label: "time since engaging (s)",
+            y_label: "E_in − E_out, both ports (J, slave-equivalent)",
+            log_x: false,
+            series: &series,
+        },
+    )?)
+}
+
+/// The site time of the run's first engaged tick.
+fn engaged_t0(d: &MasterData) -> Option<u64> {
+    d.ticks
+        .iter()
+        .find(|t| t.msg.mode == teleop_protocol::MasterMode::Engaged)
+        .map(|t| t.msg.master_time_ns)
 }
 
 fn axis0(a: &teleop_protocol::Axes) -> Option<f64> {

@@ -19,11 +19,13 @@
 //! from recordings already in memory.
 
 mod accumulate;
+mod energy;
 mod envelope;
 mod extract;
 mod metrics;
 mod plots;
 
+pub use energy::{network_energy, NetworkEnergy};
 pub use extract::{Logged, MasterData, SlaveData};
 pub use metrics::{
     compute, report_of, Accumulated, AgainstFloor, FloorFigures, Report, MIN_CONTACT_N,
