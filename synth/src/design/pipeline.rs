@@ -142,6 +142,14 @@ fn verify(plant: &TeleopPlant, beta: f64, k: &Ss) -> Result<(f64, Ss)> {
 
 /// Run the pipeline.
 pub fn design(config: &PlantConfig, opts: &DesignOptions) -> Result<Design> {
+    if config.wave_impedance_n_s_per_m().is_some() {
+        return Err(SynthError::InvalidArgument(format!(
+            "\"{}\" has [passivity] wave_output: its unweighted wave rows make every β's norm \
+             ≥ 1 (S(0) = I), so the β iteration cannot run; design it with \
+             design::wave::wave_design (teleop-synth passivity)",
+            config.name
+        )));
+    }
     let mut config = config.clone();
     apply_delay_override(&mut config, opts.delay_override)?;
     if let Some(v) = opts.delay_variation {

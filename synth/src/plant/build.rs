@@ -29,6 +29,13 @@
 //! uncertainty channels of [`super::delay_variation`] (inputs after `d̂_cs`, outputs after the
 //! configured errors, both outside φ).
 //!
+//! With `[passivity] wave_output` (Section II's last paragraphs, wave variables in Fig. 6) the
+//! exogenous forces become the incident waves `a = f + b v` ([`WAVE_INPUTS`], in place of
+//! `f_ha`, `f_ea`): each port is terminated by a damper `b` behind its wave, `f = a − b v`, so the
+//! sites touch `H = E = b s`; the reflected waves `r = f − b v = 2 f − a` ([`WAVE_OUTPUTS`]) are
+//! appended to z unweighted, before any delay-variation outputs, outside φ. `T_{a→r}` of the
+//! closed loop is the teleoperator's scattering matrix ([`super::config::Passivity`]).
+//!
 //! The interconnection is then made minimal with [`crate::lti::minreal::minreal`] at
 //! [`MINREAL_TOL`]. Resulting orders: the paper's design example (κ₁, κ₂, κ₄, κ₅) has order 12
 //! (two devices, W1 and W2 of order 2, W3, W4, W_cm, W_cs of order 1); κ₃ has order 10 (its
@@ -37,7 +44,7 @@
 //! the command, `x_s` and `f_e`).
 
 use super::blocks;
-use super::config::{Delay, ErrorKind, PlantConfig};
+use super::config::{Delay, ErrorKind, Impedance, PlantConfig};
 use super::delay_variation::DelayVariation;
 use super::weights::Weight;
 use crate::error::{Result, SynthError};
@@ -270,6 +277,8 @@ impl Varied {
 /// the delay-variation outputs, which follow the configured errors in z.
 #[derive(Default)]
 struct Inputs {
+    /// The exogenous forces are incident waves (`[passivity] wave_output`).
+    waves: bool,
     noise_force: Vec<&'static str>,
     noise_position: Vec<&'static str>,
     disturbance: Vec<&'static str>,
@@ -279,7 +288,12 @@ struct Inputs {
 
 impl Inputs {
     fn w_names(&self) -> Vec<String> {
-        ["f_ha", "f_ea"]
+        let forces = if self.waves {
+            WAVE_INPUTS
+        } else {
+            ["f_ha", "f_ea"]
+        };
+        forces
             .into_iter()
             .chain(self.noise_force.iter().copied())
             .chain(self.noise_position.iter().copied())
@@ -290,16 +304,30 @@ impl Inputs {
     }
 }
 
+/// The incident waves `a = f + b v` at the master and slave ports, the exogenous inputs in
+/// place of `f_ha`, `f_ea` under `[passivity] wave_output`.
+pub const WAVE_INPUTS: [&str; 2] = ["wave_in_m", "wave_in_s"];
+/// The reflected waves `r = f − b v` at the master and slave ports, the last outputs of z
+/// before any delay-variation outputs under `[passivity] wave_output`.
+pub const WAVE_OUTPUTS: [&str; 2] = ["wave_out_m", "wave_out_s"];
+
 /// Build the plant of `config` (validated first). See the module documentation for the
 /// signals, their order, and the resulting state dimension.
 pub fn build(config: &PlantConfig) -> Result<TeleopPlant> {
     config.validate()?;
     let kinds = config.error_kinds()?;
     let mut net = Net::new();
-    let mut inputs = Inputs::default();
+    let mut inputs = Inputs {
+        waves: config.wave_impedance_n_s_per_m().is_some(),
+        ..Inputs::default()
+    };
     wire_sites(&mut net, config, &mut inputs)?;
     let y_names = wire_measurements(&mut net, config, &kinds, &mut inputs)?;
     let mut z_names = wire_errors(&mut net, config, &kinds)?;
+    if inputs.waves {
+        wire_waves(&mut net)?;
+        z_names.extend(WAVE_OUTPUTS.iter().map(|n| n.to_string()));
+    }
     z_names.extend(inputs.variation_z.iter().cloned());
 
     let w_names = inputs.w_names();
@@ -334,8 +362,40 @@ pub fn build(config: &PlantConfig) -> Result<TeleopPlant> {
     })
 }
 
-/// Exogenous forces, disturbances, both sites and the command link.
+/// The reflected waves `r = f − b v = 2 f − a` (the port force is `f = a − b v`).
+fn wire_waves(net: &mut Net) -> Result<()> {
+    for (r, f, a) in [
+        (WAVE_OUTPUTS[0], "f_h", "f_ha:weighted"),
+        (WAVE_OUTPUTS[1], "f_e", "f_ea:weighted"),
+    ] {
+        net.sum(r, &[(f, 2.0), (a, -1.0)])?;
+    }
+    Ok(())
+}
+
+/// What the master and slave touch: the configured `H`, `E`, or under `[passivity]` the wave
+/// termination, a damper `b` behind the incident wave (`f = a − b v`, `H = E = b s`).
+fn terminations(cfg: &PlantConfig) -> (Impedance, Impedance) {
+    match cfg.wave_impedance_n_s_per_m() {
+        Some(b) => {
+            let damper = Impedance {
+                stiffness_n_per_m: 0.0,
+                damping_n_s_per_m: b,
+                mass_kg: 0.0,
+            };
+            (damper.clone(), damper)
+        }
+        None => (cfg.hand.clone(), cfg.environment.clone()),
+    }
+}
+
+/// Exogenous forces (or incident waves), disturbances, both sites and the command link.
 fn wire_sites(net: &mut Net, cfg: &PlantConfig, inputs: &mut Inputs) -> Result<()> {
+    if inputs.waves {
+        net.sum("f_ha", &[(WAVE_INPUTS[0], 1.0)])?;
+        net.sum("f_ea", &[(WAVE_INPUTS[1], 1.0)])?;
+    }
+    let (hand, environment) = terminations(cfg);
     let x = &cfg.exogenous;
     net.maybe_weighted(
         "f_ha:weighted",
@@ -360,7 +420,7 @@ fn wire_sites(net: &mut Net, cfg: &PlantConfig, inputs: &mut Inputs) -> Result<(
     )? {
         inputs.disturbance.push(dm);
     }
-    let master = blocks::device_in_contact(&cfg.master, &cfg.hand)?;
+    let master = blocks::device_in_contact(&cfg.master, &hand)?;
     net.block(
         "master",
         &master,
@@ -385,7 +445,7 @@ fn wire_sites(net: &mut Net, cfg: &PlantConfig, inputs: &mut Inputs) -> Result<(
         &Varied::new(cfg, "dv_cmd_hat", "delay_variation_command", false),
         inputs,
     )?;
-    let slave = blocks::device_in_contact(&cfg.slave, &cfg.environment)?;
+    let slave = blocks::device_in_contact(&cfg.slave, &environment)?;
     net.block(
         "slave",
         &slave,

@@ -133,6 +133,63 @@ pub struct ExogenousWeights {
     pub environment_force: Option<Weight>,
 }
 
+/// The wave-variable channel of Yan & Salcudean (1996), Section II's last paragraphs: "by adding
+/// an exogenous disturbance to (f + v) and including (f − v) as an unweighted output, system
+/// passivity would be insured if the resulting γ is subunity".
+///
+/// The waves carry a characteristic impedance `b` (N·s/m) so that both terms are forces:
+/// incident `a = f + b v`, reflected `r = f − b v`, per port (`f = [f_h, f_e]`, `v = [v_m, v_s]`,
+/// power into the teleoperator `fᵀv = (‖a‖² − ‖r‖²)/(4b)`). With the option the plant's
+/// exogenous forces are replaced by the incident waves `a_m`, `a_s` (inputs `wave_in_m`,
+/// `wave_in_s`): each port is terminated by a source `a` behind a damper `b`, `f = a − b v`, and
+/// the reflected waves `r = f − b v = 2 f − a` are added to z unweighted (`wave_out_m`,
+/// `wave_out_s`, after the configured errors, outside φ). `T_{a→r}` is then the scattering
+/// matrix `S_b = (I − bY)(I + bY)⁻¹` of the teleoperator's admittance `Y: f → v`
+/// ([`crate::analysis::passivity`]). The 2-port is the teleoperator alone, so the hand and
+/// environment impedances must be zero and the exogenous forces unweighted.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Passivity {
+    /// Replace the exogenous forces by incident waves and add the reflected waves to z.
+    pub wave_output: bool,
+    /// Characteristic impedance `b` of the waves (N·s/m), > 0.
+    pub impedance_n_s_per_m: f64,
+}
+
+impl Passivity {
+    /// True when the wave channel is in the plant.
+    pub fn is_active(&self) -> bool {
+        self.wave_output
+    }
+
+    fn validate(&self, cfg: &PlantConfig) -> Result<()> {
+        check_value(
+            "plant.passivity.impedance_n_s_per_m",
+            self.impedance_n_s_per_m,
+            positive,
+            "> 0",
+        )?;
+        if !self.wave_output {
+            return Ok(());
+        }
+        if !cfg.hand.is_zero() || !cfg.environment.is_zero() {
+            return Err(SynthError::InvalidArgument(
+                "plant.passivity.wave_output needs plant.hand and plant.environment zero \
+                 (the ports are the teleoperator's own; the waves terminate them)"
+                    .into(),
+            ));
+        }
+        if cfg.exogenous.hand_force.is_some() || cfg.exogenous.environment_force.is_some() {
+            return Err(SynthError::InvalidArgument(
+                "plant.passivity.wave_output replaces the exogenous forces by unit incident \
+                 waves: plant.exogenous must be empty"
+                    .into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// The catalogue of error outputs (the list before eq. 13 of Yan & Salcudean 1996).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ErrorKind {
@@ -260,6 +317,9 @@ pub struct PlantConfig {
     pub disturbance: DisturbanceWeights,
     /// The error outputs z, in order (TOML `[[errors]]`).
     pub errors: Vec<ErrorOutput>,
+    /// The wave-variable channel (TOML `[passivity]`); absent: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub passivity: Option<Passivity>,
 }
 
 /// Reject a non-finite value or one that fails `ok`, naming the field.
@@ -405,7 +465,17 @@ impl PlantConfig {
             v.validate("plant.delay.variation")?;
         }
         self.validate_input_weights()?;
+        if let Some(p) = &self.passivity {
+            p.validate(self)?;
+        }
         self.validate_errors()
+    }
+
+    /// The wave channel's characteristic impedance `b` (N·s/m) when it is in the plant.
+    pub fn wave_impedance_n_s_per_m(&self) -> Option<f64> {
+        self.passivity
+            .filter(Passivity::is_active)
+            .map(|p| p.impedance_n_s_per_m)
     }
 
     fn validate_input_weights(&self) -> Result<()> {

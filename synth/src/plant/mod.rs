@@ -31,7 +31,7 @@ pub mod weights;
 pub use build::{build, TeleopPlant, MINREAL_TOL};
 pub use config::{
     Delay, DelayConfig, Device, DisturbanceWeights, ErrorKind, ErrorOutput, ExogenousWeights,
-    Impedance, NoiseWeights, PlantConfig,
+    Impedance, NoiseWeights, Passivity, PlantConfig,
 };
 pub use delay_variation::DelayVariation;
 pub use presets::{preset_names, preset_toml};
