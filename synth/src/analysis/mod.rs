@@ -9,6 +9,8 @@
 //! * [`nyquist`]: the exact-delay generalized Nyquist test of the continuous loop.
 //! * [`round_trip`]: the loop through the network and delay-independent stability.
 //! * [`stability`]: verdicts (eigenvalues, Nyquist, sampled eigenvalues) and growth rates.
+//! * [`passivity`]: the teleoperator's admittance, its positive-real and scattering tests;
+//!   [`passivity_study`]: issue 13 §3, the wave-variable designs against it.
 //! * [`bode`]: closed-loop Bode data and the achieved force scaling.
 //! * [`sweep`]: grid plus bisection of the first loss of stability;
 //!   [`stiffness_sweep`] over E ∈ [0, 10⁴] N/m, [`delay_sweep`] over T ∈ [0, 200] ms.
@@ -29,6 +31,8 @@ pub mod bode;
 pub mod delay_sweep;
 pub mod nyquist;
 pub mod paper_claims;
+pub mod passivity;
+pub mod passivity_study;
 pub mod progress;
 #[cfg(feature = "tools")]
 pub mod report;

@@ -7,7 +7,7 @@ pub mod position_pd;
 pub mod state_space;
 
 pub use ideal_law::IdealLaw;
-pub use position_pd::PositionPd;
+pub use position_pd::{position_pd_ss, PositionPd};
 pub use state_space::StateSpaceController;
 
 use crate::error::Result;

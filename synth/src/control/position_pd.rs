@@ -7,9 +7,18 @@
 //! f_ma = −n_f (k_p e + k_d ė)
 //! ```
 //! `ė` is a backward difference through a first-order low-pass at `cutoff_rad_s` (Tustin), so
-//! the D term does not amplify quantization noise.
+//! the D term does not amplify quantization noise. [`position_pd_ss`] is the same coupling in
+//! continuous time, `C(s) = k_p + k_d s/(s/ω_c + 1)`, for the analyses.
+//!
+//! Power: the coupling delivers `f_ma v_m + f_sa v_s = c (v_s − n_f v_m)` to the ports, and
+//! `ė = v_m/n_p − v_s`; with `n_f = 1/n_p` that is `−c ė`, the power into a spring (`k_p`) in
+//! parallel with a damper in series with a spring (the filtered D term): passive, the lever of
+//! the paper's forceps example (Section II's last paragraphs). Any other `n_f` is not.
+
+use nalgebra::DMatrix;
 
 use crate::error::{Result, SynthError};
+use crate::Ss;
 
 use super::Controller;
 
@@ -103,4 +112,37 @@ impl Controller for PositionPd {
         self.last_e = None;
         self.de = 0.0;
     }
+}
+
+/// The continuous coupling `c = (k_p + k_d s/(s/ω_c + 1)) (x_m/n_p − x_s)`, `f_sa = c`,
+/// `f_ma = −n_f c`: inputs `[x_m, x_s]`, outputs `[f_ma, f_sa]` (u = K y), one state.
+pub fn position_pd_ss(
+    kp_n_per_m: f64,
+    kd_n_s_per_m: f64,
+    cutoff_rad_s: f64,
+    n_p: f64,
+    n_f: f64,
+) -> Result<Ss> {
+    for (name, v) in [("k_p", kp_n_per_m), ("k_d", kd_n_s_per_m)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(SynthError::InvalidArgument(format!(
+                "position PD: {name} must be ≥ 0, got {v}"
+            )));
+        }
+    }
+    for (name, v) in [("n_p", n_p), ("n_f", n_f), ("cutoff", cutoff_rad_s)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(SynthError::InvalidArgument(format!(
+                "position PD: {name} must be > 0, got {v}"
+            )));
+        }
+    }
+    // k_d s/(τ s + 1) = k_d/τ − (k_d/τ)/(τ s + 1): state ẋ = (e − x)/τ, c = g e − (k_d/τ) x.
+    let (tau, kd) = (1.0 / cutoff_rad_s, kd_n_s_per_m);
+    let g = kp_n_per_m + kd / tau;
+    let a = DMatrix::from_element(1, 1, -1.0 / tau);
+    let b = DMatrix::from_row_slice(1, 2, &[1.0 / (tau * n_p), -1.0 / tau]);
+    let c = DMatrix::from_row_slice(2, 1, &[n_f * kd / tau, -kd / tau]);
+    let d = DMatrix::from_row_slice(2, 2, &[-n_f * g / n_p, n_f * g, g / n_p, -g]);
+    Ok(Ss::new(a, b, c, d)?)
 }
