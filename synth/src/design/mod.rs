@@ -5,6 +5,8 @@
 
 pub mod file;
 pub mod pipeline;
+pub mod wave;
 
 pub use file::{controller_file, controllers};
 pub use pipeline::{design, Design, DesignOptions, DesignTimings};
+pub use wave::{wave_design, ChannelNorm, WaveDesign};
