@@ -11,6 +11,7 @@ mod hinfsyn;
 mod output;
 mod pade;
 mod paper;
+mod passivity;
 mod simulate;
 
 use std::process::ExitCode;
@@ -50,6 +51,8 @@ enum Command {
     Analyze(analyze::Args),
     /// The paper's Section III for device sets: the claims table and its Figs. 8, 10, 11, 13.
     Paper(paper::Args),
+    /// The paper's passivity extension: wave-variable designs, γ, ‖S‖∞ and PR checks, delays.
+    Passivity(passivity::Args),
 }
 
 /// Parse the arguments, run the subcommand, map errors to exit codes.
@@ -65,6 +68,7 @@ pub fn run() -> ExitCode {
         Command::Simulate(a) => simulate::run(&a),
         Command::Analyze(a) => analyze::run(&a),
         Command::Paper(a) => paper::run(&a),
+        Command::Passivity(a) => passivity::run(&a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
