@@ -26,9 +26,19 @@
 //! devices have mass), so `S_b(0) = S_b(∞) = I`: a passive design has `‖S_b‖∞ = 1` exactly, and
 //! the tests use the tolerances [`SCATTERING_TOL`] and [`PR_TOL`].
 //!
+//! **Static reciprocity.** Near DC `Y(jω) ≈ jω X(0)` (`X: f → x`, the static compliance), so
+//! `Y + Yᴴ ≈ jω (X(0) − X(0)ᵀ)` with eigenvalues `±ω |X₁₂(0) − X₂₁(0)|`: passivity needs
+//! `X(0) = X(0)ᵀ`. A teleoperator in kinematic correspondence (`x_m = n_p x_s`, rows of `X(0)` in
+//! the ratio `n_p`) is then reciprocal only if `X₁₂ = X₂₁ = X₁₁/n_p`, and holding the master still
+//! gives `f_h = −f_e/n_p`: the force scaling of a lever, `n_f = 1/n_p`. Since `‖S_b‖ − 1 ≈ bω|ΔX|`
+//! there, an H∞ bound γ > 1 on `S_b` cannot enforce it (`synth/tests/passivity.rs` measures
+//! `λ_min ≈ −ω|ΔX(0)|` on the γ-optimal designs).
+//!
 //! [`ideal_scattering`] is `S_b` of the ideal scaled teleoperator (eq. 5, massless devices,
 //! perfect tracking): `v_m = n_p v_s`, `f_h = −n_f f_e`, so `fᵀv = (1 − n_p n_f) f_e v_s` — lossless
-//! when `n_p n_f = 1`, and otherwise not passive: `‖S_b‖ > 1` for every b.
+//! when `n_p n_f = 1`, and otherwise not passive: `‖S_b‖ > 1` for every b. The power ratio of
+//! the scaling is the product `n_p n_f` (master power over slave power), not the quotient:
+//! `n_p = n_f = 10` amplifies power 100 times (`‖S_b‖ = 10`).
 
 use nalgebra::DMatrix;
 use num_complex::Complex64;
@@ -59,7 +69,10 @@ pub fn default_grid() -> Vec<f64> {
 /// `H = E = 0`, so that `f_h = f_ha`, `f_e = f_ea`) with controller `k`, no delay.
 ///
 /// From the loop's positions `X = [x_m, x_s]`, strictly proper (`D_X = 0`: a force moves a
-/// mass only through its acceleration): `V = s X = C A (sI − A)⁻¹ B + C B`.
+/// mass only through its acceleration): `V = s X = C A (sI − A)⁻¹ B + C B`. Near DC that
+/// realization evaluates a cancellation (`Y(0) = −C B + C B`): its absolute rounding is about
+/// `ε cond(A) ‖C‖ ‖B‖` (≈ 10⁻⁸ m/(N·s) for the H∞ designs here, against `‖X(0)‖ ≈ 10⁻²` m/N),
+/// far below the violations the tests measure.
 pub fn admittance(sys: &TeleopSystem, k: &Ss, layout: &SignalLayout) -> Result<Ss> {
     if !sys.hand.is_zero() || !sys.environment.is_zero() {
         return Err(SynthError::InvalidArgument(
