@@ -5,7 +5,8 @@
 //! teleoperator's admittance `Y: [f_h, f_e] → [v_m, v_s]` on a dense grid, and
 //! `‖S_b‖∞ = ‖(I − bY)(I + bY)⁻¹‖∞ ≤ 1` by the H∞ norm and by the grid maximum. Tolerances:
 //! `SCATTERING_TOL = 1e-8` on ‖S_b‖ (S_b(0) = I makes a passive design's norm exactly 1),
-//! `PR_TOL = 1e-9` relative on λ_min(Y + Yᴴ); frequency responses compared to `1e-9` relative.
+//! `PR_TOL = 1e-9` relative on λ_min(Y + Yᴴ); frequency responses compared to `1e-9` relative
+//! (`1e-6` for loops closed by an H∞ controller, whose realization rounds them to about 1e-7).
 //! Invariants only: no realization matrix is asserted.
 //!
 //! What is measured and asserted (the numbers are in PASSIVITY_NOTES.md):
@@ -39,6 +40,7 @@ use teleop_synth::analysis::{Boundary, TeleopSystem};
 use teleop_synth::control::position_pd_ss;
 use teleop_synth::design::{design, wave_design, DesignOptions, WaveDesign};
 use teleop_synth::hinf::{hinfsyn, BetaOptions, HinfOptions};
+use teleop_synth::lti::lft::lft_lower;
 use teleop_synth::norms::freqresp::{freqresp, logspace, ResponseEvaluator};
 use teleop_synth::plant::{self, Impedance, Passivity, PlantConfig};
 use teleop_synth::sim::SignalLayout;
@@ -180,6 +182,37 @@ fn the_open_loop_wave_block_is_the_devices_scattering() {
         );
         let got = freqresp(&block, w).unwrap();
         assert!(rel(&got, &expected) < 1e-9, "ω = {w}: {got} vs {expected}");
+    }
+}
+
+/// With any controller in the loop, the wave plant's `T_{a→r}` is the scattering matrix of the
+/// unterminated teleoperator's admittance: the plant option and the oracle agree pointwise.
+#[test]
+fn the_closed_wave_block_is_the_scattering_of_the_admittance() {
+    let cfg = wave_config(None, 10.0, 40.0).unwrap();
+    let p = plant::build(&cfg).unwrap();
+    let rows: Vec<usize> = ["wave_out_m", "wave_out_s"]
+        .iter()
+        .map(|n| p.output_index(n).unwrap())
+        .collect();
+    let cols = [0, 1];
+    let pd = position_pd_ss(200.0, 5.0, 200.0, 10.0, 40.0).unwrap();
+    let synthesized = wave_design(&cfg, &BetaOptions::default())
+        .unwrap()
+        .controller;
+    for k in [pd, synthesized] {
+        let cl = lft_lower(&p.plant, &k, p.nmeas, p.ncon).unwrap();
+        let block = cl.select(&rows, &cols).unwrap();
+        let sys = TeleopSystem::from_config(&cfg).unwrap();
+        let y = admittance(&sys, &k, &positions()).unwrap();
+        for w in logspace(-2.0, 4.0, 40) {
+            let expected = scattering_at(&freqresp(&y, w).unwrap(), B).unwrap();
+            let got = freqresp(&block, w).unwrap();
+            // 1e-6: the H∞ controller's realization (poles from 10⁻¹ to 10⁴ rad/s and more)
+            // rounds the two loops apart by about 1e-7.
+            let e = rel(&got, &expected);
+            assert!(e < 1e-6, "ω = {w}, K of order {}: {e:e}", k.nstates());
+        }
     }
 }
 
