@@ -1,6 +1,6 @@
 //! Passivity of the teleoperator 2-port, checked independently of the synthesis: Yan & Salcudean
 //! (1996), Section II's last paragraphs — "a system with scattering matrix S(s), where
-//! f − v = S(s)(f + v), is passive iff ‖S‖∞ ≤ 1" (their ref. [10], Anderson & Spong 1989).
+//! f − v = S(s)(f + v), is passive iff ‖S‖∞ ≤ 1" (their ref. \[10\], Anderson & Spong 1989).
 //!
 //! The port variables are `f = [f_h, f_e]` (the forces the hand and the environment apply to
 //! the master and the slave) and `v = [v_m, v_s]`; the power into the teleoperator is `fᵀv`.

@@ -1,6 +1,6 @@
 //! Issue 13 §3, the paper's passivity extension (Yan & Salcudean 1996, Section II's last
 //! paragraphs) as a study: the designs, their γ with the wave output, and the independent
-//! passivity check of [`super::passivity`] with the delay tolerance of [`super::delay_sweep`].
+//! passivity check of [`super::passivity`] with the delay tolerance of [`super::delay_sweep()`].
 //!
 //! * **Reading (a)**, "γ < 1 ⇒ passive": κ₁'s plant with `[passivity] wave_output` at the
 //!   scalings `n_p = n_f = 1`, the forceps `n_p = 10, n_f = 0.1` (`n_p n_f = 1`: power
