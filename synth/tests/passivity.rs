@@ -17,8 +17,9 @@
 //!   about 5·10⁻⁴, and the oracle finds it (narrowly) not passive.
 //! * The passive design the oracle confirms is the PD coupling at `n_f = 1/n_p` (the lever of
 //!   the paper's forceps example).
-//! * Minimizing γ at the paper's scaling does not lengthen the delay the loop tolerates: it
-//!   shortens it, against κ₁, on all three device sets.
+//! * Minimizing γ at the paper's scaling, at the study's b = 10 N·s/m, shortens the delay the
+//!   loop tolerates against κ₁ on all three device sets; the design impedance b matters more than
+//!   anything (at b = 0.1 the wave design holds about as long as κ₁).
 
 // Helpers outside #[test] functions unwrap too: a failure there is a test failure.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -444,8 +445,19 @@ fn largest(b: &Boundary) -> f64 {
     }
 }
 
+/// Measured, per device set (largest stable one-way delay, ms; γ_opt in brackets):
+///
+/// | devices | κ₁ | wave b = 0.1 | b = 1 | b = 10 | b = 100 |
+/// |---|---|---|---|---|---|
+/// | κ | ≥ 200 | ≥ 200 (1.585) | ≥ 200 (1.971) | 23.9 (3.088) | 1.22 (3.372) |
+/// | soft1 | 25.1 | 26.0 (2.439) | 16.1 (5.326) | 7.17 (5.833) | 1.12 (5.884) |
+/// | paper1 | 5.19 | 5.96 (2.228) | 1.14 (2.987) | 0.65 (3.526) | 0.34 (3.657) |
+///
+/// Within the wave family, the smaller γ_opt (the smaller the design impedance), the longer
+/// the delay; against κ₁ the wave design at the study's b = 10 N·s/m tolerates far less, and the
+/// one at b = 0.1 N·s/m about as much (a little more on soft1's and the identified devices).
 #[test]
-fn minimizing_gamma_shortens_the_tolerated_delay_against_kappa1() {
+fn minimizing_gamma_and_the_tolerated_delay_against_kappa1() {
     let sets: [(&str, Option<&str>); 3] = [
         ("κ", None),
         ("soft1", Some("soft1")),
@@ -457,14 +469,22 @@ fn minimizing_gamma_shortens_the_tolerated_delay_against_kappa1() {
             (c.master, c.slave)
         });
         let d = delay_comparison(name, devs).unwrap();
-        let (k1, w) = (largest(&d.kappa1), largest(&d.wave));
-        // Measured: 23.9 ms against ≥ 200 ms (κ), 7.2 against 25.1 ms (soft1), 0.65 against
-        // 5.2 ms (paper1). Both loops are stable without delay.
-        assert!(w > 0.0 && w.is_finite(), "{name}: wave design {:?}", d.wave);
+        let k1 = largest(&d.kappa1);
+        assert!(k1 > 0.0, "{name}: κ₁ {:?}", d.kappa1);
+        for pair in d.wave.windows(2) {
+            assert!(pair[1].gamma_opt > pair[0].gamma_opt, "{name}: {pair:?}");
+            assert!(
+                largest(&pair[1].delay) <= largest(&pair[0].delay),
+                "{name}: {pair:?}"
+            );
+        }
+        let at10 = largest(&d.at(STUDY_IMPEDANCE_N_S_PER_M).unwrap().delay);
         assert!(
-            w < 0.5 * k1,
-            "{name}: wave design {w} s against κ₁'s {k1} s"
+            at10 > 0.0 && at10 < 0.5 * k1,
+            "{name}: b = 10: {at10} s against κ₁'s {k1} s"
         );
+        let at01 = largest(&d.at(0.1).unwrap().delay);
+        assert!(at01 >= k1, "{name}: b = 0.1: {at01} s against κ₁'s {k1} s");
     }
 }
 

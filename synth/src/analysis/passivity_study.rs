@@ -9,7 +9,8 @@
 //! * **Reading (b)**, "minimize γ … increases the stability margin": the γ-optimal wave design
 //!   at the paper's scaling against κ₁, by the largest one-way delay (exact `e^{−sT}`, Nyquist)
 //!   for which the free-motion loop stays stable, on the stiff κ devices, soft1's and the
-//!   identified ones.
+//!   identified ones — at each design impedance of [`DESIGN_IMPEDANCES_N_S_PER_M`], since the
+//!   wave plant (terminated by b) and so its controller depend on b.
 //! * The oracle's own checks: the position–position PD coupling, passive by construction at
 //!   `n_f = 1/n_p` and not at `n_f = 40`; and the ideal scaled teleoperator's `‖S_b‖`.
 
@@ -84,15 +85,26 @@ pub struct StudyRow {
     pub admittance: Ss,
 }
 
-/// κ₁ on devices `devs` (its own with `None`) at scaling `(n_p, n_f)`, with the wave output.
+/// κ₁ on devices `devs` (its own with `None`) at scaling `(n_p, n_f)`, with the wave output at
+/// [`STUDY_IMPEDANCE_N_S_PER_M`].
 pub fn wave_config(devs: Option<(Device, Device)>, n_p: f64, n_f: f64) -> Result<PlantConfig> {
+    wave_config_at(devs, n_p, n_f, STUDY_IMPEDANCE_N_S_PER_M)
+}
+
+/// [`wave_config`] with the wave output at impedance `b_n_s_per_m`.
+pub fn wave_config_at(
+    devs: Option<(Device, Device)>,
+    n_p: f64,
+    n_f: f64,
+    b_n_s_per_m: f64,
+) -> Result<PlantConfig> {
     let mut c = super::paper_claims::preset_with("kappa1", devs)?;
-    c.name = format!("kappa1-wave-np{n_p}-nf{n_f}");
+    c.name = format!("kappa1-wave-np{n_p}-nf{n_f}-b{b_n_s_per_m}");
     c.n_p = n_p;
     c.n_f = n_f;
     c.passivity = Some(Passivity {
         wave_output: true,
-        impedance_n_s_per_m: STUDY_IMPEDANCE_N_S_PER_M,
+        impedance_n_s_per_m: b_n_s_per_m,
     });
     Ok(c)
 }
@@ -237,28 +249,65 @@ pub fn ideal_table(pairs: &[(f64, f64)]) -> Result<Vec<IdealRow>> {
         .collect()
 }
 
-/// Reading (b) on one device set: κ₁'s and the paper-scaling wave design's delay boundaries.
+/// The design impedances of reading (b): the wave plant, hence its γ-optimal controller,
+/// depends on the b it is built with (the ports are terminated by b), unlike the verdict.
+pub const DESIGN_IMPEDANCES_N_S_PER_M: [f64; 4] = [0.1, 1.0, 10.0, 100.0];
+
+/// One γ-optimal wave design of reading (b), at design impedance b.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct WaveDelay {
+    /// The design impedance b, N·s/m.
+    pub impedance_n_s_per_m: f64,
+    /// γ_opt of its wave plant.
+    pub gamma_opt: f64,
+    /// ‖S_b‖∞ of the delivered design (at its own b).
+    pub scattering_hinf: f64,
+    /// Its delay boundary (exact, free motion).
+    pub delay: Boundary,
+}
+
+/// Reading (b) on one device set: κ₁'s delay boundary and those of the γ-optimal wave designs at
+/// the paper's `n_p = 10, n_f = 40`, one per design impedance.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct DelayComparison {
     /// The device set.
     pub devices: String,
     /// κ₁ (β design).
     pub kappa1: Boundary,
-    /// The γ-optimal wave design at `n_p = 10, n_f = 40`.
-    pub wave: Boundary,
-    /// Its γ_opt.
-    pub wave_gamma_opt: f64,
+    /// The wave designs at [`DESIGN_IMPEDANCES_N_S_PER_M`].
+    pub wave: Vec<WaveDelay>,
+}
+
+impl DelayComparison {
+    /// The wave design at design impedance `b`, if it was made.
+    pub fn at(&self, b_n_s_per_m: f64) -> Option<&WaveDelay> {
+        self.wave
+            .iter()
+            .find(|w| w.impedance_n_s_per_m == b_n_s_per_m)
+    }
 }
 
 /// Reading (b) on `devs` (named `devices`).
 pub fn delay_comparison(devices: &str, devs: Option<(Device, Device)>) -> Result<DelayComparison> {
     let k1 = kappa1_row(devs.clone())?;
-    let w = wave_row(devs, 10.0, 40.0)?;
+    let wave = DESIGN_IMPEDANCES_N_S_PER_M
+        .iter()
+        .map(|&b| {
+            let cfg = wave_config_at(devs.clone(), 10.0, 40.0, b)?;
+            let d = wave_design(&cfg, &BetaOptions::default())?;
+            let layout = SignalLayout::from_names(&d.plant.y_names, &d.plant.u_names)?;
+            Ok(WaveDelay {
+                impedance_n_s_per_m: b,
+                gamma_opt: d.gamma,
+                scattering_hinf: d.scattering_hinf,
+                delay: delay_boundary(&cfg, &d.controller, &layout)?,
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
     Ok(DelayComparison {
         devices: devices.into(),
         kappa1: k1.delay,
-        wave_gamma_opt: w.synthesis.map_or(f64::NAN, |s| s.gamma_opt),
-        wave: w.delay,
+        wave,
     })
 }
 
@@ -344,16 +393,34 @@ pub fn markdown(rows: &[StudyRow], ideal: &[IdealRow], delays: &[DelayComparison
             v.join(", ")
         ));
     }
-    t.push_str(
-        "\n| devices | κ₁ largest stable T | wave design (n_p = 10, n_f = 40) γ_opt | its largest stable T |\n|---|---|---|---|\n",
+    t.push_str(&delay_markdown(delays));
+    t
+}
+
+/// Reading (b) as Markdown: per device set, κ₁'s largest stable delay, then γ_opt and the
+/// largest stable delay of the wave design at each design impedance.
+fn delay_markdown(delays: &[DelayComparison]) -> String {
+    let heads: Vec<String> = DESIGN_IMPEDANCES_N_S_PER_M
+        .iter()
+        .map(|b| format!("wave, b = {b}: γ_opt → largest stable T"))
+        .collect();
+    let mut t = format!(
+        "\nReading (b), n_p = 10, n_f = 40, largest stable one-way delay (exact e^(−sT)):\n\n\
+         | devices | κ₁ | {} |\n|---|---|{}\n",
+        heads.join(" | "),
+        "---|".repeat(heads.len())
     );
     for d in delays {
+        let cells: Vec<String> = d
+            .wave
+            .iter()
+            .map(|w| format!("{:.3} → {}", w.gamma_opt, boundary_text(&w.delay)))
+            .collect();
         t.push_str(&format!(
-            "| {} | {} | {:.4} | {} |\n",
+            "| {} | {} | {} |\n",
             d.devices,
             boundary_text(&d.kappa1),
-            d.wave_gamma_opt,
-            boundary_text(&d.wave)
+            cells.join(" | ")
         ));
     }
     t

@@ -41,8 +41,8 @@ pub fn run(args: &Args) -> Result<()> {
     eprintln!("passivity: κ₁, wave designs, PD couplings (κ devices)");
     let rows = study_rows().context("the study's designs")?;
     let ideal = ideal_table(&IDEAL_PAIRS)?;
-    eprintln!("passivity: reading (b) on soft1's and the identified devices");
-    let delays = delays(&rows)?;
+    eprintln!("passivity: reading (b), wave designs at four b on three device sets");
+    let delays = delays()?;
     let table = markdown(&rows, &ideal, &delays);
     write(&args.out.join("passivity.md"), &table)?;
     let j = json!({
@@ -66,19 +66,9 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
-/// Reading (b) on the κ devices (from the study's rows) and on soft1's and the identified ones.
-fn delays(rows: &[StudyRow]) -> Result<Vec<DelayComparison>> {
-    let find = |name: &str| rows.iter().find(|r| r.name.starts_with(name));
-    let (k1, wave) = (find("κ₁"), find("wave, n_p = 10, n_f = 40"));
-    let mut out = Vec::new();
-    if let (Some(k1), Some(wave)) = (k1, wave) {
-        out.push(DelayComparison {
-            devices: "stiff κ (assumed)".into(),
-            kappa1: k1.delay,
-            wave: wave.delay,
-            wave_gamma_opt: wave.synthesis.as_ref().map_or(f64::NAN, |s| s.gamma_opt),
-        });
-    }
+/// Reading (b) on the κ devices, soft1's and the identified ones.
+fn delays() -> Result<Vec<DelayComparison>> {
+    let mut out = vec![delay_comparison("stiff κ (assumed)", None)?];
     for (name, preset) in [
         ("soft1 (assumed)", "soft1"),
         ("identified (paper1)", "paper1"),
