@@ -46,8 +46,12 @@ fn config() -> CoreConfig {
 }
 
 fn core() -> MasterCore {
+    core_of(ControllerKind::Pd)
+}
+
+fn core_of(kind: ControllerKind) -> MasterCore {
     let (bank, _) = controller::build(
-        ControllerKind::Pd,
+        kind,
         None,
         &Scenario::free_then_wall(),
         1,
@@ -137,8 +141,8 @@ fn run(core: &mut MasterCore) -> MasterData {
             msg: state,
         });
         let cmd = SlaveCommand {
-            passivity: teleop_protocol::Passivity::Observe,
-            energy: teleop_protocol::PortEnergy::default(),
+            passivity: out.passivity,
+            energy: out.energy,
             session,
             seq: k,
             send_time_ns: k * MS,
@@ -155,16 +159,18 @@ fn run(core: &mut MasterCore) -> MasterData {
 
 #[test]
 fn a_tick_allocates_nothing() {
-    let mut core = core();
-    let world = World { engaged: false };
-    for k in 1..=50 {
-        let s = sample(k);
-        core.tick(&world.input(k, &s)).unwrap();
+    for kind in [ControllerKind::Pd, ControllerKind::Tdpa] {
+        let mut core = core_of(kind);
+        let world = World { engaged: false };
+        for k in 1..=50 {
+            let s = sample(k);
+            core.tick(&world.input(k, &s)).unwrap();
+        }
+        let s = sample(97);
+        let (n, out) = allocations(|| core.tick(&world.input(97, &s)));
+        out.unwrap();
+        assert_eq!(n, 0, "{kind:?}: allocations in one tick (with a catch-up)");
     }
-    let s = sample(97);
-    let (n, out) = allocations(|| core.tick(&world.input(97, &s)));
-    out.unwrap();
-    assert_eq!(n, 0, "allocations in one tick (with a catch-up)");
 }
 
 #[test]
@@ -206,4 +212,83 @@ fn a_run_with_every_kind_of_input_replays_bit_for_bit() {
     assert!(!c.exact());
     let first = c.first_difference.unwrap();
     assert!(first.contains(&format!(" {seq}:")), "{first}");
+}
+
+/// A run where the slave lags the master by 30 ticks and its port has put in 1e-16 J a tick
+/// so far (the master's energies are in slave-equivalent units, 1/(n_f·n_p) = 1/400 of its
+/// own: the PD here puts out 3.5e-12 J in 3 s): after each tick, the master port's output and
+/// the slave port's input as received.
+fn lagging_run(core: &mut MasterCore) -> Vec<(f64, f64)> {
+    let mut engaged = false;
+    let mut out_in = Vec::new();
+    for k in 1..=3000u64 {
+        let s = sample(k);
+        let mode = if engaged {
+            SlaveMode::Engaged
+        } else {
+            SlaveMode::Idle
+        };
+        let mut state = slave_state(k, 0.1 * sample(k.saturating_sub(30))[0].x_m, mode);
+        state.energy.in_j = 1e-16 * k as f64;
+        let input = TickInput {
+            now_ns: k * MS,
+            skipped: 0,
+            samples: &s,
+            device: DeviceCondition::Ready,
+            received: Some(Received {
+                state,
+                recv_ns: k * MS - MS / 2,
+            }),
+            peer_alive: true,
+            stopping: false,
+        };
+        let out = core.tick(&input).unwrap();
+        engaged = out.mode == MasterMode::Engaged;
+        out_in.push((out.energy.out_j, state.energy.in_j));
+    }
+    out_in
+}
+
+/// TDPA at the master (issue 14): the port's passivity controller keeps what the port puts
+/// out within what the slave's port has put in, tick by tick, and says so in the command; the
+/// plain PD on the same inputs puts out more (so the check can fail).
+#[test]
+fn the_masters_passivity_controller_holds_its_output_to_the_slaves_input() {
+    let mut tdpa = core_of(ControllerKind::Tdpa);
+    let held = lagging_run(&mut tdpa);
+    for (k, (out, remote_in)) in held.iter().enumerate() {
+        let rounding = 1e-12 * remote_in;
+        assert!(
+            *out <= remote_in + rounding,
+            "tick {}: out {out} J > in {remote_in} J",
+            k + 1
+        );
+    }
+    let mut pd = core_of(ControllerKind::Pd);
+    let free = lagging_run(&mut pd);
+    let over = free
+        .iter()
+        .filter(|(out, remote_in)| out > remote_in)
+        .count();
+    assert!(
+        over > 100,
+        "the PD put out no more than the slave put in ({over} ticks)"
+    );
+    let s = sample(1);
+    let input = TickInput {
+        now_ns: 3001 * MS,
+        skipped: 0,
+        samples: &s,
+        device: DeviceCondition::Ready,
+        received: None,
+        peer_alive: true,
+        stopping: false,
+    };
+    let out = tdpa.tick(&input).unwrap();
+    assert_eq!(out.passivity, teleop_protocol::Passivity::Control);
+    assert!(out.energy.dissipated_j > 0.0, "{:?}", out.energy);
+    assert_eq!(
+        pd.tick(&input).unwrap().passivity,
+        teleop_protocol::Passivity::Observe
+    );
 }

@@ -409,4 +409,41 @@ mod tests {
         assert_eq!(c.safety().mode(), SlaveMode::Safe);
         assert_eq!(c.safety().fault(), FaultCode::PeerLost);
     }
+
+    /// TDPA at the slave (issue 14): with the command's `Control`, the force that would do more
+    /// work on the device than the master's port has put in is cut to that budget, the cut is
+    /// counted as dissipated, and the state reports the port's energy; with `Observe` the same
+    /// force is applied as asked and only counted.
+    #[test]
+    fn the_passivity_controller_holds_the_output_to_the_masters_input() {
+        let run = |passivity: Passivity| {
+            let mut c = core();
+            let mut last = None;
+            for k in 1..=3u64 {
+                let mut cmd = engage(k, 10.0, k * MS, k);
+                cmd.msg.passivity = passivity;
+                cmd.msg.energy.in_j = 1e-3; // the master's port has put in 1 mJ
+                let x = 0.001 * k as f64; // moving along the force: 1 mm a tick
+                let f = c.step(&SlaveInput {
+                    reading: reading(x),
+                    ..input(k * MS, Some(cmd))
+                });
+                last = Some((f, c.finish(k * MS, Ok(f))));
+            }
+            last.unwrap()
+        };
+        let (f, s) = run(Passivity::Control);
+        // Ticks 2 and 3 would each do 10 N × 1 mm = 10 mJ on the device; the master's port has
+        // put in 1 mJ: tick 2 is cut to it, tick 3 to nothing.
+        assert!(s.energy.out_j <= 1e-3 + 1e-15, "{:?}", s.energy);
+        assert!(f.as_slice()[0].abs() < 1e-9, "no budget left: {f:?}");
+        assert!(
+            (s.energy.dissipated_j - (2e-2 - 1e-3)).abs() < 1e-12,
+            "{:?}",
+            s.energy
+        );
+        let (g, o) = run(Passivity::Observe);
+        assert_eq!(g.as_slice(), &[10.0]);
+        assert!((o.energy.out_j - 2e-2).abs() < 1e-12 && o.energy.dissipated_j == 0.0);
+    }
 }

@@ -97,6 +97,8 @@ pub struct TwinRun {
     pub slave_watchdog_trips: u64,
     /// The controller's position scaling n_p (tracking is x_m − n_p·x_s).
     pub n_p: f64,
+    /// Its force scaling n_f.
+    pub n_f: f64,
 }
 
 /// A delay line of one direction: messages with the period they are due in.
@@ -280,7 +282,7 @@ pub fn run(master: &RunArgs, slave: &SlaveConfig, link: TwinLink) -> Result<Twin
     // engages ends with an error, not a hang.
     let limit = ((duration_s + 30.0) / ts_s).ceil() as u64;
     let ts_ns = (ts_s * 1e9).round() as u64;
-    let n_p = parts.bank.info().n_p;
+    let (n_p, n_f) = (parts.bank.info().n_p, parts.bank.info().n_f);
     let mut m = MasterHalf::new(parts)?;
     let mut s = SlaveHalf::new(slave)?;
     let (mut cmds, mut states) = (Line::new(), Line::new());
@@ -291,6 +293,7 @@ pub fn run(master: &RunArgs, slave: &SlaveConfig, link: TwinLink) -> Result<Twin
         master: CoreCounts::default(),
         slave_watchdog_trips: 0,
         n_p,
+        n_f,
     };
     let mut stop_tick = None;
     for k in 0..limit {

@@ -242,3 +242,64 @@ fn the_twin_command_says_the_verdict_writes_its_files_and_exits_as_demo() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--link-delay-ms"));
 }
+
+/// The network's stored energy after each period of a twin run, recomputed from its trace with
+/// `teleop_site::tdpa`'s definition (work f·Δx per period, the master's in slave-equivalent
+/// units): its lowest value.
+fn lowest_network_energy_j(run: &TwinRun) -> f64 {
+    let scale_m = 1.0 / (run.n_f * run.n_p);
+    let (mut net, mut lowest) = (0.0_f64, f64::INFINITY);
+    for w in run.ticks.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        net -= scale_m * b.f_ma * (b.x_m - a.x_m) + b.f_sa_applied * (b.x_s - a.x_s);
+        lowest = lowest.min(net);
+    }
+    lowest
+}
+
+/// Time-domain passivity offline (issue 14): on the floating soft1 devices at 30 ms each way
+/// the PD diverges and is stopped, and its network put out energy nobody put in; the same PD
+/// with both sites' passivity observers and controllers holds for the whole scenario, and its
+/// network's energy never goes below zero.
+#[test]
+fn time_domain_passivity_holds_the_pd_that_diverges_at_30_ms() {
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../synth/scenarios/soft1-free-then-wall.toml")
+        .canonicalize()
+        .unwrap();
+    let twin_of = |kind: &str| {
+        let args = master_args(&[
+            "--controller-kind",
+            kind,
+            "--scenario",
+            scenario.to_str().unwrap(),
+        ]);
+        twin::run(
+            &args,
+            &slave_config(&scenario),
+            TwinLink::with_loop_delay(61).unwrap(),
+        )
+        .unwrap()
+    };
+    let pd = twin_of("pd");
+    assert_eq!(pd.stopped_by, "divergence");
+    let pd_lowest = lowest_network_energy_j(&pd);
+    assert!(
+        pd_lowest < 0.0,
+        "the PD diverged on a passive network? {pd_lowest}"
+    );
+    let tdpa = twin_of("tdpa");
+    assert_eq!(tdpa.stopped_by, "duration");
+    assert_eq!(tdpa.master.divergence_trips, 0);
+    let lowest = lowest_network_energy_j(&tdpa);
+    // Rounding only: the energies are of order 1e-4 J.
+    assert!(lowest >= -1e-12, "TDPA's network put out {lowest} J");
+    let k0 = tdpa.engaged_at.unwrap();
+    let engaged = &tdpa.ticks[k0..];
+    let tracking = rms(engaged.iter().map(|t| t.x_m - tdpa.n_p * t.x_s));
+    eprintln!(
+        "twin at 30 ms: PD diverged (network energy down to {pd_lowest:.4} J); TDPA held, \
+         network energy ≥ {lowest:.2e} J, tracking rms {:.2} mm",
+        tracking * 1e3
+    );
+}
