@@ -150,16 +150,21 @@ fn the_wave_option_rejects_what_it_cannot_mean() {
     assert!(e.to_string().contains("wave_design"), "{e}");
 }
 
+/// The wave plant's reflected-wave outputs.
+fn wave_rows(p: &plant::TeleopPlant) -> Vec<usize> {
+    ["wave_out_m", "wave_out_s"]
+        .iter()
+        .map(|n| p.output_index(n).unwrap())
+        .collect()
+}
+
 /// With no controller the wave block is the devices' own scattering, port by port:
 /// `S_i = (1 − b s P_i)/(1 + b s P_i)` (each device's admittance is `s P_i`).
 #[test]
 fn the_open_loop_wave_block_is_the_devices_scattering() {
     let cfg = wave_config(None, 10.0, 40.0).unwrap();
     let p = plant::build(&cfg).unwrap();
-    let rows: Vec<usize> = ["wave_out_m", "wave_out_s"]
-        .iter()
-        .map(|n| p.output_index(n).unwrap())
-        .collect();
+    let rows = wave_rows(&p);
     let cols: Vec<usize> = ["wave_in_m", "wave_in_s"]
         .iter()
         .map(|n| p.input_index(n).unwrap())
@@ -192,10 +197,7 @@ fn the_open_loop_wave_block_is_the_devices_scattering() {
 fn the_closed_wave_block_is_the_scattering_of_the_admittance() {
     let cfg = wave_config(None, 10.0, 40.0).unwrap();
     let p = plant::build(&cfg).unwrap();
-    let rows: Vec<usize> = ["wave_out_m", "wave_out_s"]
-        .iter()
-        .map(|n| p.output_index(n).unwrap())
-        .collect();
+    let rows = wave_rows(&p);
     let cols = [0, 1];
     let pd = position_pd_ss(200.0, 5.0, 200.0, 10.0, 40.0).unwrap();
     let synthesized = wave_design(&cfg, &BetaOptions::default())

@@ -45,25 +45,15 @@ impl PositionPd {
         ts_s: f64,
         cutoff_rad_s: f64,
     ) -> Result<Self> {
-        for (name, v) in [("k_p", kp_n_per_m), ("k_d", kd_n_s_per_m)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(SynthError::InvalidArgument(format!(
-                    "position PD: {name} must be ≥ 0, got {v}"
-                )));
-            }
-        }
-        for (name, v) in [
-            ("n_p", n_p),
-            ("n_f", n_f),
-            ("ts", ts_s),
-            ("cutoff", cutoff_rad_s),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(SynthError::InvalidArgument(format!(
-                    "position PD: {name} must be > 0, got {v}"
-                )));
-            }
-        }
+        check(
+            &[("k_p", kp_n_per_m), ("k_d", kd_n_s_per_m)],
+            &[
+                ("n_p", n_p),
+                ("n_f", n_f),
+                ("ts", ts_s),
+                ("cutoff", cutoff_rad_s),
+            ],
+        )?;
         // Tustin low-pass: y_k = a y_{k-1} + (1 − a)·x_k with a = (2 − ωT)/(2 + ωT).
         let wt = cutoff_rad_s * ts_s;
         let alpha = (2.0 - wt) / (2.0 + wt);
@@ -114,6 +104,25 @@ impl Controller for PositionPd {
     }
 }
 
+/// The gains are finite and ≥ 0, the rest finite and > 0; the error names the first that is not.
+fn check(non_negative: &[(&str, f64)], positive: &[(&str, f64)]) -> Result<()> {
+    for (name, v) in non_negative {
+        if !(v.is_finite() && *v >= 0.0) {
+            return Err(SynthError::InvalidArgument(format!(
+                "position PD: {name} must be ≥ 0, got {v}"
+            )));
+        }
+    }
+    for (name, v) in positive {
+        if !(v.is_finite() && *v > 0.0) {
+            return Err(SynthError::InvalidArgument(format!(
+                "position PD: {name} must be > 0, got {v}"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// The continuous coupling `c = (k_p + k_d s/(s/ω_c + 1)) (x_m/n_p − x_s)`, `f_sa = c`,
 /// `f_ma = −n_f c`: inputs `[x_m, x_s]`, outputs `[f_ma, f_sa]` (u = K y), one state.
 pub fn position_pd_ss(
@@ -123,20 +132,10 @@ pub fn position_pd_ss(
     n_p: f64,
     n_f: f64,
 ) -> Result<Ss> {
-    for (name, v) in [("k_p", kp_n_per_m), ("k_d", kd_n_s_per_m)] {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(SynthError::InvalidArgument(format!(
-                "position PD: {name} must be ≥ 0, got {v}"
-            )));
-        }
-    }
-    for (name, v) in [("n_p", n_p), ("n_f", n_f), ("cutoff", cutoff_rad_s)] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(SynthError::InvalidArgument(format!(
-                "position PD: {name} must be > 0, got {v}"
-            )));
-        }
-    }
+    check(
+        &[("k_p", kp_n_per_m), ("k_d", kd_n_s_per_m)],
+        &[("n_p", n_p), ("n_f", n_f), ("cutoff", cutoff_rad_s)],
+    )?;
     // k_d s/(τ s + 1) = k_d/τ − (k_d/τ)/(τ s + 1): state ẋ = (e − x)/τ, c = g e − (k_d/τ) x.
     let (tau, kd) = (1.0 / cutoff_rad_s, kd_n_s_per_m);
     let g = kp_n_per_m + kd / tau;
