@@ -41,6 +41,10 @@ string slave_mode
 string slave_fault
 string device
 uint64 deadlines_skipped # deadlines skipped since the last message
+float64 energy_in_j # master port: energy into the network so far, J (slave-equivalent)
+float64 energy_out_j # master port: energy out of the network so far, J
+float64 energy_dissipated_j # master port: taken out by its passivity controller, J
+float64 network_energy_j # both ports' in less out, the slave's as last received, J (NaN before)
 ";
 
 /// ros2msg schema text of [`SlavePlot`], field for field in [`SlavePlot::encode_into`]'s order.
@@ -55,6 +59,9 @@ float64[] f_sa_applied # actuator force applied, N
 float64 command_age_ms # age of the command the state applied, from its receipt, ms
 string mode
 string fault
+float64 energy_in_j # slave port: energy into the network so far, J
+float64 energy_out_j # slave port: energy out of the network so far, J
+float64 energy_dissipated_j # slave port: taken out by its passivity controller, J
 ";
 
 /// JSON schema of the master's plot messages as the live view serves them (what Foxglove lists
@@ -77,7 +84,11 @@ pub const MASTER_JSON_SCHEMA: &str = r#"{
     "slave_mode": {"type": "string"},
     "slave_fault": {"type": "string"},
     "device": {"type": "string"},
-    "deadlines_skipped": {"type": "integer", "description": "deadlines skipped since the last message"}
+    "deadlines_skipped": {"type": "integer", "description": "deadlines skipped since the last message"},
+    "energy_in_j": {"type": "number", "description": "master port: energy into the network so far, J (slave-equivalent)"},
+    "energy_out_j": {"type": "number", "description": "master port: energy out of the network so far, J"},
+    "energy_dissipated_j": {"type": "number", "description": "master port: taken out by its passivity controller, J"},
+    "network_energy_j": {"type": "number", "description": "both ports' in less out, the slave's as last received, J"}
   }
 }"#;
 
@@ -93,7 +104,10 @@ pub const SLAVE_JSON_SCHEMA: &str = r#"{
     "f_sa_applied": {"type": "array", "items": {"type": "number"}, "description": "actuator force applied, N"},
     "command_age_ms": {"type": "number", "description": "age of the command the state applied, from its receipt, ms"},
     "mode": {"type": "string"},
-    "fault": {"type": "string"}
+    "fault": {"type": "string"},
+    "energy_in_j": {"type": "number", "description": "slave port: energy into the network so far, J"},
+    "energy_out_j": {"type": "number", "description": "slave port: energy out of the network so far, J"},
+    "energy_dissipated_j": {"type": "number", "description": "slave port: taken out by its passivity controller, J"}
   }
 }"#;
 
@@ -121,6 +135,10 @@ pub struct MasterPlot {
     pub slave_fault: Option<String>,
     pub device: String,
     pub deadlines_skipped: u64,
+    pub energy_in_j: f64,
+    pub energy_out_j: f64,
+    pub energy_dissipated_j: f64,
+    pub network_energy_j: Option<f64>,
 }
 
 /// One message of the slave's plot channel. Field meanings: [`SLAVE_ROS2MSG`].
@@ -135,6 +153,9 @@ pub struct SlavePlot {
     pub command_age_ms: Option<f64>,
     pub mode: String,
     pub fault: String,
+    pub energy_in_j: f64,
+    pub energy_out_j: f64,
+    pub energy_dissipated_j: f64,
 }
 
 /// A plot message of either site.
@@ -189,6 +210,10 @@ impl Plot {
                 w.str(text(&m.slave_fault));
                 w.str(m.device.as_bytes());
                 w.u64(m.deadlines_skipped);
+                w.f64(m.energy_in_j);
+                w.f64(m.energy_out_j);
+                w.f64(m.energy_dissipated_j);
+                w.f64(unknown(m.network_energy_j));
             }
             Self::Slave(s) => {
                 w.f64(s.t_s);
@@ -199,6 +224,9 @@ impl Plot {
                 w.f64(unknown(s.command_age_ms));
                 w.str(s.mode.as_bytes());
                 w.str(s.fault.as_bytes());
+                w.f64(s.energy_in_j);
+                w.f64(s.energy_out_j);
+                w.f64(s.energy_dissipated_j);
             }
         }
     }

@@ -527,6 +527,9 @@ impl recorder::Derive for EveryTenth {
                 command_age_ms: None,
                 mode: "Engaged".into(),
                 fault: String::new(),
+                energy_in_j: 0.5,
+                energy_out_j: 0.25,
+                energy_dissipated_j: 0.0,
             };
             (r.log_time_ns, Plot::Slave(plot))
         })

@@ -129,6 +129,9 @@ impl LivePlot {
                 .map(|c| log_ns.saturating_sub(c) as f64 * 1e-6),
             mode: format!("{:?}", s.mode),
             fault: format!("{:?}", s.fault),
+            energy_in_j: s.energy.in_j,
+            energy_out_j: s.energy.out_j,
+            energy_dissipated_j: s.energy.dissipated_j,
         };
         Some((log_ns, Plot::Slave(msg)))
     }
@@ -170,6 +173,12 @@ impl LivePlot {
             slave_fault: m.slave_state.map(|s| format!("{:?}", s.fault)),
             device: format!("{:?}", m.device),
             deadlines_skipped: self.skipped,
+            energy_in_j: m.energy.in_j,
+            energy_out_j: m.energy.out_j,
+            energy_dissipated_j: m.energy.dissipated_j,
+            network_energy_j: m
+                .slave_state
+                .map(|s| m.energy.in_j - m.energy.out_j + s.energy.in_j - s.energy.out_j),
         };
         self.period_max_ns = 0;
         self.skipped = 0;
@@ -202,7 +211,11 @@ mod tests {
 
     fn state(seq: u64, applied: u64) -> SlaveState {
         SlaveState {
-            energy: teleop_protocol::PortEnergy::default(),
+            energy: teleop_protocol::PortEnergy {
+                in_j: 0.5,
+                out_j: 0.125,
+                dissipated_j: 0.0625,
+            },
             session: SessionName::new("p").unwrap(),
             seq,
             slave_time_ns: seq * MS,
@@ -218,7 +231,11 @@ mod tests {
 
     fn master(seq: u64, t_ns: u64) -> MasterState {
         MasterState {
-            energy: teleop_protocol::PortEnergy::default(),
+            energy: teleop_protocol::PortEnergy {
+                in_j: 0.25,
+                out_j: 1.0,
+                dissipated_j: 0.03125,
+            },
             session: SessionName::new("p").unwrap(),
             seq,
             master_time_ns: t_ns,
@@ -296,6 +313,9 @@ mod tests {
         assert_eq!(v["np_x_s"][0], 0.01);
         assert_eq!(v["nf_f_e"][0], 80.0);
         assert_eq!(v["mode"], "Engaged");
+        // The network as the master sees it: its port's in − out and the slave's as received.
+        assert_eq!(v["network_energy_j"], 0.25 - 1.0 + 0.5 - 0.125);
+        assert_eq!(v["energy_dissipated_j"], 0.03125);
         // The round trip of the state used: command k − 3 sent at k − 3 ms, its echo received
         // 2 ms before tick k — 1 ms on time, 6 ms after the stall.
         for (_, _, v) in &out[1..] {

@@ -15,3 +15,7 @@ string slave_mode
 string slave_fault
 string device
 uint64 deadlines_skipped # deadlines skipped since the last message
+float64 energy_in_j # master port: energy into the network so far, J (slave-equivalent)
+float64 energy_out_j # master port: energy out of the network so far, J
+float64 energy_dissipated_j # master port: taken out by its passivity controller, J
+float64 network_energy_j # both ports' in less out, the slave's as last received, J (NaN before)

@@ -8,3 +8,6 @@ float64[] f_sa_applied # actuator force applied, N
 float64 command_age_ms # age of the command the state applied, from its receipt, ms
 string mode
 string fault
+float64 energy_in_j # slave port: energy into the network so far, J
+float64 energy_out_j # slave port: energy out of the network so far, J
+float64 energy_dissipated_j # slave port: taken out by its passivity controller, J
