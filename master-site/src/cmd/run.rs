@@ -84,7 +84,7 @@ pub struct RunArgs {
     pub cache_dir: Option<PathBuf>,
 
     /// Control law: the H∞ controller, or a baseline on the same runtime (the ideal law of
-    /// eq. 5, or position-position PD).
+    /// eq. 5, position-position PD, or that PD with time-domain passivity).
     #[arg(long, value_enum, default_value_t = ControllerKind::Hinf)]
     pub controller_kind: ControllerKind,
 

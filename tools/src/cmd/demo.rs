@@ -151,7 +151,8 @@ pub struct DemoArgs {
     /// The paper's story, one run after another over the same emulated link (default 30 ms
     /// each way; --delay-ms for another) on the soft1 devices (floating flotors, as the
     /// paper's): H∞ designed without delay, H∞ designed for the delay with Padé (and the
-    /// back-off that holds it), the position–position PD and the ideal law; a table,
+    /// back-off that holds it), the position–position PD, the ideal law, and the PD with
+    /// time-domain passivity (TDPA); a table with each network's energy from the recordings,
     /// DIR/compare.json and overlay plots, each run's files in DIR/<run>/ (README, "The story").
     #[arg(long)]
     pub compare: bool,
