@@ -10,6 +10,7 @@
 use nalgebra::DMatrix;
 use num_complex::Complex64;
 use proptest::prelude::*;
+use teleop_numerics::linalg::jacobi_svd::jacobi_svd;
 use teleop_numerics::linalg::svd::{
     backward_error_bound, check_backward_error, check_singular_values, default_rank_rtol,
     is_full_rank, max_sweeps, numerical_rank, rcond, singular_values, svd,
@@ -251,6 +252,127 @@ fn cap_is_far_above_the_sweeps_convergence_needs() {
                 "{k}: {need} sweeps of {}",
                 max_sweeps(k + 3, k)
             );
+        }
+    }
+}
+
+/// The entries of a 17×26 matrix (repeated column-major, as `real` builds it) on which nalgebra's
+/// Golub–Kahan SVD returned a wrong factorization of `A`, `Aᴴ` and `A` with its columns
+/// reversed alike (‖A − UΣVᴴ‖_F = 1.77; found by the corrupted-factorization property test).
+const DEFEATS_GOLUB_KAHAN: [f64; 68] = [
+    0.41332485125203394,
+    0.28217432957467714,
+    -0.33816022528957235,
+    -0.7817584372668145,
+    -0.6366679689681078,
+    0.08837910660466247,
+    -0.18161199546581516,
+    0.005476417860455094,
+    0.5752881535162857,
+    -0.31993440677215823,
+    -0.35644140441479083,
+    0.8226204069823542,
+    -0.23849206821615077,
+    0.16116161766400805,
+    -0.43741806992123533,
+    -0.702522268493439,
+    -0.8651995230424685,
+    -0.3080155345938812,
+    -0.1292688212708203,
+    0.8117626857330098,
+    -0.27945417191934685,
+    -0.5029949311753286,
+    -0.12638994108819715,
+    -0.2803648276472952,
+    0.275015615897915,
+    0.547058140623718,
+    0.40240182465635765,
+    0.429194465843022,
+    -0.25668296737633567,
+    -0.039010000306859485,
+    -0.12808144866207727,
+    0.0,
+    -0.29821916981088387,
+    -0.8393945305015226,
+    -0.7752590899598811,
+    -0.9677397055597573,
+    0.7446626299508077,
+    0.0,
+    -0.30655585067167457,
+    0.5406449019939806,
+    0.3874809998158933,
+    0.8762565061935881,
+    0.9624893185034714,
+    -0.01908022843421013,
+    -0.37458288090027847,
+    -0.7371177042149032,
+    -0.7972035254857317,
+    -0.30161915541882206,
+    -0.4624727212033141,
+    0.6055391287392449,
+    0.6132070585401613,
+    0.14292986508764638,
+    -0.1516973211370901,
+    0.6528933058033827,
+    -0.19355590218943755,
+    0.0691391149164661,
+    -0.9798739763681764,
+    -0.664065782482569,
+    0.5110810611822358,
+    0.7294360018160592,
+    0.8786800825158072,
+    0.09669524946578671,
+    -0.6960369234797259,
+    0.5854358290074901,
+    0.6673928943636057,
+    0.020072544408634926,
+    0.7769120281685248,
+    -0.9954046513039915,
+];
+
+/// That matrix now factors (the one-sided Jacobi fallback), to the backward-error bound, with
+/// orthonormal factors, and its singular values agree with the invariant.
+#[test]
+fn a_matrix_that_defeats_golub_kahan_factors_by_jacobi() {
+    let a = real(17, 26, &DEFEATS_GOLUB_KAHAN);
+    let f = svd(&a, "regression").unwrap();
+    check_backward_error(&a, &f, "regression").unwrap();
+    let k = f.singular_values.len();
+    assert_eq!((f.u.shape(), f.v_t.shape()), ((17, k), (k, 26)));
+    let eye = DMatrix::<f64>::identity(k, k);
+    assert!((f.u.transpose() * &f.u - &eye).norm() < 1e-12);
+    assert!((&f.v_t * f.v_t.transpose() - &eye).norm() < 1e-12);
+    let s = singular_values(&a, "regression").unwrap();
+    check_singular_values(&a, &s, "regression").unwrap();
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// One-sided Jacobi alone, against nalgebra's values where nalgebra's factorization passes
+    /// its check: the same singular values (to 1e-12 σ₁), the backward-error bound, orthonormal
+    /// factors — tall, wide, rank-deficient (repeating entries), real and complex.
+    #[test]
+    fn jacobi_agrees_with_golub_kahan(m in 1usize..25, n in 1usize..25, v in entries(), cplx in any::<bool>()) {
+        fn check<T: nalgebra::ComplexField<RealField = f64>>(a: &DMatrix<T>) -> Result<(), TestCaseError> {
+            let j = jacobi_svd(a, "jacobi").unwrap();
+            prop_assert!(check_backward_error(a, &j, "jacobi").is_ok());
+            let k = j.singular_values.len();
+            let eye = DMatrix::<T>::identity(k, k);
+            prop_assert!((j.u.adjoint() * &j.u - &eye).norm() < 1e-11, "UᴴU");
+            prop_assert!((&j.v_t * j.v_t.adjoint() - &eye).norm() < 1e-11, "VᴴV");
+            let s = singular_values(a, "jacobi").unwrap();
+            let sv = j.singular_values.as_slice();
+            prop_assert!(sv.windows(2).all(|w| w[0] >= w[1]), "not descending: {sv:?}");
+            for (x, y) in s.iter().zip(sv) {
+                prop_assert!((x - y).abs() <= 1e-12 * s[0].max(1.0), "{x} vs {y}");
+            }
+            Ok(())
+        }
+        if cplx {
+            check(&complex(m, n, &v))?;
+        } else {
+            check(&real(m, n, &v))?;
         }
     }
 }

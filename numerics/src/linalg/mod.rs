@@ -9,6 +9,7 @@ pub mod care;
 pub mod eig;
 pub mod hammarling;
 pub mod hqr;
+pub mod jacobi_svd;
 pub mod lyapunov;
 pub mod schur_reorder;
 pub mod svd;

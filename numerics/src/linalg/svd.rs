@@ -30,8 +30,10 @@
 //! the invariant `Σσᵢ² = ‖A‖_F²`, which the same `E` moves by at most `(2δ + δ²)‖A‖_F²` (`δ` the
 //! relative bound). nalgebra 0.35 is known to return wrong vectors on some inputs
 //! (dimforge/nalgebra #1072, #1172); a failed check is retried on `Aᴴ` and on `A` with its
-//! columns reversed (each a different bidiagonalization), and a last failure is an error, so a
-//! wrong SVD never passes silently.
+//! columns reversed (each a different bidiagonalization), then by one-sided Jacobi
+//! ([`super::jacobi_svd`], which converges on every matrix: a 17×26 matrix of repeating entries
+//! defeated all three Golub–Kahan attempts), and a last failure is an error, so a wrong SVD
+//! never passes silently.
 //!
 //! **The rank threshold** ([`numerical_rank`]): `σᵢ > rtol·σ_max`, relative. The default
 //! [`default_rank_rtol`] is `max(m, n)·ε`, the rule of Matlab's `rank` and numpy's
@@ -94,8 +96,8 @@ pub fn default_rank_rtol(nrows: usize, ncols: usize) -> f64 {
 
 /// The singular values of `a`, descending (empty for an empty matrix), checked by
 /// `Σσᵢ² = ‖A‖_F²`. Errors: [`NumericsError::NonFinite`] for a NaN or infinite entry (nalgebra
-/// would panic), [`NumericsError::NoConvergence`] naming `context` when the iteration stalls or
-/// the invariant fails on both `A` and `Aᴴ`.
+/// would panic), [`NumericsError::NoConvergence`] naming `context` when the invariant fails on
+/// `A`, `Aᴴ` and by one-sided Jacobi.
 pub fn singular_values<T>(a: &DMatrix<T>, context: &str) -> Result<DVector<f64>>
 where
     T: ComplexField<RealField = f64>,
@@ -104,12 +106,16 @@ where
         return Ok(DVector::zeros(0));
     }
     check_finite(a, context)?;
-    let s = values_of(a.clone(), context)?;
-    if check_singular_values(a, &s, context).is_ok() {
-        return Ok(s);
+    // As in `svd`: `A`, then a different bidiagonalization, that of `Aᴴ` (the same singular
+    // values), then the other algorithm; a stall or a failed invariant moves to the next.
+    for m in [a.clone(), a.adjoint()] {
+        if let Ok(s) = values_of(m, context) {
+            if check_singular_values(a, &s, context).is_ok() {
+                return Ok(s);
+            }
+        }
     }
-    // As in `svd`: a different bidiagonalization, that of Aᴴ (the same singular values).
-    let s = values_of(a.adjoint(), context)?;
+    let s = super::jacobi_svd::jacobi_svd(a, context)?.singular_values;
     check_singular_values(a, &s, context)?;
     Ok(s)
 }
@@ -132,9 +138,12 @@ where
     check_finite(a, context)?;
     let mut last = None;
     for attempt in ATTEMPTS {
-        let f = attempt.factor(a, context)?;
-        match check_backward_error(a, &f, context) {
-            Ok(()) => return Ok(f),
+        // A stall is a failed attempt like a wrong answer: the next one may succeed.
+        match attempt
+            .factor(a, context)
+            .and_then(|f| check_backward_error(a, &f, context).map(|()| f))
+        {
+            Ok(f) => return Ok(f),
             Err(e) => last = Some(e),
         }
     }
@@ -144,15 +153,22 @@ where
 /// The matrices factored, in turn, until one factorization passes the backward-error check:
 /// `A`, then `Aᴴ = VΣUᴴ`, then `AJ = UΣ(JV)ᴴ` with `J` the column reversal. Each starts a
 /// different Householder bidiagonalization, and nalgebra's rare wrong answers (about one in a
-/// thousand gramian products of balanced truncation) do not survive the change.
+/// thousand gramian products of balanced truncation) almost never survive the change; the last
+/// resort is another algorithm, one-sided Jacobi.
 #[derive(Clone, Copy, Debug)]
 enum Attempt {
     Direct,
     Adjoint,
     Reversed,
+    Jacobi,
 }
 
-const ATTEMPTS: [Attempt; 3] = [Attempt::Direct, Attempt::Adjoint, Attempt::Reversed];
+const ATTEMPTS: [Attempt; 4] = [
+    Attempt::Direct,
+    Attempt::Adjoint,
+    Attempt::Reversed,
+    Attempt::Jacobi,
+];
 
 impl Attempt {
     /// The SVD of `a` by way of this attempt's matrix, mapped back to factors of `a`.
@@ -179,6 +195,7 @@ impl Attempt {
                 t.v_t = rev(&t.v_t);
                 Ok(t)
             }
+            Self::Jacobi => super::jacobi_svd::jacobi_svd(a, context),
         }
     }
 }
