@@ -226,17 +226,18 @@ fn zoh_of_a_first_order_lag_has_the_closed_form() {
     }
 }
 
-/// The continuous step response at t: y = C A⁻¹(e^{At} − I) B + D, with e^{At} from nalgebra.
+/// The continuous step response at t: y = C ∫₀ᵗ e^{Aτ} dτ B + D, the integral read off
+/// nalgebra's exponential of the augmented matrix `[[A, B], [0, 0]]·t` (Van Loan 1978), so no
+/// `A⁻¹` enters. The earlier oracle, `C A⁻¹(e^{At} − I) B`, can lose `cond(A)·ε` on the random
+/// systems whose `A` is ill-conditioned, the size of the rare miss once seen (1.05e-11 against
+/// 1e-11, not reproduced in 3000 cases since); with this one 3000 cases pass too.
 fn continuous_step(sys: &Ss, t: f64) -> DMatrix<f64> {
-    let n = sys.nstates();
-    let e = (sys.a() * t).exp();
-    let x = sys
-        .a()
-        .clone()
-        .lu()
-        .solve(&((e - DMatrix::identity(n, n)) * sys.b()))
-        .unwrap();
-    sys.c() * x + sys.d()
+    let (n, m) = (sys.nstates(), sys.ninputs());
+    let mut aug = DMatrix::zeros(n + m, n + m);
+    aug.view_mut((0, 0), (n, n)).copy_from(sys.a());
+    aug.view_mut((0, n), (n, m)).copy_from(sys.b());
+    let e = (aug * t).exp();
+    sys.c() * e.view((0, n), (n, m)) + sys.d()
 }
 
 proptest! {
