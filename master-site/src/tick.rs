@@ -178,10 +178,9 @@ pub struct MasterCore {
     counts: CoreCounts,
     /// The master port's passivity observer (always) and controller (with TDPA).
     passivity: PassivityPort,
-    /// TDPA: the passivity controllers act (the master's here, the slave's by the command).
-    tdpa: bool,
-    /// The slave port's input energy, the largest received, J.
-    remote_in_j: f64,
+    /// `Control` with TDPA: the passivity controllers act (the master's here, the slave's as
+    /// its command says).
+    mode: Passivity,
 }
 
 impl MasterCore {
@@ -202,11 +201,14 @@ impl MasterCore {
         let info = bank.info();
         // Slave-equivalent units at the master's port (teleop_site::tdpa, "Scaling").
         let passivity = PassivityPort::new(1.0 / (info.n_f * info.n_p))?;
-        let tdpa = info.kind == ControllerKind::Tdpa;
+        let mode = if info.kind == ControllerKind::Tdpa {
+            Passivity::Control
+        } else {
+            Passivity::Observe
+        };
         Ok(Self {
             passivity,
-            tdpa,
-            remote_in_j: 0.0,
+            mode,
             supervisor: Supervisor::new(config.safety),
             detector: DivergenceDetector::new(config.divergence, config.ts_s),
             n_p: bank.info().n_p,
@@ -269,11 +271,7 @@ impl MasterCore {
             divergence: None,
             catch_up_gap: None,
             health,
-            passivity: if self.tdpa {
-                Passivity::Control
-            } else {
-                Passivity::Observe
-            },
+            passivity: self.mode,
             energy: PortEnergy::default(),
         };
         if decision.reset_controller {
@@ -352,16 +350,15 @@ impl MasterCore {
     /// shortens the force: it can lower the port's output, never raise it.
     fn passivity_step(&mut self, input: &TickInput<'_>, out: &mut TickOutput) {
         if let Some(r) = input.received {
-            self.remote_in_j = self.remote_in_j.max(r.state.energy.in_j);
+            self.passivity.heard(r.state.energy.in_j);
         }
         let n = self.n;
         let mut x = [0.0; MAX_AXES];
         for (xi, s) in x.iter_mut().zip(input.samples) {
             *xi = s.x_m;
         }
-        let taken = if self.tdpa {
-            self.passivity
-                .control(&x[..n], &mut out.f_ma[..n], self.remote_in_j)
+        let taken = if self.mode == Passivity::Control {
+            self.passivity.control(&x[..n], &mut out.f_ma[..n])
         } else {
             0.0
         };

@@ -52,6 +52,9 @@ pub struct PassivityPort {
     scale: f64,
     last_x: Option<[f64; MAX_AXES]>,
     energy: PortEnergy,
+    /// The other port's `E_in`, the largest heard (it never decreases; a late or reordered
+    /// message cannot lower the budget).
+    remote_in_j: f64,
 }
 
 impl PassivityPort {
@@ -65,8 +68,7 @@ impl PassivityPort {
         }
         Ok(Self {
             scale,
-            last_x: None,
-            energy: PortEnergy::default(),
+            ..Self::unscaled()
         })
     }
 
@@ -80,7 +82,14 @@ impl PassivityPort {
                 out_j: 0.0,
                 dissipated_j: 0.0,
             },
+            remote_in_j: 0.0,
         }
+    }
+
+    /// Takes the other port's `E_in` from a message (non-finite values are ignored; the
+    /// decoders refuse them anyway).
+    pub fn heard(&mut self, remote_in_j: f64) {
+        self.remote_in_j = self.remote_in_j.max(remote_in_j);
     }
 
     /// The port's energies so far.
@@ -100,13 +109,13 @@ impl PassivityPort {
     }
 
     /// The controller: cuts `f` (in place) so that this step's output keeps the port's
-    /// `E_out` within `remote_in_j`, the other port's `E_in` as last received. Returns the
-    /// energy it took out, J (0 when nothing was cut). `x` is the device's position now.
-    pub fn control(&self, x: &[f64], f: &mut [f64], remote_in_j: f64) -> f64 {
+    /// `E_out` within the other port's `E_in` as last [heard](PassivityPort::heard). Returns
+    /// the energy it took out, J (0 when nothing was cut). `x` is the device's position now.
+    pub fn control(&self, x: &[f64], f: &mut [f64]) -> f64 {
         let dx = self.displacement(x);
         let n = f.len().min(x.len()).min(MAX_AXES);
         let w = self.scale * dot(&f[..n], &dx[..n]);
-        let budget = (remote_in_j - self.energy.out_j).max(0.0);
+        let budget = (self.remote_in_j - self.energy.out_j).max(0.0);
         let dx2 = dot(&dx[..n], &dx[..n]);
         if w <= budget || dx2 <= 0.0 || !w.is_finite() {
             return 0.0;
@@ -170,7 +179,9 @@ mod tests {
         p.observe(&[0.0, 0.0], &[0.0, 0.0], 0.0);
         let mut f = [4.0, 3.0];
         // Δx = (0.1, 0.1): w = 0.7 J, but only 0.3 J came in at the other port.
-        let taken = p.control(&[0.1, 0.1], &mut f, 0.3);
+        p.heard(0.3);
+        p.heard(0.1); // a late message lowers nothing
+        let taken = p.control(&[0.1, 0.1], &mut f);
         assert!((taken - 0.4).abs() < 1e-12, "{taken}");
         assert!((0.1 * f[0] + 0.1 * f[1] - 0.3).abs() < 1e-12, "{f:?}");
         assert!(
@@ -182,7 +193,7 @@ mod tests {
         assert!((e.out_j - 0.3).abs() < 1e-12 && (e.dissipated_j - 0.4).abs() < 1e-12);
         // Nothing left: the next push along the motion is cut to zero work.
         let mut g = [1.0, 0.0];
-        p.control(&[0.2, 0.1], &mut g, 0.3);
+        p.control(&[0.2, 0.1], &mut g);
         assert!(g[0].abs() < 1e-12, "{g:?}");
     }
 
@@ -191,10 +202,10 @@ mod tests {
         let mut p = PassivityPort::new(0.5).unwrap();
         p.observe(&[1.0], &[0.0], 0.0);
         let mut f = [-3.0];
-        assert_eq!(p.control(&[1.1], &mut f, 0.0), 0.0); // against the motion: energy in
+        assert_eq!(p.control(&[1.1], &mut f), 0.0); // against the motion: energy in
         assert_eq!(f, [-3.0]);
         let mut g = [5.0];
-        assert_eq!(p.control(&[1.0], &mut g, 0.0), 0.0); // no motion, no work
+        assert_eq!(p.control(&[1.0], &mut g), 0.0); // no motion, no work
         assert_eq!(g, [5.0]);
         assert!(PassivityPort::new(0.0).is_err() && PassivityPort::new(f64::NAN).is_err());
     }

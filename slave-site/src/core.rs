@@ -124,8 +124,6 @@ pub struct SlaveCore {
     passivity: PassivityPort,
     /// The newest command asked for the passivity controller.
     control: bool,
-    /// The master port's input energy, the largest received, J.
-    remote_in_j: f64,
     /// What the controller took out of this tick's force, J.
     taken_j: f64,
 }
@@ -147,7 +145,6 @@ impl SlaveCore {
             notes: Notes::default(),
             passivity: PassivityPort::unscaled(),
             control: false,
-            remote_in_j: 0.0,
             taken_j: 0.0,
         })
     }
@@ -187,7 +184,7 @@ impl SlaveCore {
         self.taken_j = if self.control {
             let x = self.reading.x_s;
             self.passivity
-                .control(x.as_slice(), self.force.as_mut_slice(), self.remote_in_j)
+                .control(x.as_slice(), self.force.as_mut_slice())
         } else {
             0.0
         };
@@ -252,7 +249,7 @@ impl SlaveCore {
             return;
         }
         self.control = rc.msg.passivity == Passivity::Control;
-        self.remote_in_j = self.remote_in_j.max(rc.msg.energy.in_j);
+        self.passivity.heard(rc.msg.energy.in_j);
         if let Some(t) = self.safety.on_command(&rc.msg, rc.received_ns, now) {
             self.notes
                 .push(Note::Transition(t, Cause::Command { seq: rc.msg.seq }));

@@ -279,12 +279,5 @@ pub fn max_abs(v: impl Iterator<Item = f64>) -> f64 {
     v.fold(0.0, |a, x| a.max(x.abs()))
 }
 
-/// RMS of a sequence.
-pub fn rms(v: impl Iterator<Item = f64>) -> f64 {
-    let (mut s, mut n) = (0.0, 0.0);
-    for x in v {
-        s += x * x;
-        n += 1.0;
-    }
-    (s / n).sqrt()
-}
+/// RMS of a sequence (testkit's, shared with the other crates' tests).
+pub use testkit::sites::rms;

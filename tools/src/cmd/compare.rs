@@ -430,12 +430,16 @@ fn energy_plot(out: &Path, traces: &[(&str, Trace)]) -> Result<Vec<PathBuf>> {
     )?)
 }
 
-/// The site time of the run's first engaged tick.
-fn engaged_t0(d: &MasterData) -> Option<u64> {
+/// The run's first engaged tick.
+fn first_engaged(d: &MasterData) -> Option<&report::Logged<teleop_protocol::MasterState>> {
     d.ticks
         .iter()
         .find(|t| t.msg.mode == teleop_protocol::MasterMode::Engaged)
-        .map(|t| t.msg.master_time_ns)
+}
+
+/// The site time of the run's first engaged tick (the energy series' clock).
+fn engaged_t0(d: &MasterData) -> Option<u64> {
+    first_engaged(d).map(|t| t.msg.master_time_ns)
 }
 
 fn axis0(a: &teleop_protocol::Axes) -> Option<f64> {
@@ -446,12 +450,7 @@ fn engaged_points(
     d: &MasterData,
     signal: fn(&teleop_protocol::MasterState) -> Option<f64>,
 ) -> Vec<(f64, f64)> {
-    let Some(t0) = d
-        .ticks
-        .iter()
-        .find(|t| t.msg.mode == teleop_protocol::MasterMode::Engaged)
-        .map(|t| t.log_ns)
-    else {
+    let Some(t0) = first_engaged(d).map(|t| t.log_ns) else {
         return Vec::new();
     };
     d.ticks
